@@ -1,0 +1,1 @@
+"""MJCF models and shipped policies, installed as bonnie_env.models."""

@@ -1,0 +1,38 @@
+"""3x3 linear algebra on Python floats, for the controller's hot path.
+
+For 3-vectors and 3x3 matrices a numpy call costs about a microsecond of overhead, twenty times
+the arithmetic; the controller's per-tick vector work is written on lists of floats instead. A
+matrix is its nine entries in row-major order.
+"""
+
+from __future__ import annotations
+
+Vec3 = list[float]
+Mat3 = list[float]
+
+
+def mat_vec(m: Mat3, v: Vec3) -> Vec3:
+    """``M v``."""
+    x, y, z = v
+    return [m[0] * x + m[1] * y + m[2] * z,
+            m[3] * x + m[4] * y + m[5] * z,
+            m[6] * x + m[7] * y + m[8] * z]
+
+
+def mat_t_vec(m: Mat3, v: Vec3) -> Vec3:
+    """``M^T v``."""
+    x, y, z = v
+    return [m[0] * x + m[3] * y + m[6] * z,
+            m[1] * x + m[4] * y + m[7] * z,
+            m[2] * x + m[5] * y + m[8] * z]
+
+
+def mat_mat_t(a: Mat3, b: Mat3) -> Mat3:
+    """``A B^T``."""
+    return [a[i] * b[j] + a[i + 1] * b[j + 1] + a[i + 2] * b[j + 2]
+            for i in (0, 3, 6) for j in (0, 3, 6)]
+
+
+def sub(a: Vec3, b: Vec3) -> Vec3:
+    """``a - b``."""
+    return [a[0] - b[0], a[1] - b[1], a[2] - b[2]]

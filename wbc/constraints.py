@@ -1,0 +1,118 @@
+"""The seed's constraints: friction pyramid, unilateral normal force, and legs in the air.
+
+Per foot, with the wrench ``[f_x, f_y, f_z, tau_z]``::
+
+    M_c = [ 1  0 mu 0]     u_low = [0 0 0 0 f_z^low tau_z^low]
+          [-1  0 mu 0]     u_upp = [inf inf inf inf f_z^upp tau_z^upp]
+          [ 0  1 mu 0]
+          [ 0 -1 mu 0]     u_low <= blkdiag(M_c, M_c) u <= u_upp
+          [ 0  0  1 0]
+          [ 0  0  0 1]
+
+A leg in the air has both bounds of its ``f_z`` and ``tau_z`` set to 0; the friction rows
+``mu f_z +- f_x >= 0`` then pin its ``f_x`` and ``f_y`` to 0 as well.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wbc._checks import as_scalar
+from wbc.exceptions import InvalidInput
+
+#: Rows of ``M_c``: four friction-pyramid faces, then ``f_z`` and ``tau_z``.
+ROWS_PER_FOOT = 6
+#: Index of the ``f_z`` and ``tau_z`` rows inside one foot's block of six.
+FZ_ROW, TAU_ROW = 4, 5
+
+
+def friction_matrix(mu: float) -> NDArray[np.float64]:
+    """The seed's per-foot 6x4 constraint matrix ``M_c`` for friction coefficient ``mu``."""
+    mu = as_scalar("mu", mu, minimum=0.0, strict=True)
+    return np.array([
+        [1.0, 0.0, mu, 0.0],
+        [-1.0, 0.0, mu, 0.0],
+        [0.0, 1.0, mu, 0.0],
+        [0.0, -1.0, mu, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ])
+
+
+def constraint_matrix(mu: float) -> NDArray[np.float64]:
+    """``blkdiag(M_c, M_c)``, shape (12, 8): the right foot's rows first."""
+    m_c = friction_matrix(mu)
+    out = np.zeros((2 * ROWS_PER_FOOT, 8))
+    out[:ROWS_PER_FOOT, :4] = m_c
+    out[ROWS_PER_FOOT:, 4:] = m_c
+    return out
+
+
+def constraint_bounds(
+    contact: Sequence[bool],
+    fz_min_n: float,
+    fz_max_n: float,
+    tau_z_min_nm: float,
+    tau_z_max_nm: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Lower and upper bounds ``(u_low, u_upp)``, each shape (12,), for a contact state.
+
+    Parameters
+    ----------
+    contact
+        ``(right_in_stance, left_in_stance)``. A foot not in stance gets zero bounds on its
+        ``f_z`` and ``tau_z``.
+    fz_min_n, fz_max_n, tau_z_min_nm, tau_z_max_nm
+        Stance bounds (N, N m); each pair must be ordered.
+
+    Returns
+    -------
+    lower, upper
+        The friction rows have lower bound 0 and upper bound ``+inf``.
+    """
+    stance = as_contact(contact)
+    for low_name, low, high_name, high in (
+        ("fz_min_n", fz_min_n, "fz_max_n", fz_max_n),
+        ("tau_z_min_nm", tau_z_min_nm, "tau_z_max_nm", tau_z_max_nm),
+    ):
+        if not as_scalar(low_name, low) <= as_scalar(high_name, high):
+            raise InvalidInput(f"{low_name}, {high_name}: bounds out of order ({low} > {high})")
+    return _constraint_bounds(stance, fz_min_n, fz_max_n, tau_z_min_nm, tau_z_max_nm)
+
+
+def as_contact(contact: Sequence[bool]) -> tuple[bool, bool]:
+    """Check a contact state ``(right_in_stance, left_in_stance)`` and return it as two bools.
+
+    Booleans (Python or numpy) and numbers exactly equal to 0 or 1 are accepted; anything else,
+    such as a policy's 0.3, is ambiguous and must be thresholded by the caller.
+    """
+    try:
+        items = list(contact)
+    except TypeError:
+        raise InvalidInput(f"contact: expected two booleans, got {contact!r}") from None
+    if len(items) != 2:
+        raise InvalidInput(f"contact: expected two booleans (right, left), got {len(items)}")
+    out = []
+    for side, item in zip(("right", "left"), items, strict=True):
+        numeric = isinstance(item, (bool, int, float, np.bool_, np.integer, np.floating))
+        if numeric and item in (0, 1):
+            out.append(bool(item))
+        else:
+            raise InvalidInput(f"contact[{side}]: expected a boolean, got {item!r}")
+    return out[0], out[1]
+
+
+def _constraint_bounds(stance, fz_min, fz_max, tau_min, tau_max):
+    lower = np.zeros(2 * ROWS_PER_FOOT)
+    upper = np.full(2 * ROWS_PER_FOOT, np.inf)
+    for foot, in_stance in enumerate(stance):
+        base = ROWS_PER_FOOT * foot
+        if in_stance:
+            lower[base + FZ_ROW], upper[base + FZ_ROW] = fz_min, fz_max
+            lower[base + TAU_ROW], upper[base + TAU_ROW] = tau_min, tau_max
+        else:
+            upper[base + FZ_ROW] = upper[base + TAU_ROW] = 0.0
+    return lower, upper

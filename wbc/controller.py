@@ -1,0 +1,214 @@
+"""The controller that ties the seed's equations together: one QP per control tick."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from wbc._checks import as_array
+from wbc._linalg3 import sub
+from wbc.config import WBCConfig
+from wbc.constraints import (
+    FZ_ROW,
+    ROWS_PER_FOOT,
+    TAU_ROW,
+    _constraint_bounds,
+    as_contact,
+    constraint_matrix,
+)
+from wbc.desired import _pd_law, orientation_error9
+from wbc.dynamics import _dynamics_target, _fill_dynamics_matrix, empty_dynamics_matrix
+from wbc.exceptions import InvalidInput, SolverFailure
+from wbc.fallback import static_support_wrench
+from wbc.qp import _qp_matrices
+from wbc.result import WBCResult, WBCStatus
+from wbc.solvers import make_backend
+from wbc.state import Reference, RigidBodyState
+
+_CONTACTS = ((True, True), (True, False), (False, True), (False, False))
+
+
+class _ContactMode:
+    """Everything about one contact state that is fixed for the controller's lifetime."""
+
+    def __init__(self, contact: tuple[bool, bool], config: WBCConfig, backend: Any) -> None:
+        self.contact = contact
+        self.lower, self.upper = _constraint_bounds(
+            contact, config.fz_min_n, config.fz_max_n, config.tau_z_min_nm, config.tau_z_max_nm
+        )
+        self.backend_bounds = backend.prepare_bounds(self.lower, self.upper)
+        # Per foot: (first index in u, f_z low, f_z high, tau_z low, tau_z high), for the check.
+        self.feet = tuple(
+            (4 * foot,
+             float(self.lower[ROWS_PER_FOOT * foot + FZ_ROW]),
+             float(self.upper[ROWS_PER_FOOT * foot + FZ_ROW]),
+             float(self.lower[ROWS_PER_FOOT * foot + TAU_ROW]),
+             float(self.upper[ROWS_PER_FOOT * foot + TAU_ROW]))
+            for foot in (0, 1)
+        )
+
+
+class SingleRigidBodyWBC:
+    """Single-rigid-body whole-body controller (the seed's QP), stateful across ticks.
+
+    Each :meth:`solve` evaluates the PD laws, builds ``A`` and ``b_d``, assembles the QP, solves it
+    with the configured backend (set up once, warm-started) and checks the answer. The previous
+    output ``u_prev`` feeds the seed's ``beta`` term; :meth:`reset` clears it.
+
+    Parameters
+    ----------
+    config
+        Validated parameters; the controller keeps it and never mutates it. Default
+        ``WBCConfig()``.
+
+    Notes
+    -----
+    Safety: the returned ``u`` is always finite and inside the constraint set of the requested
+    contact state. If the backend raises, fails to converge, or returns a non-finite or infeasible
+    point, the tick answers with :func:`wbc.fallback.static_support_wrench` (each stance foot
+    carries its lever-rule share of the weight straight up) and ``status = FALLBACK``. Inputs that
+    are themselves invalid raise :class:`wbc.InvalidInput` instead (they are checked when the
+    :class:`RigidBodyState` and :class:`Reference` are built), since no wrench is safe to send for
+    a state that is not known.
+
+    The hot path works on Python floats for everything 3-dimensional (see ``wbc._linalg3``) and
+    on numpy only for the 6x8 and 8x8 matrices; the public functions of ``wbc.desired``,
+    ``wbc.dynamics`` and ``wbc.qp`` share its kernels, and the tests hold the two to each other.
+    """
+
+    def __init__(self, config: WBCConfig | None = None) -> None:
+        if config is None:
+            config = WBCConfig()
+        if not isinstance(config, WBCConfig):
+            raise InvalidInput(f"config: expected a WBCConfig, got {type(config).__name__}")
+        self.config = config
+        c = config
+        self._constraint_matrix = constraint_matrix(c.mu)
+        self._backend = make_backend(c.solver, self._constraint_matrix, c.solver_options)
+        self._modes = {contact: _ContactMode(contact, c, self._backend) for contact in _CONTACTS}
+        self._a = empty_dynamics_matrix()
+        self._beta_w_p = c.beta * c.weight_p
+        self._regulariser = c.alpha * c.weight_c + self._beta_w_p
+        self._gains = tuple(g.ravel().tolist() for g in (c.k_xp, c.k_xd, c.k_wp, c.k_wd))
+        self._inertia = c.inertia_body_kgm2.ravel().tolist()
+        self._gravity = c.gravity_mps2.tolist()
+        self._mu = c.mu
+        # Slack on the acceptance test of a solution: backends that stop at a tolerance (OSQP)
+        # land a hair outside the bounds; 1e-6 of the force scale is far below motor resolution.
+        self._tolerance = 1e-6 * max(1.0, c.fz_max_n, c.mass_times_gravity_n)
+        self._weight_n = c.mass_times_gravity_n
+        self._u_prev = np.zeros(8)
+
+    @property
+    def u_prev(self) -> NDArray[np.float64]:
+        """The last ``u`` sent (a copy); zeros after construction or :meth:`reset`."""
+        return self._u_prev.copy()
+
+    @property
+    def solver_name(self) -> str:
+        """Name of the QP backend in use."""
+        return self._backend.name
+
+    def reset(self, u_prev: ArrayLike | None = None) -> None:
+        """Forget the previous solution (or set it) and the backend's warm start."""
+        self._u_prev = np.zeros(8) if u_prev is None else as_array("u_prev", u_prev, (8,)).copy()
+        self._backend.reset()
+
+    def solve(
+        self, state: RigidBodyState, reference: Reference, contact: tuple[bool, bool]
+    ) -> WBCResult:
+        """Compute the feet's wrenches for one tick.
+
+        Parameters
+        ----------
+        state
+            Measured CoM, orientation, velocities and foot points (world frame).
+        reference
+            Desired CoM motion and orientation, with feed-forward accelerations.
+        contact
+            ``(right_in_stance, left_in_stance)``; a foot not in stance gets zero wrench.
+
+        Returns
+        -------
+        WBCResult
+            ``u`` and the data behind it. ``status`` says whether the fallback was used.
+        """
+        start = time.perf_counter()
+        if not isinstance(state, RigidBodyState):
+            raise InvalidInput(f"state: expected a RigidBodyState, got {type(state).__name__}")
+        if not isinstance(reference, Reference):
+            raise InvalidInput(f"reference: expected a Reference, got {type(reference).__name__}")
+        try:
+            mode = self._modes[contact]
+        except (KeyError, TypeError):
+            mode = self._modes[as_contact(contact)]
+        k_xp, k_xd, k_wp, k_wd = self._gains
+        x, r = state._floats, reference._floats  # the fields' entries as Python floats
+        rotation = x["R_body_to_world"]
+        a_desired = _pd_law(
+            k_xp, k_xd,
+            sub(r["p_com_world_m"], x["p_com_world_m"]),
+            sub(r["v_com_world_mps"], x["v_com_world_mps"]),
+            r["a_com_feedforward_world_mps2"],
+        )
+        omegadot_desired = _pd_law(
+            k_wp, k_wd,
+            orientation_error9(r["R_body_to_world"], rotation),
+            sub(r["omega_world_radps"], x["omega_world_radps"]),
+            r["omegadot_feedforward_world_radps2"],
+        )
+        a = self._a
+        feet = x["p_foot_world_m"]
+        _fill_dynamics_matrix(a, x["p_com_world_m"], [feet[0:3], feet[3:6]])
+        b_d = np.array(_dynamics_target(
+            self.config.mass_kg, self._inertia, self._gravity, rotation, a_desired,
+            omegadot_desired,
+        ))
+        hessian, linear = _qp_matrices(
+            a, b_d, self._u_prev, self.config.weight_s, self._regulariser, self._beta_w_p
+        )
+        status, message = WBCStatus.SOLVED, ""
+        try:
+            u = self._accept(self._backend.solve(hessian, linear, mode.backend_bounds), mode)
+        except SolverFailure as failure:
+            status, message = WBCStatus.FALLBACK, str(failure)
+            u = static_support_wrench(
+                mode.contact, state.p_com_world_m, state.p_foot_world_m, self._weight_n,
+                self.config.fz_min_n, self.config.fz_max_n,
+            )
+        u.setflags(write=False)
+        self._u_prev = u
+        return WBCResult(
+            u, status, time.perf_counter() - start, b_d, a @ u - b_d,
+            np.array(a_desired), np.array(omegadot_desired), message,
+        )
+
+    def _accept(self, x: Any, mode: _ContactMode) -> NDArray[np.float64]:
+        """Check a backend's answer against the seed's constraints, or raise SolverFailure.
+
+        The rows of ``blkdiag(M_c, M_c)`` are evaluated on Python floats (four friction faces,
+        then the ``f_z`` and ``tau_z`` bounds of each foot). Each comparison is written so that
+        NaN fails it, and every entry of ``u`` is bounded by some row, so this also rejects NaN
+        and inf. A swing foot's entries are then set to exact zeros: its bounds are zero, so the
+        solver's round-off (~1e-15) is the only thing between it and zero.
+        """
+        u = np.array(x, dtype=float)
+        if u.shape != (8,):
+            raise SolverFailure(f"backend returned shape {u.shape}, expected (8,)")
+        values = u.tolist()
+        tol, mu = self._tolerance, self._mu
+        for start, fz_low, fz_high, tau_low, tau_high in mode.feet:
+            fx, fy, fz, tau = values[start:start + 4]
+            if not (mu * fz - abs(fx) >= -tol and mu * fz - abs(fy) >= -tol
+                    and fz_low - tol <= fz <= fz_high + tol
+                    and tau_low - tol <= tau <= tau_high + tol):
+                raise SolverFailure(
+                    f"backend returned an infeasible or non-finite wrench {values[start:start + 4]}"
+                    f" for foot {start // 4} (0 = right)"
+                )
+            if fz_high == 0.0:
+                u[start:start + 4] = 0.0
+        return u

@@ -1,0 +1,186 @@
+"""The rotation group SO(3): hat, vee, exponential and logarithm maps, quaternions.
+
+Conventions
+-----------
+- A rotation vector ``w = theta * axis`` has ``theta`` in radians, ``theta in [0, pi]``.
+- ``hat(w) @ v == cross(w, v)`` and ``vee(hat(w)) == w``.
+- Quaternions are scalar first, ``(w, x, y, z)``, as in MuJoCo.
+
+The public functions check their inputs; the underscore kernels behind them assume a finite
+input of the right shape and are what the controller calls on its hot path after it has checked
+the state once.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from wbc._checks import as_array, as_rotation
+from wbc.exceptions import InvalidInput
+
+#: Below this angle (rad) the series expansions replace ``sin(theta) / theta`` and friends, whose
+#: direct evaluation loses digits to cancellation.
+_SMALL_ANGLE_RAD = 1e-6
+#: Above ``pi`` minus this angle (rad) the axis is read from the symmetric part of ``R``: the
+#: skew part ``R - R^T`` that the seed's formula uses vanishes at ``pi`` and carries no direction.
+_NEAR_PI_RAD = 1e-2
+
+
+def hat(w: ArrayLike) -> NDArray[np.float64]:
+    """Return the skew-symmetric (cross-product) matrix ``[w]x`` of a 3-vector.
+
+    ``hat(w) @ v`` equals ``np.cross(w, v)``; the seed writes this matrix as ``(w) x``.
+    """
+    x, y, z = as_array("w", w, (3,)).tolist()
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def vee(matrix: ArrayLike) -> NDArray[np.float64]:
+    """Return the 3-vector of a skew-symmetric matrix, the inverse of :func:`hat`.
+
+    The skew-symmetric part ``(S - S^T) / 2`` is used, so a matrix that is skew only to float
+    precision maps to the nearest vector rather than to whichever triangle was read.
+    """
+    s = as_array("matrix", matrix, (3, 3))
+    return 0.5 * np.array([s[2, 1] - s[1, 2], s[0, 2] - s[2, 0], s[1, 0] - s[0, 1]])
+
+
+def exp(w: ArrayLike) -> NDArray[np.float64]:
+    """Rotation matrix ``exp([w]x)`` of a rotation vector ``w`` (rad), by Rodrigues' formula."""
+    return _exp(as_array("w", w, (3,)))
+
+
+def log(rotation: ArrayLike) -> NDArray[np.float64]:
+    """Rotation vector ``(ln R)^vee = theta * axis`` of a rotation matrix, ``theta in [0, pi]``.
+
+    Implements the seed's log map, extended so that it is finite and correct for every rotation:
+
+    - ``theta = atan2(|l|, r11 + r22 + r33 - 1)`` with ``l = [r32 - r23, r13 - r31, r21 - r12]``,
+      which is ``2 sin(theta) * axis``, and the result ``theta * l / |l|``; near ``theta = 0`` the
+      ratio ``theta / |l|`` is replaced by its series, so the identity gives exactly zero;
+    - near ``theta = pi`` (every axis, not only the coordinate axes that the seed's diagonal case
+      covers) ``l`` vanishes, so the axis comes from the symmetric part
+      ``(R + R^T) / 2 - cos(theta) I = (1 - cos(theta)) axis axis^T`` and its sign from ``l``.
+
+    At exactly ``pi`` both ``+pi axis`` and ``-pi axis`` are correct; the one returned has a
+    non-negative component along the dominant axis, which reproduces the seed's diagonal case
+    ``pi/2 [r11 + 1, r22 + 1, r33 + 1]``.
+
+    Raises
+    ------
+    InvalidInput
+        If ``rotation`` is not a 3x3 rotation matrix (to ``1e-5``).
+    """
+    return _log(as_rotation("rotation", rotation))
+
+
+def quat_to_matrix(quaternion: ArrayLike) -> NDArray[np.float64]:
+    """Rotation matrix of a unit quaternion ``(w, x, y, z)``.
+
+    The quaternion is normalised first; one whose norm is off 1 by more than ``1e-6`` (or zero)
+    raises, since it is not an orientation but a bug upstream.
+    """
+    q = as_array("quaternion", quaternion, (4,))
+    norm = math.sqrt(float(q @ q))
+    if abs(norm - 1.0) > 1e-6:
+        raise InvalidInput(f"quaternion: expected unit norm, got norm {norm:.9g}")
+    return _quat_to_matrix(q / norm)
+
+
+def matrix_to_quat(rotation: ArrayLike) -> NDArray[np.float64]:
+    """Unit quaternion ``(w, x, y, z)`` with ``w >= 0`` of a rotation matrix.
+
+    Uses the largest of the four squared components as pivot (Shepperd's method), so it is
+    accurate for every rotation including half turns.
+    """
+    r = as_rotation("rotation", rotation)
+    trace = r[0, 0] + r[1, 1] + r[2, 2]
+    candidates = (trace, r[0, 0], r[1, 1], r[2, 2])
+    pivot = int(np.argmax(candidates))
+    if pivot == 0:
+        s = 2.0 * math.sqrt(max(1.0 + trace, 0.0))
+        q = [0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s]
+    elif pivot == 1:
+        s = 2.0 * math.sqrt(max(1.0 + r[0, 0] - r[1, 1] - r[2, 2], 0.0))
+        q = [(r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s]
+    elif pivot == 2:
+        s = 2.0 * math.sqrt(max(1.0 - r[0, 0] + r[1, 1] - r[2, 2], 0.0))
+        q = [(r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s]
+    else:
+        s = 2.0 * math.sqrt(max(1.0 - r[0, 0] - r[1, 1] + r[2, 2], 0.0))
+        q = [(r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s]
+    quaternion = np.array(q)
+    quaternion /= np.linalg.norm(quaternion)
+    return quaternion if quaternion[0] >= 0.0 else -quaternion
+
+
+def rotation_error(rotation_desired: ArrayLike, rotation_current: ArrayLike) -> NDArray[np.float64]:
+    """World-frame orientation error ``(ln(R_d R_cur^T))^vee`` (rad) of the seed's PD law."""
+    r_d = as_rotation("rotation_desired", rotation_desired)
+    r_cur = as_rotation("rotation_current", rotation_current)
+    return _log(r_d @ r_cur.T)
+
+
+def _exp(w: NDArray[np.float64]) -> NDArray[np.float64]:
+    x, y, z = w.tolist()
+    theta_sq = x * x + y * y + z * z
+    if theta_sq < _SMALL_ANGLE_RAD**2:
+        a = 1.0 - theta_sq / 6.0
+        b = 0.5 - theta_sq / 24.0
+    else:
+        theta = math.sqrt(theta_sq)
+        a = math.sin(theta) / theta
+        b = (1.0 - math.cos(theta)) / theta_sq
+    # R = I + a [w]x + b [w]x^2, with [w]x^2 = w w^T - |w|^2 I written out.
+    return np.array([
+        [1.0 + b * (x * x - theta_sq), b * x * y - a * z, b * x * z + a * y],
+        [b * x * y + a * z, 1.0 + b * (y * y - theta_sq), b * y * z - a * x],
+        [b * x * z - a * y, b * y * z + a * x, 1.0 + b * (z * z - theta_sq)],
+    ])
+
+
+def _log(rotation: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.array(_log9(rotation.ravel().tolist()))
+
+
+def _log9(r: list[float]) -> list[float]:
+    """:func:`log` on the nine entries of ``R`` (row-major), as Python floats: the hot-path form."""
+    r11, r12, r13, r21, r22, r23, r31, r32, r33 = r
+    lx, ly, lz = r32 - r23, r13 - r31, r21 - r12
+    norm_l = math.sqrt(lx * lx + ly * ly + lz * lz)
+    two_cos = r11 + r22 + r33 - 1.0
+    theta = math.atan2(norm_l, two_cos)
+    if theta < _SMALL_ANGLE_RAD:
+        # theta / |l| = theta / (2 sin theta) = (1 + theta^2 / 6) / 2 + O(theta^4)
+        factor = 0.5 + theta * theta / 12.0
+        return [factor * lx, factor * ly, factor * lz]
+    if theta < math.pi - _NEAR_PI_RAD:
+        factor = theta / norm_l
+        return [factor * lx, factor * ly, factor * lz]
+    cos_theta = max(-1.0, min(1.0, 0.5 * two_cos))
+    diagonal = (r11, r22, r33)
+    k = max(range(3), key=diagonal.__getitem__)
+    # Column k of (R + R^T)/2 - cos(theta) I, which is (1 - cos theta) a_k * axis.
+    column = [0.5 * (r11 + r11), 0.5 * (r21 + r12), 0.5 * (r31 + r13)]
+    if k == 1:
+        column = [0.5 * (r12 + r21), 0.5 * (r22 + r22), 0.5 * (r32 + r23)]
+    elif k == 2:
+        column = [0.5 * (r13 + r31), 0.5 * (r23 + r32), 0.5 * (r33 + r33)]
+    column[k] -= cos_theta
+    norm = math.sqrt(column[0] ** 2 + column[1] ** 2 + column[2] ** 2)
+    axis = [c / norm for c in column]
+    if axis[0] * lx + axis[1] * ly + axis[2] * lz < 0.0:
+        axis = [-c for c in axis]
+    return [theta * axis[0], theta * axis[1], theta * axis[2]]
+
+
+def _quat_to_matrix(q: NDArray[np.float64]) -> NDArray[np.float64]:
+    w, x, y, z = q.tolist()
+    return np.array([
+        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
+        [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
+        [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
+    ])

@@ -1,0 +1,68 @@
+"""Any other backend, through ``qpsolvers.solve_qp``.
+
+This is how every solver that qpsolvers knows (Clarabel, HiGHS, PIQP, CVXOPT, ...) works through
+``WBCConfig.solver``. The two-sided rows ``lower <= C x <= upper`` are rewritten as qpsolvers'
+``G x <= h`` and ``A x = b``; the previous solution is passed as ``initvals``. The conversion and
+qpsolvers' own checks cost tens of microseconds, so the fast solvers have direct backends beside
+this one; the name ``"qpsolvers:NAME"`` forces this path for any of them, for comparison.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import qpsolvers
+from numpy.typing import NDArray
+
+from wbc.exceptions import SolverFailure
+from wbc.solvers.backend import QPBackend
+
+PREFIX = "qpsolvers:"
+
+
+class QpsolversBackend(QPBackend):
+    """The controller's QP solved by ``qpsolvers.solve_qp(..., solver=solver)``."""
+
+    def __init__(
+        self, constraint_matrix: NDArray[np.float64], options: Mapping[str, Any], solver: str
+    ) -> None:
+        super().__init__(constraint_matrix, options)
+        self.solver = solver
+        self.name = PREFIX + solver
+        self._previous: NDArray[np.float64] | None = None
+
+    def reset(self) -> None:
+        self._previous = None
+
+    def prepare_bounds(
+        self, lower: NDArray[np.float64], upper: NDArray[np.float64]
+    ) -> Any:
+        c = self.constraint_matrix
+        equal = lower == upper
+        has_lower = np.isfinite(lower) & ~equal
+        has_upper = np.isfinite(upper) & ~equal
+        g = np.vstack([-c[has_lower], c[has_upper]])
+        h = np.concatenate([-lower[has_lower], upper[has_upper]])
+        if not equal.any():
+            return g, h, None, None
+        return g, h, c[equal], lower[equal]
+
+    def solve(
+        self, hessian: NDArray[np.float64], linear: NDArray[np.float64], bounds: Any
+    ) -> NDArray[np.float64]:
+        g, h, a_eq, b_eq = bounds
+        try:
+            x = qpsolvers.solve_qp(
+                hessian, linear, g, h, a_eq, b_eq,
+                solver=self.solver, initvals=self._previous, **self.options,
+            )
+        except Exception as error:
+            self._previous = None
+            raise SolverFailure(f"{self.name}: {type(error).__name__}: {error}") from error
+        if x is None:
+            self._previous = None
+            raise SolverFailure(f"{self.name}: no solution returned")
+        self._previous = np.asarray(x, dtype=float)
+        return self._previous
