@@ -89,7 +89,8 @@ class SingleRigidBodyWBC:
         self._constraint_matrix = constraint_matrix(c.mu)
         self._backend = make_backend(c.solver, self._constraint_matrix, c.solver_options)
         self._modes = {contact: _ContactMode(contact, c, self._backend) for contact in _CONTACTS}
-        self._a = empty_dynamics_matrix()
+        # [A | b_d]: A in columns 0-7, b_d in column 8 (see wbc.qp._qp_matrices).
+        self._augmented = empty_dynamics_matrix(columns=9)
         self._beta_w_p = c.beta * c.weight_p
         self._regulariser = c.alpha * c.weight_c + self._beta_w_p
         self._gains = tuple(g.ravel().tolist() for g in (c.k_xp, c.k_xd, c.k_wp, c.k_wd))
@@ -160,15 +161,15 @@ class SingleRigidBodyWBC:
             sub(r["omega_world_radps"], x["omega_world_radps"]),
             r["omegadot_feedforward_world_radps2"],
         )
-        a = self._a
+        augmented = self._augmented
         feet = x["p_foot_world_m"]
-        _fill_dynamics_matrix(a, x["p_com_world_m"], [feet[0:3], feet[3:6]])
-        b_d = np.array(_dynamics_target(
+        _fill_dynamics_matrix(augmented, x["p_com_world_m"], [feet[0:3], feet[3:6]])
+        augmented[:, 8] = _dynamics_target(
             self.config.mass_kg, self._inertia, self._gravity, rotation, a_desired,
             omegadot_desired,
-        ))
+        )
         hessian, linear = _qp_matrices(
-            a, b_d, self._u_prev, self.config.weight_s, self._regulariser, self._beta_w_p
+            augmented, self._u_prev, self.config.weight_s, self._regulariser, self._beta_w_p
         )
         status, message = WBCStatus.SOLVED, ""
         try:
@@ -181,8 +182,9 @@ class SingleRigidBodyWBC:
             )
         u.setflags(write=False)
         self._u_prev = u
+        b_d = augmented[:, 8].copy()
         return WBCResult(
-            u, status, time.perf_counter() - start, b_d, a @ u - b_d,
+            u, status, time.perf_counter() - start, b_d, augmented[:, :8] @ u - b_d,
             np.array(a_desired), np.array(omegadot_desired), message,
         )
 

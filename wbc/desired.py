@@ -76,6 +76,13 @@ def orientation_error9(r_desired: Mat3, r_current: Mat3) -> Vec3:
 
 def _pd_law(k_p: Mat3, k_d: Mat3, error: Vec3, error_rate: Vec3, feedforward: Vec3) -> Vec3:
     """``K_p e + K_d e_dot + ff`` on Python floats; shared by both PD laws and the controller."""
+    if k_p[1] == k_p[2] == k_p[3] == k_p[5] == k_p[6] == k_p[7] == 0.0 and (
+        k_d[1] == k_d[2] == k_d[3] == k_d[5] == k_d[6] == k_d[7] == 0.0
+    ):
+        # Diagonal gains, the usual case: a third of the arithmetic.
+        return [k_p[0] * error[0] + k_d[0] * error_rate[0] + feedforward[0],
+                k_p[4] * error[1] + k_d[4] * error_rate[1] + feedforward[1],
+                k_p[8] * error[2] + k_d[8] * error_rate[2] + feedforward[2]]
     p = mat_vec(k_p, error)
     d = mat_vec(k_d, error_rate)
     return [p[0] + d[0] + feedforward[0], p[1] + d[1] + feedforward[1],

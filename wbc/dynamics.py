@@ -65,9 +65,12 @@ def dynamics_target(
     ))
 
 
-def empty_dynamics_matrix() -> NDArray[np.float64]:
-    """``A`` with its constant entries (the identity blocks and ``e_z`` columns) filled in."""
-    a = np.zeros((6, INPUT_SIZE))
+def empty_dynamics_matrix(columns: int = INPUT_SIZE) -> NDArray[np.float64]:
+    """``A`` with its constant entries (the identity blocks and ``e_z`` columns) filled in.
+
+    ``columns > 8`` leaves zero columns on the right (the controller keeps ``b_d`` in column 8).
+    """
+    a = np.zeros((6, columns))
     for foot in (RIGHT, LEFT):
         col = WRENCH_SIZE * foot
         a[0:3, col : col + 3] = np.eye(3)

@@ -36,9 +36,8 @@ def qp_matrices(
     beta = as_scalar("beta", beta, minimum=0.0)
     beta_w_p = beta * as_gain("weight_p", weight_p, 8)
     regulariser = alpha * as_gain("weight_c", weight_c, 8) + beta_w_p
-    return _qp_matrices(
-        a, as_array("b_d", b_d, (6,)), as_array("u_prev", u_prev, (8,)), s, regulariser, beta_w_p
-    )
+    augmented = np.column_stack([a, as_array("b_d", b_d, (6,))])
+    return _qp_matrices(augmented, as_array("u_prev", u_prev, (8,)), s, regulariser, beta_w_p)
 
 
 def seed_cost(
@@ -63,10 +62,20 @@ def seed_cost(
     )
 
 
-def _qp_matrices(a, b_d, u_prev, s, regulariser, beta_w_p):
-    s_a = s @ a
-    hessian = a.T @ s_a
-    hessian += regulariser
-    linear = -(b_d @ s_a)
+def _qp_matrices(
+    augmented: NDArray[np.float64],
+    u_prev: NDArray[np.float64],
+    s: NDArray[np.float64],
+    regulariser: NDArray[np.float64],
+    beta_w_p: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``P, q`` from ``[A | b_d]`` (6x9): one product ``A^T S [A | b_d]`` gives both ``A^T S A``
+    and ``A^T S b_d``, one numpy call fewer on the hot path.
+
+    ``regulariser`` is ``alpha W_c + beta W_p`` and ``beta_w_p`` is ``beta W_p``.
+    """
+    products = augmented[:, :8].T @ (s @ augmented)
+    hessian = products[:, :8] + regulariser
+    linear = -products[:, 8]
     linear -= beta_w_p @ u_prev
     return hessian, linear

@@ -5,9 +5,9 @@ The problem is always the controller's: ``min 1/2 x^T P x + q^T x`` subject to
 (``blkdiag(M_c, M_c)``) fixed when the backend is built. ``P``, ``q`` and the bounds change on
 every call. Bounds use ``+-inf`` for "unbounded"; equal bounds mean an equality. The controller has
 only four sets of bounds (one per contact state), so it hands each to
-:meth:`QPBackend.prepare_bounds` once and passes the prepared object on every call: conversions to a backend's own format stay off
-the hot path. A backend sets itself up once, warm-starts from its previous call, and raises
-:class:`wbc.exceptions.SolverFailure` for every kind of failure.
+:meth:`QPBackend.prepare_bounds` once and passes the prepared object on every call: conversions
+to a backend's own format stay off the hot path. A backend sets itself up once, warm-starts
+from its previous call, and raises :class:`wbc.exceptions.SolverFailure` for every failure.
 """
 
 from __future__ import annotations
@@ -56,3 +56,33 @@ class QPBackend(abc.ABC):
 
     def reset(self) -> None:  # noqa: B027 - a no-op is the right default for stateless backends
         """Forget any warm-start information."""
+
+
+def one_sided_rows(
+    constraint_matrix: NDArray[np.float64], lower: NDArray[np.float64], upper: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Rewrite ``lower <= C x <= upper`` as equalities ``E x = e`` and inequalities ``G x <= h``.
+
+    For solvers that take one-sided constraints (quadprog, and qpsolvers' ``G x <= h, A x = b``).
+    ``C`` is the controller's ``blkdiag(M_c, M_c)``: six rows and four columns per foot. A foot
+    whose ``f_z`` bounds are both zero (a leg in the air) is pinned by four equalities on its
+    wrench instead of its six rows. That is the same set, without the linearly dependent active
+    rows (``f_z = 0`` together with ``mu f_z +- f_x >= 0``) on which Goldfarb-Idnani solvers report
+    "constraints are inconsistent".
+    """
+    n = constraint_matrix.shape[1]
+    keep = np.ones(len(lower), dtype=bool)
+    pinned: list[int] = []
+    for foot in range(len(lower) // 6):
+        fz_row = 6 * foot + 4
+        if lower[fz_row] == 0.0 and upper[fz_row] == 0.0:
+            keep[6 * foot : 6 * foot + 6] = False
+            pinned += range(4 * foot, 4 * foot + 4)
+    equal = keep & (lower == upper)
+    has_lower = keep & np.isfinite(lower) & ~equal
+    has_upper = keep & np.isfinite(upper) & ~equal
+    e_rows = np.vstack([np.eye(n)[pinned], constraint_matrix[equal]])
+    e_values = np.concatenate([np.zeros(len(pinned)), lower[equal]])
+    g_rows = np.vstack([-constraint_matrix[has_lower], constraint_matrix[has_upper]])
+    h_values = np.concatenate([-lower[has_lower], upper[has_upper]])
+    return e_rows, e_values, g_rows, h_values

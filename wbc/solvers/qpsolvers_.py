@@ -2,7 +2,8 @@
 
 This is how every solver that qpsolvers knows (Clarabel, HiGHS, PIQP, CVXOPT, ...) works through
 ``WBCConfig.solver``. The two-sided rows ``lower <= C x <= upper`` are rewritten as qpsolvers'
-``G x <= h`` and ``A x = b``; the previous solution is passed as ``initvals``. The conversion and
+``G x <= h`` and ``A x = b`` by :func:`wbc.solvers.backend.one_sided_rows`; the previous solution
+is passed as ``initvals``. The conversion and
 qpsolvers' own checks cost tens of microseconds, so the fast solvers have direct backends beside
 this one; the name ``"qpsolvers:NAME"`` forces this path for any of them, for comparison.
 """
@@ -17,7 +18,7 @@ import qpsolvers
 from numpy.typing import NDArray
 
 from wbc.exceptions import SolverFailure
-from wbc.solvers.backend import QPBackend
+from wbc.solvers.backend import QPBackend, one_sided_rows
 
 PREFIX = "qpsolvers:"
 
@@ -39,15 +40,10 @@ class QpsolversBackend(QPBackend):
     def prepare_bounds(
         self, lower: NDArray[np.float64], upper: NDArray[np.float64]
     ) -> Any:
-        c = self.constraint_matrix
-        equal = lower == upper
-        has_lower = np.isfinite(lower) & ~equal
-        has_upper = np.isfinite(upper) & ~equal
-        g = np.vstack([-c[has_lower], c[has_upper]])
-        h = np.concatenate([-lower[has_lower], upper[has_upper]])
-        if not equal.any():
-            return g, h, None, None
-        return g, h, c[equal], lower[equal]
+        e_rows, e_values, g_rows, h_values = one_sided_rows(self.constraint_matrix, lower, upper)
+        if len(e_values) == 0:
+            return g_rows, h_values, None, None
+        return g_rows, h_values, e_rows, e_values
 
     def solve(
         self, hessian: NDArray[np.float64], linear: NDArray[np.float64], bounds: Any

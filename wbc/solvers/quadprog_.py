@@ -1,8 +1,7 @@
 """quadprog: Goldfarb-Idnani dual active-set method (a C port of the Fortran original).
 
-quadprog takes ``C^T x >= b`` with equalities first, so the finite bounds of each contact state
-are stacked once: equal bounds become equalities, and every other finite bound one inequality
-row. It has no
+quadprog takes ``C^T x >= b`` with equalities first, so the bounds of each contact state are
+rewritten once by :func:`wbc.solvers.backend.one_sided_rows`. It has no
 warm start; it is exact to round-off like DAQP and about twice as slow here.
 """
 
@@ -15,7 +14,7 @@ import quadprog
 from numpy.typing import NDArray
 
 from wbc.exceptions import SolverFailure
-from wbc.solvers.backend import QPBackend
+from wbc.solvers.backend import QPBackend, one_sided_rows
 
 
 class QuadprogBackend(QPBackend):
@@ -26,13 +25,10 @@ class QuadprogBackend(QPBackend):
     def prepare_bounds(
         self, lower: NDArray[np.float64], upper: NDArray[np.float64]
     ) -> Any:
-        c = self.constraint_matrix
-        equal = lower == upper
-        has_lower = np.isfinite(lower) & ~equal
-        has_upper = np.isfinite(upper) & ~equal
-        rows = np.concatenate([c[equal], c[has_lower], -c[has_upper]])
-        values = np.concatenate([lower[equal], lower[has_lower], -upper[has_upper]])
-        return rows.T.copy(), values, int(equal.sum())
+        e_rows, e_values, g_rows, h_values = one_sided_rows(self.constraint_matrix, lower, upper)
+        # quadprog: C^T x >= b, the first meq rows equalities.
+        rows = np.vstack([e_rows, -g_rows])
+        return rows.T.copy(), np.concatenate([e_values, -h_values]), len(e_values)
 
     def solve(
         self, hessian: NDArray[np.float64], linear: NDArray[np.float64], bounds: Any
