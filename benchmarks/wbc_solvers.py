@@ -52,7 +52,7 @@ def make_trajectory(ticks: int, seed: int = 0) -> list[tuple[dict, dict, tuple[b
     return out
 
 
-def median_time(function, repeats: int) -> float:  # noqa: ANN001
+def median_time(function, repeats: int) -> float:
     samples = []
     for _ in range(repeats):
         start = time.perf_counter()
@@ -147,7 +147,8 @@ def run(solvers: list[str], ticks: int) -> None:
             lower, upper = wbc.constraint_bounds(contact, config.fz_min_n, config.fz_max_n,
                                                  config.tau_z_min_nm, config.tau_z_max_nm)
             cu = c @ result.u
-            worst_violation = max(worst_violation, float(np.max(np.maximum(lower - cu, cu - upper))))
+            violation = float(np.max(np.maximum(lower - cu, cu - upper)))
+            worst_violation = max(worst_violation, violation)
         solve = statistics.median(times)
         tick = statistics.median(tick_times)
         print(f"{name:18s} {solve * 1e6:9.1f} {solve / floor:6.2f} {tick * 1e6:8.1f}"

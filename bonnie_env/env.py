@@ -1,0 +1,439 @@
+"""``BonnieEnv``: Bonnie in MuJoCo with the single-rigid-body WBC as the action layer.
+
+Registered as ``BonnieWalk-v0`` (velocity tracking with randomization) and ``BonnieStand-v0``
+(zero command, no randomization); see ``bonnie_env/__init__.py``.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from bonnie_env import rewards
+from bonnie_env.low_level import Command, LowLevelController, LowLevelGains
+from bonnie_env.robot import JOINT_NAMES, BonnieModel
+
+#: Action layout: index -> (name, low, high) of the physical value that [-1, 1] maps onto.
+ACTION_TABLE: tuple[tuple[str, float, float], ...] = (
+    ("a_com_x_mps2", -3.0, 3.0),
+    ("a_com_y_mps2", -3.0, 3.0),
+    ("a_com_z_mps2", -3.0, 3.0),
+    ("roll_rad", -0.2, 0.2),
+    ("pitch_rad", -0.2, 0.2),
+    ("yaw_offset_rad", -0.3, 0.3),
+    ("period_s", 0.35, 0.8),
+    ("duty", 0.5, 1.0),
+    ("foothold_x_m", -0.1, 0.1),
+    ("foothold_y_m", -0.05, 0.05),
+    ("swing_height_m", 0.02, 0.1),
+)
+ACTION_SIZE = len(ACTION_TABLE)
+_ACTION_LOW = np.array([row[1] for row in ACTION_TABLE])
+_ACTION_HIGH = np.array([row[2] for row in ACTION_TABLE])
+
+
+def action_to_physical(action: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Map a normalised action in [-1, 1] linearly onto :data:`ACTION_TABLE`'s ranges."""
+    return _ACTION_LOW + 0.5 * (np.asarray(action) + 1.0) * (_ACTION_HIGH - _ACTION_LOW)
+
+
+def physical_to_action(values: NDArray[np.float64]) -> NDArray[np.float32]:
+    """Inverse of :func:`action_to_physical` (clipped to [-1, 1])."""
+    action = 2.0 * (np.asarray(values, dtype=float) - _ACTION_LOW) / (_ACTION_HIGH - _ACTION_LOW)
+    return np.clip(action - 1.0, -1.0, 1.0).astype(np.float32)
+
+
+class BonnieEnv(gym.Env):
+    """Bonnie biped in MuJoCo; a policy drives the single-rigid-body WBC.
+
+    **Action** (float32 Box, shape (11,), each in [-1, 1], mapped linearly; out-of-range values
+    are clipped, NaN raises ``ValueError`` before the simulation is touched):
+
+    ===  ==================  ===============  ===============================================
+    idx  name                range            meaning
+    ===  ==================  ===============  ===============================================
+    0-2  a_com_{x,y,z}       +-3 m/s^2        CoM acceleration added to the WBC's PD law,
+                                              heading frame
+    3    roll                +-0.2 rad        desired trunk roll
+    4    pitch               +-0.2 rad        desired trunk pitch
+    5    yaw_offset          +-0.3 rad        desired yaw relative to the commanded heading
+    6    period              0.35 - 0.8 s     gait cycle (one step of each leg)
+    7    duty                0.5 - 1          stance fraction of each foot; 1 = stand still
+    8    foothold_x          +-0.1 m          added to the Raibert foothold, heading frame
+    9    foothold_y          +-0.05 m         outward offset of the foothold
+    10   swing_height        0.02 - 0.1 m     apex of the swing foot
+    ===  ==================  ===============  ===============================================
+
+    The contact schedule follows from period and duty: each foot swings for ``(1 - duty)
+    period``, the left half a cycle after the right.
+
+    **Rates**: the policy acts at ``policy_hz`` (50), the WBC QP runs at ``control_hz`` (500),
+    MuJoCo steps at ``sim_hz`` (1000). ``control_hz`` must divide ``sim_hz`` and ``policy_hz``
+    ``control_hz``.
+
+    **Observation** (float32, see :attr:`observation_structure` for slices): gravity direction and
+    angular velocity in the base frame, CoM velocity in the base frame, CoM height, joint
+    positions (relative to the standing pose) and velocities, feet relative to the CoM in the
+    heading frame, measured foot contact, gait phase (sin, cos), velocity command, last action.
+
+    **Reward**: the sum of weighted terms (:data:`bonnie_env.rewards.DEFAULT_WEIGHTS`, override
+    with ``reward_weights``); each weighted term is in ``info["reward_<name>"]``.
+
+    **Termination**: a fall (CoM below 0.3 m, tilt beyond 60 degrees, or anything but a foot on
+    the floor; ``info["fall"]``) or an unstable simulation (NaN state or a MuJoCo warning;
+    ``info["unstable"]``; the env must then be reset). Time limit: ``max_episode_steps``.
+
+    **Arguments** (all keyword, all pass through ``gymnasium.make``): see ``__init__``.
+
+    **Version history**: v0, first release.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+
+    def __init__(
+        self,
+        *,
+        policy_hz: float = 50.0,
+        control_hz: float = 500.0,
+        sim_hz: float = 1000.0,
+        command_ranges: dict[str, tuple[float, float]] | None = None,
+        command_resample_s: float = 10.0,
+        stand_only: bool = False,
+        reward_weights: dict[str, float] | None = None,
+        push_interval_s: tuple[float, float] | None = None,
+        push_impulse_ns: float = 0.0,
+        push_duration_s: float = 0.05,
+        friction_range: tuple[float, float] = (1.0, 1.0),
+        mass_scale_range: tuple[float, float] = (1.0, 1.0),
+        motor_strength_range: tuple[float, float] = (1.0, 1.0),
+        observation_noise: float = 0.0,
+        action_latency_steps: int = 0,
+        gains: LowLevelGains | None = None,
+        render_mode: str | None = None,
+        width: int = 320,
+        height: int = 240,
+    ) -> None:
+        """
+        Parameters
+        ----------
+        policy_hz, control_hz, sim_hz
+            Policy, WBC and physics rates (Hz).
+        command_ranges
+            Uniform ranges of ``vx`` (m/s), ``vy`` (m/s), ``wz`` (rad/s); default
+            forward -0.3..0.8, lateral +-0.3, yaw +-0.8 (zero when ``stand_only``).
+        command_resample_s
+            A new command is drawn this often within an episode (s).
+        stand_only
+            Zero command throughout (the standing task).
+        reward_weights
+            Overrides of :data:`bonnie_env.rewards.DEFAULT_WEIGHTS`.
+        push_interval_s, push_impulse_ns, push_duration_s
+            Random horizontal pushes on the trunk: one every ``uniform(*push_interval_s)``
+            seconds, of impulse ``uniform(0, push_impulse_ns)`` (N s) in a random direction,
+            spread over ``push_duration_s``. ``None`` disables them.
+        friction_range, mass_scale_range, motor_strength_range
+            Per-episode uniform factors on foot friction, trunk mass, and each motor's torque.
+        observation_noise
+            Scale of Gaussian observation noise (a per-group base, times this factor).
+        action_latency_steps
+            The action applied is the one given this many policy steps before.
+        gains
+            Gains of the action layer outside the QP.
+        render_mode, width, height
+            ``"human"`` (passive viewer) or ``"rgb_array"`` (offscreen frames of this size).
+        """
+        if sim_hz % control_hz or control_hz % policy_hz:
+            raise ValueError(
+                f"rates must divide: sim_hz {sim_hz}, control_hz {control_hz}, policy_hz {policy_hz}"
+            )
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode: {render_mode!r} not in {self.metadata['render_modes']}")
+        self.robot = BonnieModel()
+        self.model, self.data = self.robot.model, self.robot.data
+        self.model.opt.timestep = 1.0 / sim_hz
+        self.n_control = int(round(control_hz / policy_hz))
+        self.n_substeps = int(round(sim_hz / control_hz))
+        self.control_dt = 1.0 / control_hz
+        self.policy_dt = 1.0 / policy_hz
+        self.stand_only = stand_only
+        default_ranges = {"vx": (-0.3, 0.8), "vy": (-0.3, 0.3), "wz": (-0.8, 0.8)}
+        self.command_ranges = {**default_ranges, **(command_ranges or {})}
+        self.command_resample_s = command_resample_s
+        self.reward_weights = {**rewards.DEFAULT_WEIGHTS, **(reward_weights or {})}
+        unknown = set(self.reward_weights) - set(rewards.DEFAULT_WEIGHTS)
+        if unknown:
+            raise ValueError(f"reward_weights: unknown terms {sorted(unknown)}")
+        self.push_interval_s = push_interval_s
+        self.push_impulse_ns = push_impulse_ns
+        self.push_duration_s = push_duration_s
+        self.friction_range = friction_range
+        self.mass_scale_range = mass_scale_range
+        self.motor_strength_range = motor_strength_range
+        self.observation_noise = observation_noise
+        self.action_latency_steps = int(action_latency_steps)
+        self.render_mode = render_mode
+        self.width, self.height = width, height
+
+        self.controller = LowLevelController(self.robot, gains=gains)
+        mujoco.mj_resetDataKeyframe(self.model, self.data, self.robot.stand_key)
+        mujoco.mj_forward(self.model, self.data)
+        self._stand_qpos = self.data.qpos.copy()
+        self._stand_joints = self.robot.joint_positions().copy()
+        self._nominal_friction = self.model.geom_friction.copy()
+        self._nominal_mass = self.model.body_mass.copy()
+        self._nominal_inertia = self.model.body_inertia.copy()
+        self._motor_strength = np.ones(len(JOINT_NAMES))
+
+        self.observation_structure = {
+            "gravity_body": 3, "angular_velocity_body": 3, "com_velocity_body": 3,
+            "com_height": 1, "joint_positions": len(JOINT_NAMES),
+            "joint_velocities": len(JOINT_NAMES), "feet_relative_com": 6, "foot_contact": 2,
+            "gait_phase": 2, "command": 3, "last_action": ACTION_SIZE,
+        }
+        size = sum(self.observation_structure.values())
+        self._noise_base = np.concatenate([
+            np.full(3, 0.02), np.full(3, 0.1), np.full(3, 0.05), [0.005],
+            np.full(10, 0.01), np.full(10, 0.3), np.full(6, 0.005), np.zeros(2), np.zeros(2),
+            np.zeros(3), np.zeros(ACTION_SIZE),
+        ])
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (ACTION_SIZE,), np.float32)
+
+        self._renderer: mujoco.Renderer | None = None
+        self._viewer: Any = None
+        self._needs_reset = True
+        self._last_action = np.zeros(ACTION_SIZE)
+        self._queue: collections.deque[NDArray[np.float64]] = collections.deque()
+        self._command = np.zeros(3)
+        self._time_s = 0.0
+
+    # -- episode -------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):  # noqa: ANN201
+        super().reset(seed=seed)
+        rng = self.np_random
+        m, d = self.model, self.data
+        m.geom_friction[:] = self._nominal_friction
+        m.geom_friction[self.robot.foot_geom, 0] *= rng.uniform(*self.friction_range)
+        scale = rng.uniform(*self.mass_scale_range)
+        m.body_mass[:] = self._nominal_mass
+        m.body_inertia[:] = self._nominal_inertia
+        m.body_mass[self.robot.base_body] *= scale
+        m.body_inertia[self.robot.base_body] *= scale
+        self._motor_strength = rng.uniform(*self.motor_strength_range, size=len(JOINT_NAMES))
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = self._stand_qpos
+        mujoco.mj_forward(m, d)
+        self.controller.reset(heading_rad=0.0)
+        self._time_s = 0.0
+        self._next_command_s = self.command_resample_s
+        self._command = self._sample_command()
+        self._next_push_s = self._sample_push_time()
+        self._push_end_s = -1.0
+        self._push_force = np.zeros(3)
+        self._last_action = self._neutral_action()
+        self._queue = collections.deque([self._last_action.copy()] * self.action_latency_steps)
+        self._needs_reset = False
+        self._fallbacks = 0
+        if options and "command" in options:
+            self._command = np.asarray(options["command"], dtype=float).reshape(3)
+        return self._observation(), self._info(0.0, {}, False, False)
+
+    def step(self, action: Any):  # noqa: ANN201
+        if self._needs_reset:
+            raise RuntimeError("BonnieEnv.step: call reset() first (after termination too)")
+        action = np.asarray(action, dtype=float)
+        if action.shape != (ACTION_SIZE,):
+            raise ValueError(f"action: expected shape ({ACTION_SIZE},), got {action.shape}")
+        if not np.isfinite(action).all():
+            raise ValueError(f"action: contains NaN or inf: {action.tolist()}")
+        action = np.clip(action, -1.0, 1.0)
+        self._queue.append(action)
+        applied = self._queue.popleft()
+        command = self._command_from_action(applied)
+
+        d, m = self.data, self.model
+        energy = 0.0
+        residual = 0.0
+        unstable = False
+        for _ in range(self.n_control):
+            try:
+                torque = self.controller.step(command, self.control_dt)
+            except (FloatingPointError, ValueError):
+                unstable = True
+                break
+            self._fallbacks += not self.controller.last_result.solved
+            residual += rewards.wbc_residual(self.controller.last_result.residual,
+                                             self.controller.config.mass_times_gravity_n)
+            d.ctrl[:] = torque * self._motor_strength
+            for _ in range(self.n_substeps):
+                self._apply_push()
+                mujoco.mj_step(m, d)
+            energy += rewards.energy(d.ctrl, self.robot.joint_velocities()) * self.control_dt
+            self._time_s += self.control_dt
+        if unstable or not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()) or (
+            d.warning.number.any()
+        ):
+            unstable = True
+        if self._time_s >= self._next_command_s:
+            self._command = self._sample_command()
+            self._next_command_s += self.command_resample_s
+
+        fall = (not unstable) and self._fallen()
+        terms = {} if unstable else self._reward_terms(action, energy / self.policy_dt,
+                                                       residual / self.n_control, fall)
+        reward = float(sum(terms.values()))
+        self._last_action = action
+        terminated = unstable or fall
+        if terminated:
+            self._needs_reset = True
+        observation = (np.zeros(self.observation_space.shape, np.float32) if unstable
+                       else self._observation())
+        if self.render_mode == "human":
+            self.render()
+        return observation, reward, terminated, False, self._info(reward, terms, fall, unstable)
+
+    # -- pieces --------------------------------------------------------------------------------
+    def _neutral_action(self) -> NDArray[np.float64]:
+        values = np.array([0, 0, 0, 0, 0, 0, 0.5, 1.0, 0, 0, 0.05])
+        return physical_to_action(values).astype(float)
+
+    def _command_from_action(self, action: NDArray[np.float64]) -> Command:
+        v = action_to_physical(action)
+        return Command(
+            a_com_feedforward_mps2=v[0:3], roll_rad=v[3], pitch_rad=v[4], yaw_offset_rad=v[5],
+            period_s=v[6], duty=min(1.0, v[7] + 1e-9) if v[7] > 0.98 else v[7],
+            foothold_offset_m=v[8:10], swing_height_m=v[10], velocity_command=self._command,
+        )
+
+    def _sample_command(self) -> NDArray[np.float64]:
+        if self.stand_only:
+            return np.zeros(3)
+        r = self.command_ranges
+        return np.array([self.np_random.uniform(*r["vx"]), self.np_random.uniform(*r["vy"]),
+                         self.np_random.uniform(*r["wz"])])
+
+    def _sample_push_time(self) -> float:
+        if self.push_interval_s is None or self.push_impulse_ns <= 0.0:
+            return math.inf
+        return self._time_s + self.np_random.uniform(*self.push_interval_s)
+
+    def _apply_push(self) -> None:
+        d = self.data
+        t = self._time_s
+        if t >= self._next_push_s:
+            angle = self.np_random.uniform(0.0, 2.0 * math.pi)
+            impulse = self.np_random.uniform(0.0, self.push_impulse_ns)
+            self._push_force = impulse / self.push_duration_s * np.array(
+                [math.cos(angle), math.sin(angle), 0.0])
+            self._push_end_s = t + self.push_duration_s
+            self._next_push_s = self._sample_push_time()
+        active = t < self._push_end_s
+        d.xfrc_applied[self.robot.base_body, :3] = self._push_force if active else 0.0
+
+    def apply_impulse(self, impulse_world_ns: NDArray[np.float64]) -> None:
+        """Push the trunk with a horizontal impulse (N s, world) over ``push_duration_s``."""
+        self._push_force = np.asarray(impulse_world_ns, dtype=float) / self.push_duration_s
+        self._push_end_s = self._time_s + self.push_duration_s
+
+    def _fallen(self) -> bool:
+        rotation = self.robot.base_rotation()
+        return bool(self.robot.com_position()[2] < 0.3 or rotation[2, 2] < 0.5
+                    or self.robot.nonfoot_floor_contact())
+
+    def _heading(self) -> NDArray[np.float64]:
+        yaw = self.controller.heading_rad
+        c, s = math.cos(yaw), math.sin(yaw)
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+    def _reward_terms(self, action: NDArray[np.float64], power_w: float, residual: float,
+                      fall: bool) -> dict[str, float]:
+        robot = self.robot
+        rotation = robot.base_rotation()
+        heading = self._heading()
+        v_heading = heading.T @ robot.com_velocity()
+        omega = robot.omega_world()
+        feet_v = np.zeros((2, 2))
+        for side in (0, 1):
+            robot.foot_jacobian(side)
+            feet_v[side] = robot.foot_linear_velocity()[:2]
+        raw = {
+            "tracking_lin_vel": rewards.tracking_lin_vel(self._command[:2], v_heading[:2]),
+            "tracking_ang_vel": rewards.tracking_ang_vel(self._command[2], omega[2]),
+            "alive": 1.0,
+            "upright": rewards.upright(-rotation[2, :]),
+            "height": rewards.height(robot.com_position()[2],
+                                     self.controller.gains.com_height_m),
+            "energy": power_w,
+            "action_rate": rewards.action_rate(action, self._last_action),
+            "foot_slip": rewards.foot_slip(feet_v, robot.foot_contact_forces() > 5.0),
+            "wbc_residual": residual,
+            "fall": float(fall),
+        }
+        return {name: self.reward_weights[name] * value for name, value in raw.items()}
+
+    def _observation(self) -> NDArray[np.float32]:
+        robot = self.robot
+        rotation = robot.base_rotation()
+        heading = self._heading()
+        com = robot.com_position()
+        phase = 2.0 * math.pi * self.controller.clock.phase
+        parts = [
+            -rotation[2, :],
+            self.data.qvel[3:6],
+            rotation.T @ robot.com_velocity(),
+            [com[2]],
+            robot.joint_positions() - self._stand_joints,
+            robot.joint_velocities(),
+            (heading.T @ (robot.foot_positions() - com).T).T.ravel(),
+            (robot.foot_contact_forces() > 5.0).astype(float),
+            [math.sin(phase), math.cos(phase)],
+            self._command,
+            self._last_action,
+        ]
+        observation = np.concatenate(parts)
+        if self.observation_noise > 0.0:
+            observation += self.observation_noise * self._noise_base * self.np_random.normal(
+                size=observation.shape)
+        return observation.astype(np.float32)
+
+    def _info(self, reward: float, terms: dict[str, float], fall: bool,
+              unstable: bool) -> dict[str, Any]:
+        info: dict[str, Any] = {f"reward_{name}": value for name, value in terms.items()}
+        result = self.controller.last_result
+        info.update(
+            fall=fall, unstable=unstable, command=self._command.copy(),
+            com_velocity=self.robot.com_velocity().copy(), time_s=self._time_s,
+            contact_schedule=self.controller.contact, wbc_fallbacks=self._fallbacks,
+            wbc_residual_n=0.0 if result is None else float(np.linalg.norm(result.residual)),
+            foot_wrenches=None if result is None else result.u.copy(),
+        )
+        return info
+
+    # -- rendering -----------------------------------------------------------------------------
+    def render(self) -> NDArray[np.uint8] | None:
+        if self.render_mode == "rgb_array":
+            if self._renderer is None:
+                self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+            self._renderer.update_scene(self.data, camera="track")
+            return self._renderer.render()
+        if self.render_mode == "human":
+            if self._viewer is None:
+                import mujoco.viewer
+
+                self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
+            self._viewer.sync()
+        return None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None

@@ -1,0 +1,272 @@
+"""The action layer: what runs at every control tick between a policy step and the motors.
+
+A :class:`Command` (set once per policy step) says how the body should move and how the feet
+should step. Each control tick :class:`LowLevelController`:
+
+1. advances the gait clock and reads the contact schedule;
+2. builds the WBC reference: CoM position and velocity targets, orientation, feed-forwards;
+3. solves the seed's QP (``wbc.SingleRigidBodyWBC``) for the stance feet's wrenches;
+4. stance legs: ``tau = -J^T w`` on hip yaw, hip roll, hip pitch and knee (``J`` the sole
+   point's world Jacobian rows ``[v; omega_z]``), and the released ankle driven by the ankle
+   strategy: a PD on the trunk's pitch error and rate, clipped so that the centre of pressure
+   stays on the foot (``-0.8 f_z heel <= tau_ankle <= 0.8 f_z toe``). The QP has no pitch moment
+   (the 4-component wrench), and without this the sagittal plane is an inverted pendulum on a
+   line contact (the seed's README);
+5. swing legs: the sole tracks a path from lift-off to a Raibert foothold with task-space PD
+   (``tau = J_v^T F`` on hip roll, hip pitch and knee), hip yaw holds its angle, and the ankle
+   keeps the foot level.
+
+Torques are clipped to the motors' limits; a non-finite torque is never sent (it raises).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+import wbc
+from bonnie_env.gait import GaitClock
+from bonnie_env.robot import HEEL_M, TOE_M, BonnieModel
+from bonnie_env.swing import raibert_foothold, swing_trajectory
+
+
+@dataclasses.dataclass
+class Command:
+    """What the policy (or a script) asks of the action layer for one policy step.
+
+    Attributes
+    ----------
+    a_com_feedforward_mps2
+        Added to the WBC's CoM PD law (m/s^2), in the heading frame (x forward, y left, z up).
+    roll_rad, pitch_rad
+        Desired trunk roll and pitch (rad).
+    yaw_offset_rad
+        Desired yaw relative to the commanded heading (rad).
+    period_s
+        Gait cycle period (s): one step of each leg.
+    duty
+        Fraction of the cycle each foot is in stance, in [0.5, 1]; 1 means stand.
+    foothold_offset_m
+        Added to the Raibert foothold (m, heading frame x, y); the left foot's y is mirrored.
+    swing_height_m
+        Apex of the swing foot above the ground (m).
+    velocity_command
+        Commanded forward and lateral speed (m/s, heading frame) and yaw rate (rad/s).
+    """
+
+    a_com_feedforward_mps2: NDArray[np.float64] = dataclasses.field(
+        default_factory=lambda: np.zeros(3))
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    yaw_offset_rad: float = 0.0
+    period_s: float = 0.7
+    duty: float = 1.0
+    foothold_offset_m: NDArray[np.float64] = dataclasses.field(
+        default_factory=lambda: np.zeros(2))
+    swing_height_m: float = 0.06
+    velocity_command: NDArray[np.float64] = dataclasses.field(
+        default_factory=lambda: np.zeros(3))
+
+
+@dataclasses.dataclass(frozen=True)
+class LowLevelGains:
+    """Gains of the parts of the action layer outside the QP (documented choices).
+
+    Attributes
+    ----------
+    ankle_kp_nm_per_rad, ankle_kd_nms_per_rad
+        Ankle strategy on trunk pitch, per stance foot. 40 N m/rad moves the centre of pressure
+        to the toe (about 6 N m at half the weight) for 0.15 rad of lean.
+    swing_kp_n_per_m, swing_kd_ns_per_m
+        Task-space PD of a swing sole (N/m, N s/m): about 25 Hz bandwidth on the 1.7 kg leg.
+    swing_gravity_n
+        Upward feed-forward on a swing sole (N): the weight of thigh, shank and foot.
+    hip_yaw_kp, hip_yaw_kd
+        Swing hip-yaw joint PD (N m/rad, N m s/rad).
+    swing_ankle_kp, swing_ankle_kd
+        Swing ankle joint PD that keeps the foot level (N m/rad, N m s/rad).
+    raibert_gain_s
+        Velocity-error gain of the foothold heuristic (s).
+    com_height_m
+        CoM height target (m); about the standing keyframe's.
+    """
+
+    ankle_kp_nm_per_rad: float = 0.0
+    ankle_kd_nms_per_rad: float = 0.0
+    cop_kp: float = 2.0
+    cop_kd_s: float = 0.5
+    swing_kp_n_per_m: float = 600.0
+    swing_kd_ns_per_m: float = 25.0
+    swing_gravity_n: float = 17.0
+    hip_yaw_kp: float = 30.0
+    hip_yaw_kd: float = 1.0
+    swing_ankle_kp: float = 15.0
+    swing_ankle_kd: float = 0.5
+    raibert_gain_s: float = 0.08
+    com_height_m: float = 0.50
+
+
+#: Hip yaw joint positions in the base frame (m): bonnie.xml.
+HIP_OFFSETS_BASE_M = np.array([[0.0, -0.09, -0.05], [0.0, 0.09, -0.05]])
+_WRENCH_ROWS = [0, 1, 2, 5]
+
+
+def _rot_z(yaw: float) -> NDArray[np.float64]:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _rpy(roll: float, pitch: float, yaw: float) -> NDArray[np.float64]:
+    """``Rz(yaw) Ry(pitch) Rx(roll)``."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])
+
+
+class LowLevelController:
+    """WBC, ankle strategy and swing control for one Bonnie, stateful across ticks.
+
+    Parameters
+    ----------
+    robot
+        The simulated robot the controller reads and whose torques it computes.
+    config
+        WBC configuration; default: :func:`default_wbc_config` for this model.
+    gains
+        Gains outside the QP.
+    """
+
+    def __init__(self, robot: BonnieModel, config: wbc.WBCConfig | None = None,
+                 gains: LowLevelGains | None = None) -> None:
+        self.robot = robot
+        self.config = default_wbc_config(robot) if config is None else config
+        self.gains = LowLevelGains() if gains is None else gains
+        self.wbc = wbc.SingleRigidBodyWBC(self.config)
+        self.clock = GaitClock()
+        self.heading_rad = 0.0
+        self.last_result: wbc.WBCResult | None = None
+        self.contact: tuple[bool, bool] = (True, True)
+        self._liftoff = np.zeros((2, 3))
+        self._was_stance = [True, True]
+        self.torque = np.zeros(10)
+
+    def reset(self, heading_rad: float = 0.0, phase: float = 0.0) -> None:
+        """Start a new episode: heading, gait phase, WBC memory."""
+        self.wbc.reset()
+        self.clock = GaitClock(phase)
+        self.heading_rad = heading_rad
+        self.last_result = None
+        self.contact = (True, True)
+        self._liftoff[:] = self.robot.foot_positions()
+        self._was_stance = [True, True]
+        self.torque[:] = 0.0
+
+    def step(self, command: Command, dt_s: float) -> NDArray[np.float64]:
+        """Joint torques (N m, ordered as ``JOINT_NAMES``) for one control tick of ``dt_s``."""
+        robot, g = self.robot, self.gains
+        vx, vy, wz = command.velocity_command
+        self.heading_rad += wz * dt_s
+        self.clock.advance(dt_s, command.period_s)
+        contact, progress = self.clock.schedule(command.duty)
+        self.contact = contact
+
+        rotation = robot.base_rotation()
+        p_com = robot.com_position()
+        v_com = robot.com_velocity()
+        feet = robot.foot_positions()
+        omega = robot.omega_world()
+        heading = _rot_z(self.heading_rad)
+        v_cmd_world = heading @ np.array([vx, vy, 0.0])
+
+        p_des = np.array([p_com[0], p_com[1], g.com_height_m])
+        if vx == 0.0 and vy == 0.0:
+            # Standing or stepping in place: hold the CoM over the middle of the feet. When a
+            # speed is commanded the CoM has no position target, only the velocity one.
+            p_des[:2] = 0.5 * (feet[0, :2] + feet[1, :2])
+        state = wbc.RigidBodyState(p_com, v_com, rotation, omega, feet)
+        reference = wbc.Reference(
+            p_com_world_m=p_des,
+            v_com_world_mps=v_cmd_world,
+            R_body_to_world=_rpy(command.roll_rad, command.pitch_rad,
+                                 self.heading_rad + command.yaw_offset_rad),
+            omega_world_radps=(0.0, 0.0, wz),
+            a_com_feedforward_world_mps2=heading @ command.a_com_feedforward_mps2,
+        )
+        result = self.wbc.solve(state, reference, contact)
+        self.last_result = result
+
+        q = robot.joint_positions()
+        qd = robot.joint_velocities()
+        tau = self.torque
+        # Trunk pitch in the heading frame: forward lean positive.
+        omega_heading = heading.T @ omega
+        forward = heading[:, 0]
+        body_x = rotation[:, 0]
+        pitch = math.atan2(-body_x[2], float(body_x @ forward))
+        pitch_error = pitch - command.pitch_rad
+        support = 0.5 * (feet[0] + feet[1]) if contact[0] and contact[1] else (
+            feet[0] if contact[0] else feet[1])
+        com_error_x = float(forward @ (p_com - support))
+        com_rate_x = float(forward @ (v_com - v_cmd_world))
+        stance_time = command.duty * command.period_s
+        swing_time = max((1.0 - command.duty) * command.period_s, 1e-3)
+        for side in (0, 1):
+            joints = slice(5 * side, 5 * side + 5)
+            jac = robot.foot_jacobian(side)
+            if contact[side]:
+                wrench = result.u[4 * side: 4 * side + 4]
+                tau[5 * side: 5 * side + 4] = -(wrench @ jac[_WRENCH_ROWS, :4])
+                f_z = wrench[2]
+                ankle = g.ankle_kp_nm_per_rad * pitch_error + g.ankle_kd_nms_per_rad * (
+                    omega_heading[1]) + f_z * (g.cop_kp * com_error_x + g.cop_kd_s * com_rate_x)
+                tau[5 * side + 4] = min(0.8 * f_z * TOE_M, max(-0.8 * f_z * HEEL_M, ankle))
+                self._was_stance[side] = True
+                continue
+            if self._was_stance[side]:
+                self._liftoff[side] = feet[side]
+                self._was_stance[side] = False
+            p_hip = robot.data.qpos[0:3] + rotation @ HIP_OFFSETS_BASE_M[side]
+            offset = np.array([command.foothold_offset_m[0],
+                               command.foothold_offset_m[1] * (1.0 if side else -1.0), 0.0])
+            target = raibert_foothold(p_hip, v_com, v_cmd_world, stance_time, g.raibert_gain_s,
+                                      heading @ offset)
+            p_ref, v_ref = swing_trajectory(self._liftoff[side], target, progress[side],
+                                            command.swing_height_m, swing_time)
+            v_foot = robot.foot_linear_velocity()
+            force = g.swing_kp_n_per_m * (p_ref - feet[side]) + g.swing_kd_ns_per_m * (
+                v_ref - v_foot)
+            force[2] += g.swing_gravity_n
+            tau[5 * side + 1: 5 * side + 4] = force @ jac[0:3, 1:4]
+            tau[5 * side] = -g.hip_yaw_kp * (q[5 * side] - command.yaw_offset_rad * 0.0) - (
+                g.hip_yaw_kd * qd[5 * side])
+            ankle_level = -(pitch + q[5 * side + 2] + q[5 * side + 3])
+            tau[5 * side + 4] = g.swing_ankle_kp * (ankle_level - q[5 * side + 4]) - (
+                g.swing_ankle_kd * qd[5 * side + 4])
+            del joints
+        np.clip(tau, -robot.torque_limit, robot.torque_limit, out=tau)
+        if not np.isfinite(tau).all():
+            raise FloatingPointError(f"non-finite joint torque {tau.tolist()}")
+        return tau
+
+
+def default_wbc_config(robot: BonnieModel) -> wbc.WBCConfig:
+    """WBC configuration with this model's mass and standing composite inertia."""
+    import mujoco
+
+    data = robot.data
+    saved_qpos, saved_qvel = data.qpos.copy(), data.qvel.copy()
+    mujoco.mj_resetDataKeyframe(robot.model, data, robot.stand_key)
+    mujoco.mj_forward(robot.model, data)
+    inertia = robot.composite_inertia_body()
+    data.qpos[:], data.qvel[:] = saved_qpos, saved_qvel
+    mujoco.mj_forward(robot.model, data)
+    inertia = 0.5 * (inertia + inertia.T)
+    return wbc.WBCConfig(mass_kg=robot.mass_kg, inertia_body_kgm2=inertia)

@@ -1,0 +1,142 @@
+"""Bonnie in MuJoCo: where the model lives, its names, and named accessors on ``MjData``.
+
+Everything the environment reads from the simulator goes through :class:`BonnieModel`, so the
+rest of the package never indexes ``qpos`` by hand.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+SIDES = ("right", "left")
+LEG_JOINTS = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle")
+JOINT_NAMES = tuple(f"{side}_{joint}" for side in SIDES for joint in LEG_JOINTS)
+FOOT_SITES = ("right_foot", "left_foot")
+FOOT_GEOMS = ("right_foot_collision", "left_foot_collision")
+#: Ankle axis to toe and to heel (m), as in bonnie.xml (HECTOR's figures).
+TOE_M, HEEL_M = 0.09, 0.06
+
+
+def model_dir() -> Path:
+    """Folder of the MJCF: ``bonnie_env/models`` when installed, ``models/`` in a checkout."""
+    installed = Path(__file__).resolve().parent / "models"
+    if (installed / "scene.xml").is_file():
+        return installed
+    checkout = Path(__file__).resolve().parent.parent / "models"
+    if (checkout / "scene.xml").is_file():
+        return checkout
+    raise FileNotFoundError(f"Bonnie's MJCF not found in {installed} or {checkout}")
+
+
+def scene_xml() -> Path:
+    """Path of ``scene.xml`` (the robot on a floor)."""
+    return model_dir() / "scene.xml"
+
+
+class BonnieModel:
+    """A compiled Bonnie scene and named, allocation-light views of its state.
+
+    Parameters
+    ----------
+    model
+        Compiled scene; default loads :func:`scene_xml`.
+    """
+
+    def __init__(self, model: mujoco.MjModel | None = None) -> None:
+        self.model = mujoco.MjModel.from_xml_path(str(scene_xml())) if model is None else model
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.base_body = m.body("base").id
+        self.joint_qpos = np.array([m.joint(n).qposadr[0] for n in JOINT_NAMES])
+        self.joint_qvel = np.array([m.joint(n).dofadr[0] for n in JOINT_NAMES])
+        self.actuator = np.array([m.actuator(n).id for n in JOINT_NAMES])
+        if not np.array_equal(self.actuator, np.arange(len(JOINT_NAMES))):
+            raise ValueError("bonnie.xml: actuators must be ordered as JOINT_NAMES")
+        self.torque_limit = m.actuator_ctrlrange[self.actuator, 1].copy()
+        self.foot_site = np.array([m.site(n).id for n in FOOT_SITES])
+        self.foot_geom = np.array([m.geom(n).id for n in FOOT_GEOMS])
+        self.floor_geom = m.geom("floor").id
+        self.stand_key = m.key("stand").id
+        self.mass_kg = float(mujoco.mj_getTotalmass(m))
+        # Per leg, the dof columns of its five joints in a full Jacobian.
+        self.leg_dofs = self.joint_qvel.reshape(2, 5)
+        self._jacp = np.zeros((3, m.nv))
+        self._jacr = np.zeros((3, m.nv))
+
+    # -- state -------------------------------------------------------------------------------
+    def base_rotation(self) -> NDArray[np.float64]:
+        """``R_body_to_world`` of the base (3, 3)."""
+        return self.data.xmat[self.base_body].reshape(3, 3)
+
+    def com_position(self) -> NDArray[np.float64]:
+        """Whole-robot CoM (m, world)."""
+        return self.data.subtree_com[self.base_body]
+
+    def com_velocity(self) -> NDArray[np.float64]:
+        """Whole-robot CoM velocity (m/s, world): the ``com_vel`` sensor (``subtreelinvel``)."""
+        return self.data.sensor("com_vel").data
+
+    def omega_world(self) -> NDArray[np.float64]:
+        """Base angular velocity (rad/s, world). The free joint's ``qvel[3:6]`` is body-frame."""
+        return self.base_rotation() @ self.data.qvel[3:6]
+
+    def joint_positions(self) -> NDArray[np.float64]:
+        """The ten joint angles (rad), ordered as :data:`JOINT_NAMES`."""
+        return self.data.qpos[self.joint_qpos]
+
+    def joint_velocities(self) -> NDArray[np.float64]:
+        """The ten joint rates (rad/s), ordered as :data:`JOINT_NAMES`."""
+        return self.data.qvel[self.joint_qvel]
+
+    def foot_positions(self) -> NDArray[np.float64]:
+        """Sole points below the ankles (m, world), (2, 3): right, left."""
+        return self.data.site_xpos[self.foot_site]
+
+    def foot_jacobian(self, side: int) -> NDArray[np.float64]:
+        """Geometric Jacobian of a sole point over its leg's five joints, world frame (6, 5).
+
+        Linear rows on top of angular rows, as ``mj_jacSite`` gives them.
+        """
+        mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.foot_site[side])
+        dofs = self.leg_dofs[side]
+        return np.vstack([self._jacp[:, dofs], self._jacr[:, dofs]])
+
+    def foot_linear_velocity(self) -> NDArray[np.float64]:
+        """World velocity (m/s) of the sole point of the last :meth:`foot_jacobian` call."""
+        return self._jacp @ self.data.qvel
+
+    def foot_contact_forces(self) -> NDArray[np.float64]:
+        """Normal force on each sole (N), from the touch sensors: (2,)."""
+        return np.array([self.data.sensor("right_foot_touch").data[0],
+                         self.data.sensor("left_foot_touch").data[0]])
+
+    def nonfoot_floor_contact(self) -> bool:
+        """Whether anything but a foot touches the floor (a fall)."""
+        d = self.data
+        for i in range(d.ncon):
+            g1, g2 = d.contact.geom1[i], d.contact.geom2[i]
+            other = g2 if g1 == self.floor_geom else g1 if g2 == self.floor_geom else -1
+            if other >= 0 and other not in self.foot_geom:
+                return True
+        return False
+
+    def composite_inertia_body(self) -> NDArray[np.float64]:
+        """Whole-robot rotational inertia about its CoM in the base frame (kg m^2), current pose.
+
+        Sums each body's inertia moved to the CoM (parallel-axis theorem); used to give the
+        WBC the model's own ``I_b`` at the standing pose.
+        """
+        m, d = self.model, self.data
+        com = self.com_position()
+        total = np.zeros((3, 3))
+        for body in range(1, m.nbody):
+            rotation = d.ximat[body].reshape(3, 3)
+            inertia = rotation @ np.diag(m.body_inertia[body]) @ rotation.T
+            r = d.xipos[body] - com
+            total += inertia + m.body_mass[body] * (r @ r * np.eye(3) - np.outer(r, r))
+        base = self.base_rotation()
+        return base.T @ total @ base
