@@ -19,34 +19,35 @@ from bonnie_env import rewards
 from bonnie_env.low_level import Command, LowLevelController, LowLevelGains
 from bonnie_env.robot import JOINT_NAMES, BonnieModel
 
-#: Action layout: index -> (name, low, high) of the physical value that [-1, 1] maps onto.
-ACTION_TABLE: tuple[tuple[str, float, float], ...] = (
-    ("a_com_x_mps2", -3.0, 3.0),
-    ("a_com_y_mps2", -3.0, 3.0),
-    ("a_com_z_mps2", -3.0, 3.0),
-    ("roll_rad", -0.2, 0.2),
-    ("pitch_rad", -0.2, 0.2),
-    ("yaw_offset_rad", -0.3, 0.3),
-    ("period_s", 0.35, 0.8),
-    ("duty", 0.5, 1.0),
-    ("foothold_x_m", -0.1, 0.1),
-    ("foothold_y_m", -0.05, 0.05),
-    ("swing_height_m", 0.02, 0.1),
+#: Action layout: index -> (name, nominal, scale, low, high). The physical value is
+#: ``clip(nominal + scale * a, low, high)``: a zero action is the scripted stepping gait (a good
+#: prior for a policy), and the clip keeps every value physical.
+ACTION_TABLE: tuple[tuple[str, float, float, float, float], ...] = (
+    ("a_com_x_mps2", 0.0, 3.0, -3.0, 3.0),
+    ("a_com_y_mps2", 0.0, 3.0, -3.0, 3.0),
+    ("a_com_z_mps2", 0.0, 3.0, -3.0, 3.0),
+    ("roll_rad", 0.0, 0.2, -0.2, 0.2),
+    ("pitch_rad", 0.0, 0.2, -0.2, 0.2),
+    ("yaw_offset_rad", 0.0, 0.3, -0.3, 0.3),
+    ("period_s", 0.5, 0.2, 0.3, 0.7),
+    ("duty", 0.6, 0.4, 0.5, 1.0),
+    ("foothold_x_m", 0.0, 0.1, -0.1, 0.1),
+    ("foothold_y_m", 0.0, 0.05, -0.05, 0.05),
+    ("swing_height_m", 0.04, 0.04, 0.02, 0.08),
 )
 ACTION_SIZE = len(ACTION_TABLE)
-_ACTION_LOW = np.array([row[1] for row in ACTION_TABLE])
-_ACTION_HIGH = np.array([row[2] for row in ACTION_TABLE])
+_NOMINAL, _SCALE, _LOW, _HIGH = (np.array([row[i] for row in ACTION_TABLE]) for i in (1, 2, 3, 4))
 
 
 def action_to_physical(action: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Map a normalised action in [-1, 1] linearly onto :data:`ACTION_TABLE`'s ranges."""
-    return _ACTION_LOW + 0.5 * (np.asarray(action) + 1.0) * (_ACTION_HIGH - _ACTION_LOW)
+    """Map a normalised action in [-1, 1] onto physical values (:data:`ACTION_TABLE`)."""
+    return np.clip(_NOMINAL + _SCALE * np.asarray(action, dtype=float), _LOW, _HIGH)
 
 
 def physical_to_action(values: NDArray[np.float64]) -> NDArray[np.float32]:
-    """Inverse of :func:`action_to_physical` (clipped to [-1, 1])."""
-    action = 2.0 * (np.asarray(values, dtype=float) - _ACTION_LOW) / (_ACTION_HIGH - _ACTION_LOW)
-    return np.clip(action - 1.0, -1.0, 1.0).astype(np.float32)
+    """A normalised action that maps onto ``values`` (clipped to [-1, 1])."""
+    action = (np.asarray(values, dtype=float) - _NOMINAL) / _SCALE
+    return np.clip(action, -1.0, 1.0).astype(np.float32)
 
 
 class BonnieEnv(gym.Env):
@@ -55,20 +56,22 @@ class BonnieEnv(gym.Env):
     **Action** (float32 Box, shape (11,), each in [-1, 1], mapped linearly; out-of-range values
     are clipped, NaN raises ``ValueError`` before the simulation is touched):
 
-    ===  ==================  ===============  ===============================================
-    idx  name                range            meaning
-    ===  ==================  ===============  ===============================================
-    0-2  a_com_{x,y,z}       +-3 m/s^2        CoM acceleration added to the WBC's PD law,
-                                              heading frame
-    3    roll                +-0.2 rad        desired trunk roll
-    4    pitch               +-0.2 rad        desired trunk pitch
-    5    yaw_offset          +-0.3 rad        desired yaw relative to the commanded heading
-    6    period              0.35 - 0.8 s     gait cycle (one step of each leg)
-    7    duty                0.5 - 1          stance fraction of each foot; 1 = stand still
-    8    foothold_x          +-0.1 m          added to the Raibert foothold, heading frame
-    9    foothold_y          +-0.05 m         outward offset of the foothold
-    10   swing_height        0.02 - 0.1 m     apex of the swing foot
-    ===  ==================  ===============  ===============================================
+    ===  ==============  ======================  ==========================================
+    idx  name            value for action a       meaning
+    ===  ==============  ======================  ==========================================
+    0-2  a_com_{x,y,z}   3 a m/s^2               CoM acceleration added to the WBC's PD law,
+                                                 heading frame
+    3    roll            0.2 a rad               desired trunk roll
+    4    pitch           0.2 a rad               desired trunk pitch
+    5    yaw_offset      0.3 a rad               desired yaw relative to the heading
+    6    period          0.5 + 0.2 a s           gait cycle (one step of each leg)
+    7    duty            0.6 + 0.4 a, >= 0.5     stance fraction of each foot; 1 = stand
+    8    foothold_x      0.1 a m                 added to the Raibert foothold (heading x)
+    9    foothold_y      0.05 a m                outward offset of the foothold
+    10   swing_height    0.04 + 0.04 a, >= 0.02  apex of the swing foot (m)
+    ===  ==============  ======================  ==========================================
+
+    A zero action is therefore the scripted stepping gait; ``a[7] = 1`` stands.
 
     The contact schedule follows from period and duty: each foot swings for ``(1 - duty)
     period``, the left half a cycle after the right.
@@ -181,6 +184,7 @@ class BonnieEnv(gym.Env):
         self.width, self.height = width, height
 
         self.controller = LowLevelController(self.robot, gains=gains)
+        self._weight_n = self.controller.config.mass_times_gravity_n
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.robot.stand_key)
         mujoco.mj_forward(self.model, self.data)
         self._stand_qpos = self.data.qpos.copy()
@@ -269,7 +273,7 @@ class BonnieEnv(gym.Env):
                 break
             self._fallbacks += not self.controller.last_result.solved
             residual += rewards.wbc_residual(self.controller.last_result.residual,
-                                             self.controller.config.mass_times_gravity_n)
+                                             self._weight_n)
             d.ctrl[:] = torque * self._motor_strength
             for _ in range(self.n_substeps):
                 self._apply_push()
@@ -300,14 +304,16 @@ class BonnieEnv(gym.Env):
 
     # -- pieces --------------------------------------------------------------------------------
     def _neutral_action(self) -> NDArray[np.float64]:
-        values = np.array([0, 0, 0, 0, 0, 0, 0.5, 1.0, 0, 0, 0.05])
+        """The "previous action" at the start of an episode: standing."""
+        values = np.array([0, 0, 0, 0, 0, 0, 0.5, 1.0, 0, 0, 0.04])
         return physical_to_action(values).astype(float)
 
     def _command_from_action(self, action: NDArray[np.float64]) -> Command:
         v = action_to_physical(action)
         return Command(
             a_com_feedforward_mps2=v[0:3], roll_rad=v[3], pitch_rad=v[4], yaw_offset_rad=v[5],
-            period_s=v[6], duty=min(1.0, v[7] + 1e-9) if v[7] > 0.98 else v[7],
+            # Duty within 1e-6 of 1 is standing (float32 actions cannot hit 1.0 exactly).
+            period_s=v[6], duty=1.0 if v[7] > 1.0 - 1e-6 else v[7],
             foothold_offset_m=v[8:10], swing_height_m=v[10], velocity_command=self._command,
         )
 
@@ -424,9 +430,9 @@ class BonnieEnv(gym.Env):
             return self._renderer.render()
         if self.render_mode == "human":
             if self._viewer is None:
-                import mujoco.viewer
+                from mujoco import viewer
 
-                self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
+                self._viewer = viewer.launch_passive(self.model, self.data)
             self._viewer.sync()
         return None
 

@@ -105,7 +105,7 @@ class LowLevelGains:
     hip_yaw_kd: float = 1.0
     swing_ankle_kp: float = 15.0
     swing_ankle_kd: float = 0.5
-    raibert_gain_s: float = 0.08
+    raibert_gain_s: float = 0.25
     com_height_m: float = 0.50
 
 
@@ -251,8 +251,10 @@ class LowLevelController:
             tau[5 * side + 4] = g.swing_ankle_kp * (ankle_level - q[5 * side + 4]) - (
                 g.swing_ankle_kd * qd[5 * side + 4])
             del joints
-        np.clip(tau, -robot.torque_limit, robot.torque_limit, out=tau)
-        if not np.isfinite(tau).all():
+        # np.minimum/maximum: np.clip costs several times more on a 10-vector.
+        np.minimum(tau, robot.torque_limit, out=tau)
+        np.maximum(tau, -robot.torque_limit, out=tau)
+        if not math.isfinite(float(tau @ tau)):
             raise FloatingPointError(f"non-finite joint torque {tau.tolist()}")
         return tau
 

@@ -66,6 +66,14 @@ class BonnieModel:
         self.leg_dofs = self.joint_qvel.reshape(2, 5)
         self._jacp = np.zeros((3, m.nv))
         self._jacr = np.zeros((3, m.nv))
+        # Sensor addresses, resolved once: a by-name lookup costs microseconds per call.
+        self._com_vel = self._sensor_slice("com_vel")
+        self._touch = np.array([m.sensor(n).adr[0] for n in ("right_foot_touch",
+                                                              "left_foot_touch")])
+
+    def _sensor_slice(self, name: str) -> slice:
+        sensor = self.model.sensor(name)
+        return slice(int(sensor.adr[0]), int(sensor.adr[0] + sensor.dim[0]))
 
     # -- state -------------------------------------------------------------------------------
     def base_rotation(self) -> NDArray[np.float64]:
@@ -78,7 +86,7 @@ class BonnieModel:
 
     def com_velocity(self) -> NDArray[np.float64]:
         """Whole-robot CoM velocity (m/s, world): the ``com_vel`` sensor (``subtreelinvel``)."""
-        return self.data.sensor("com_vel").data
+        return self.data.sensordata[self._com_vel]
 
     def omega_world(self) -> NDArray[np.float64]:
         """Base angular velocity (rad/s, world). The free joint's ``qvel[3:6]`` is body-frame."""
@@ -103,7 +111,10 @@ class BonnieModel:
         """
         mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.foot_site[side])
         dofs = self.leg_dofs[side]
-        return np.vstack([self._jacp[:, dofs], self._jacr[:, dofs]])
+        out = np.empty((6, 5))
+        out[:3] = self._jacp[:, dofs]
+        out[3:] = self._jacr[:, dofs]
+        return out
 
     def foot_linear_velocity(self) -> NDArray[np.float64]:
         """World velocity (m/s) of the sole point of the last :meth:`foot_jacobian` call."""
@@ -111,8 +122,7 @@ class BonnieModel:
 
     def foot_contact_forces(self) -> NDArray[np.float64]:
         """Normal force on each sole (N), from the touch sensors: (2,)."""
-        return np.array([self.data.sensor("right_foot_touch").data[0],
-                         self.data.sensor("left_foot_touch").data[0]])
+        return self.data.sensordata[self._touch]
 
     def nonfoot_floor_contact(self) -> bool:
         """Whether anything but a foot touches the floor (a fall)."""

@@ -1,0 +1,112 @@
+"""Benchmark the environment and the scripted controller.
+
+Prints, from one run:
+
+- env steps per second, and the ratio of the time of ``env.step`` to the time of the bare
+  ``mujoco.mj_step`` calls it contains (same model, same number of substeps, same state);
+- the largest horizontal push (N s, over 0.05 s, after 1 s of standing) the scripted stand
+  survives for 3 s, per direction (bisection to 0.25 N s);
+- the scripted walker's forward speed and how long it stays up, per commanded speed.
+
+Run: ``python benchmarks/env_step.py [--steps 300]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+import bonnie_env  # noqa: F401  (registers the environments)
+from bonnie_env.scripted import ScriptedController
+
+
+def step_ratio(env_id: str, behaviour: str, steps: int) -> tuple[float, float]:
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=0)
+    policy = ScriptedController(behaviour)
+    raw = env.unwrapped
+    for _ in range(20):
+        obs, *_ = env.step(policy.predict(obs)[0])
+    start = time.perf_counter()
+    for _ in range(steps):
+        obs, _, terminated, truncated, _ = env.step(policy.predict(obs)[0])
+        if terminated or truncated:
+            obs, _ = env.reset(seed=1)
+    env_time = (time.perf_counter() - start) / steps
+    model = raw.model
+    data = mujoco.MjData(model)
+    data.qpos[:], data.qvel[:], data.ctrl[:] = raw.data.qpos, raw.data.qvel, raw.data.ctrl
+    substeps = raw.n_control * raw.n_substeps
+    start = time.perf_counter()
+    for _ in range(steps):
+        for _ in range(substeps):
+            mujoco.mj_step(model, data)
+    bare_time = (time.perf_counter() - start) / steps
+    env.close()
+    return env_time, bare_time
+
+
+def survives_push(impulse: np.ndarray) -> bool:
+    env = gym.make("BonnieStand-v0")
+    obs, _ = env.reset(seed=0)
+    policy = ScriptedController("stand")
+    for k in range(200):
+        if k == 50:
+            env.unwrapped.apply_impulse(impulse)
+        obs, _, terminated, _, info = env.step(policy.predict(obs)[0])
+        if terminated:
+            return False
+    return True
+
+
+def largest_push(direction: np.ndarray, high: float = 20.0, tol: float = 0.25) -> float:
+    low = 0.0
+    if survives_push(high * direction):
+        return high
+    while high - low > tol:
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if survives_push(mid * direction) else (low, mid)
+    return low
+
+
+def walker(speed: float, seconds: float = 20.0) -> tuple[float, float, float]:
+    env = gym.make("BonnieStand-v0", max_episode_steps=int(seconds * 50))
+    obs, _ = env.reset(seed=0, options={"command": [speed, 0.0, 0.0]})
+    policy = ScriptedController("walk")
+    start = env.unwrapped.robot.com_position().copy()
+    info = {"time_s": 0.0}
+    for _ in range(int(seconds * 50)):
+        obs, _, terminated, truncated, info = env.step(policy.predict(obs)[0])
+        if terminated or truncated:
+            break
+    displacement = env.unwrapped.robot.com_position() - start
+    return displacement[0] / max(info["time_s"], 1e-9), info["time_s"], displacement[1]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=300)
+    args = parser.parse_args()
+    for env_id, behaviour in (("BonnieStand-v0", "stand"), ("BonnieStand-v0", "step"),
+                              ("BonnieWalk-v0", "walk")):
+        env_time, bare_time = step_ratio(env_id, behaviour, args.steps)
+        print(f"{env_id:15s} {behaviour:5s}: {1.0 / env_time:6.0f} env steps/s; env.step "
+              f"{env_time * 1e3:.2f} ms vs bare mj_step x20 {bare_time * 1e3:.2f} ms: "
+              f"ratio {env_time / bare_time:.2f}")
+    for name, direction in (("front (push +x)", [1, 0, 0]), ("back (push -x)", [-1, 0, 0]),
+                            ("left side (push -y)", [0, -1, 0]),
+                            ("right side (push +y)", [0, 1, 0])):
+        print(f"largest push survived standing, {name:21s}: "
+              f"{largest_push(np.array(direction, float)):.2f} N s")
+    for speed in (0.2, 0.4):
+        vx, up, drift = walker(speed)
+        print(f"scripted walker, command {speed:.1f} m/s: forward {vx:.3f} m/s, up {up:.1f} s "
+              f"of 20 s, lateral drift {drift:+.2f} m")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,79 @@
+"""wbc runs on the robot: no simulator or learning imports, and errors that survive ``python -O``."""
+
+from __future__ import annotations
+
+import pathlib
+import subprocess
+import sys
+
+import wbc
+
+REPO_ROOT = pathlib.Path(wbc.__file__).resolve().parent.parent
+FORBIDDEN = ("mujoco", "gymnasium", "torch", "stable_baselines3", "bonnie_env")
+
+
+def _run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, *args], cwd=REPO_ROOT, capture_output=True, text=True,
+                          timeout=120, check=False)
+
+
+def test_import_wbc_pulls_in_no_simulator_or_learning_package() -> None:
+    code = (
+        "import sys, wbc\n"
+        f"bad = [m for m in {FORBIDDEN!r} if m in sys.modules]\n"
+        "print('forbidden:', bad)\n"
+        "print('numpy' in sys.modules)\n"
+    )
+    result = _run("-c", code)
+    assert result.returncode == 0, result.stderr
+    assert "forbidden: []" in result.stdout
+    assert "True" in result.stdout  # the check does see modules that are imported
+
+
+def test_every_wbc_module_and_backend_imports_clean() -> None:
+    """Importing every submodule (all backends, kinematics) adds none of them either."""
+    code = (
+        "import importlib, pkgutil, sys, wbc\n"
+        "names = [m.name for m in pkgutil.walk_packages(wbc.__path__, 'wbc.')]\n"
+        "for name in names:\n"
+        "    importlib.import_module(name)\n"
+        "c = wbc.SingleRigidBodyWBC(wbc.WBCConfig())\n"
+        f"bad = [m for m in {FORBIDDEN!r} if m in sys.modules]\n"
+        "print(len(names), 'forbidden:', bad)\n"
+    )
+    result = _run("-c", code)
+    assert result.returncode == 0, result.stderr
+    count, rest = result.stdout.split(" ", 1)
+    assert int(count) >= 15  # wbc.so3, wbc.solvers.daqp_, ...: the walk found the package
+    assert rest.strip() == "forbidden: []"
+
+
+def test_errors_are_raised_not_asserted_under_python_O() -> None:  # noqa: N802
+    code = (
+        "import sys, numpy as np, wbc\n"
+        "assert sys.flags.optimize == 1\n"
+        "try:\n"
+        "    assert False\n"
+        "    print('asserts are off')\n"
+        "except AssertionError:\n"
+        "    print('asserts are on')\n"
+        "checks = {\n"
+        "    'state': lambda: wbc.RigidBodyState([np.nan, 0, 0.5], [0, 0, 0], np.eye(3),"
+        " [0, 0, 0], [[0, -0.1, 0], [0, 0.1, 0]]),\n"
+        "    'rotation': lambda: wbc.so3.log(np.diag([1.0, 1.0, -1.0])),\n"
+        "    'config': lambda: wbc.WBCConfig(mass_kg=-1.0),\n"
+        "    'contact': lambda: wbc.constraint_bounds((0.3, 1), 0, 1, -1, 1),\n"
+        "}\n"
+        "for name, check in checks.items():\n"
+        "    try:\n"
+        "        check()\n"
+        "        print(name, 'not raised')\n"
+        "    except wbc.InvalidInput as error:\n"
+        "        print(name, 'raised', type(error).__name__)\n"
+    )
+    result = _run("-O", "-c", code)
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[0] == "asserts are off"
+    assert lines[1:] == [f"{name} raised InvalidInput"
+                         for name in ("state", "rotation", "config", "contact")]

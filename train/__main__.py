@@ -1,0 +1,103 @@
+"""Command line: ``python -m train {train,eval,export,deploy,ship} ...``.
+
+Examples::
+
+    python -m train train --config walk_ppo                 # runs/walk_ppo
+    python -m train train --run-dir runs/walk_ppo --resume  # continue after Ctrl-C or a kill
+    python -m train eval --policy models/policies/walk --episodes 100
+    python -m train eval --scripted walk --episodes 100     # the baseline, same table
+    python -m train export --policy runs/walk_ppo --out policy.onnx
+    python -m train deploy --onnx models/policies/walk/policy.onnx
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m train", description=__doc__.splitlines()[0])
+    verbs = parser.add_subparsers(dest="verb", required=True)
+
+    p = verbs.add_parser("train", help="train a policy (or resume a run)")
+    p.add_argument("--config", help="YAML path or name in train/configs (e.g. walk_ppo)")
+    p.add_argument("--run-dir", help="run folder (default runs/<config name>)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
+    p.add_argument("--total-timesteps", type=int, help="override the config's budget")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    p = verbs.add_parser("eval", help="evaluate a policy over seeded episodes")
+    source = p.add_mutually_exclusive_group(required=True)
+    source.add_argument("--policy", help="run folder, shipped policy folder or model .zip")
+    source.add_argument("--onnx", help="an exported policy.onnx")
+    source.add_argument("--scripted", choices=["stand", "step", "walk"], help="the baseline")
+    p.add_argument("--env", default="BonnieWalk-v0")
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seconds", type=float, default=20.0, help="episode length (s)")
+    p.add_argument("--video", help="save the first episode as an mp4")
+    p.add_argument("--plots", help="save plots of the first episode to this folder")
+
+    p = verbs.add_parser("export", help="write a policy to ONNX with normalisation folded in")
+    p.add_argument("--policy", required=True)
+    p.add_argument("--out", required=True)
+
+    p = verbs.add_parser("deploy", help="run an ONNX policy with onnxruntime + wbc (no torch)")
+    p.add_argument("--onnx", required=True)
+    p.add_argument("--env", default="BonnieWalk-v0")
+    p.add_argument("--episodes", type=int, default=1)
+    p.add_argument("--seed", type=int, default=0)
+
+    p = verbs.add_parser("ship", help="copy a run's best policy into models/policies/<name>")
+    p.add_argument("--run-dir", required=True)
+    p.add_argument("--out", required=True)
+
+    args = parser.parse_args(argv)
+    if args.verb == "train":
+        import dataclasses
+
+        from train.config import load_config
+        from train.train import train
+
+        if args.resume:
+            if not args.run_dir:
+                parser.error("--resume needs --run-dir")
+            config = load_config(Path(args.run_dir) / "config.yaml")
+        else:
+            if not args.config:
+                parser.error("train needs --config (or --run-dir with --resume)")
+            config = load_config(args.config)
+            if args.total_timesteps:
+                config = dataclasses.replace(config, total_timesteps=args.total_timesteps)
+        folder = Path(args.run_dir or Path("runs") / config.name)
+        train(config, folder, resume=args.resume, progress_bar=not args.no_progress,
+              total_timesteps=args.total_timesteps if args.resume else None)
+        print(f"run folder: {folder}")
+        return 0
+    if args.verb == "eval":
+        from train.evaluate import evaluate_command
+
+        return evaluate_command(args)
+    if args.verb == "export":
+        from train.export import export_onnx
+
+        export_onnx(args.policy, args.out)
+        print(f"wrote {args.out}")
+        return 0
+    if args.verb == "deploy":
+        from train.deploy import deploy
+
+        deploy(args.onnx, args.env, args.episodes, args.seed)
+        return 0
+    if args.verb == "ship":
+        from train.train import ship
+
+        print(f"shipped to {ship(args.run_dir, args.out)}")
+        return 0
+    return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

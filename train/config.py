@@ -1,0 +1,143 @@
+"""Training configuration: frozen dataclasses, read from the YAML files in ``train/configs``.
+
+A run folder stores the resolved configuration it was started with (``config.yaml``), so a run
+can always be reproduced and resumed from its own folder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+CONFIG_DIR = Path(__file__).resolve().parent / "configs"
+ALGORITHMS = ("ppo", "sac")
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvConfig:
+    """Which environment, with which keyword arguments, and how many copies in parallel.
+
+    Attributes
+    ----------
+    id
+        Gymnasium id, e.g. ``BonnieWalk-v0``.
+    kwargs
+        Keyword arguments for ``gymnasium.make`` (they override the registered defaults).
+    n_envs
+        Parallel environments for training.
+    vec_env
+        ``"subproc"`` (one process per environment) or ``"dummy"`` (in-process).
+    """
+
+    id: str = "BonnieWalk-v0"
+    kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
+    n_envs: int = 2
+    vec_env: str = "subproc"
+
+    def __post_init__(self) -> None:
+        if self.n_envs < 1:
+            raise ValueError(f"env.n_envs: must be >= 1, got {self.n_envs}")
+        if self.vec_env not in ("subproc", "dummy"):
+            raise ValueError(f"env.vec_env: 'subproc' or 'dummy', got {self.vec_env!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """Everything a training run depends on.
+
+    Attributes
+    ----------
+    name
+        Run name (the default run folder is ``runs/<name>``).
+    algo
+        ``"ppo"`` or ``"sac"``.
+    total_timesteps
+        Environment steps to train for, summed over the parallel environments.
+    seed
+        Seeds the algorithm and the environments (environment ``i`` gets ``seed + i``).
+    env
+        :class:`EnvConfig`.
+    algo_kwargs
+        Passed to the SB3 algorithm's constructor (learning rate, n_steps, ...).
+    policy_kwargs
+        Passed as ``policy_kwargs`` (network sizes, initial log std, ...).
+    normalize_reward
+        Whether ``VecNormalize`` also scales rewards (observations always are).
+    checkpoint_every
+        Environment steps between checkpoints (model and ``VecNormalize`` statistics).
+    eval_every
+        Environment steps between evaluations on a separate environment.
+    eval_episodes
+        Episodes per evaluation.
+    """
+
+    name: str
+    algo: str = "ppo"
+    total_timesteps: int = 1_000_000
+    seed: int = 0
+    env: EnvConfig = dataclasses.field(default_factory=EnvConfig)
+    algo_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
+    policy_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
+    normalize_reward: bool = True
+    checkpoint_every: int = 50_000
+    eval_every: int = 50_000
+    eval_episodes: int = 5
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGORITHMS:
+            raise ValueError(f"algo: expected one of {ALGORITHMS}, got {self.algo!r}")
+        for name in ("total_timesteps", "checkpoint_every", "eval_every", "eval_episodes"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name}: must be >= 1, got {getattr(self, name)}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for ``config.yaml``; :func:`from_dict` reads it back."""
+        return dataclasses.asdict(self)
+
+
+def from_dict(data: dict[str, Any]) -> TrainConfig:
+    """Build a :class:`TrainConfig` from plain data; unknown keys raise ``ValueError``."""
+    data = dict(data)
+    known = {f.name for f in dataclasses.fields(TrainConfig)}
+    unknown = set(data) - known
+    if unknown:
+        raise ValueError(f"config: unknown keys {sorted(unknown)}; known: {sorted(known)}")
+    env = data.pop("env", {}) or {}
+    env_known = {f.name for f in dataclasses.fields(EnvConfig)}
+    if set(env) - env_known:
+        raise ValueError(f"config.env: unknown keys {sorted(set(env) - env_known)}")
+    env_kwargs = dict(env.get("kwargs", {}) or {})
+    for key, value in env_kwargs.items():
+        if isinstance(value, list):
+            env_kwargs[key] = tuple(value)  # YAML has no tuples; ranges are tuples in the env
+    env = {**env, "kwargs": env_kwargs}
+    return TrainConfig(env=EnvConfig(**env), **data)
+
+
+def load_config(path: str | Path) -> TrainConfig:
+    """Read a YAML configuration: a path, or the name of a file in ``train/configs``."""
+    path = Path(path)
+    if not path.exists() and (CONFIG_DIR / path).exists():
+        path = CONFIG_DIR / path
+    if not path.exists() and (CONFIG_DIR / f"{path}.yaml").exists():
+        path = CONFIG_DIR / f"{path}.yaml"
+    with open(path) as handle:
+        return from_dict(yaml.safe_load(handle))
+
+
+def save_config(config: TrainConfig, path: str | Path) -> None:
+    """Write ``config`` as YAML (tuples as lists)."""
+    def plain(value: Any) -> Any:
+        if isinstance(value, tuple):
+            return [plain(v) for v in value]
+        if isinstance(value, dict):
+            return {k: plain(v) for k, v in value.items()}
+        if isinstance(value, list):
+            return [plain(v) for v in value]
+        return value
+
+    with open(path, "w") as handle:
+        yaml.safe_dump(plain(config.to_dict()), handle, sort_keys=False)

@@ -1,0 +1,35 @@
+"""Vectorised, normalised environments for training and evaluation."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import gymnasium as gym
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+
+from train.config import EnvConfig
+
+
+def make_env_fn(env: EnvConfig, seed: int, rank: int) -> Callable[[], gym.Env]:
+    """A function that builds environment ``rank``, seeded ``seed + rank``, in a Monitor."""
+    def build() -> gym.Env:
+        import bonnie_env  # noqa: F401  (registers the environments in a subprocess too)
+
+        instance = Monitor(gym.make(env.id, **env.kwargs))
+        instance.action_space.seed(seed + rank)
+        return instance
+
+    return build
+
+
+def make_vec_env(env: EnvConfig, seed: int, n_envs: int | None = None) -> VecEnv:
+    """``n_envs`` (default ``env.n_envs``) environments, in subprocesses or in-process."""
+    n = env.n_envs if n_envs is None else n_envs
+    functions = [make_env_fn(env, seed, rank) for rank in range(n)]
+    if env.vec_env == "subproc" and n > 1:
+        venv: VecEnv = SubprocVecEnv(functions, start_method="forkserver")
+    else:
+        venv = DummyVecEnv(functions)
+    venv.seed(seed)  # environment i is reset with seed + i on the first reset
+    return venv

@@ -1,0 +1,85 @@
+"""Loading a trained policy with its normalisation, and checking it fits an environment."""
+
+from __future__ import annotations
+
+import pickle
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import NDArray
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.base_class import BaseAlgorithm
+
+from train import run_folder
+from train.config import TrainConfig, load_config
+
+
+class SpaceMismatchError(ValueError):
+    """A model's observation or action space differs from the environment's."""
+
+
+def check_spaces(model: BaseAlgorithm, env: gym.Env | Any) -> None:
+    """Raise :class:`SpaceMismatchError` unless ``model`` was trained on ``env``'s spaces."""
+    for kind in ("observation_space", "action_space"):
+        expected, actual = getattr(model, kind), getattr(env, kind)
+        if expected.shape != actual.shape or (
+            isinstance(expected, gym.spaces.Box) and not (
+                np.allclose(expected.low, actual.low) and np.allclose(expected.high, actual.high)
+            )
+        ):
+            raise SpaceMismatchError(
+                f"{kind} mismatch: the model was trained with {expected} but the environment "
+                f"has {actual}. Was it trained on another environment or version?"
+            )
+
+
+class TrainedPolicy:
+    """A trained SB3 model plus the observation statistics it was trained with.
+
+    ``predict(observation)`` takes a raw observation from ``gymnasium.make`` and returns the
+    deterministic action, exactly as ``model.predict`` on the normalised observation.
+    """
+
+    def __init__(self, model: BaseAlgorithm, obs_mean: NDArray[np.float64],
+                 obs_var: NDArray[np.float64], clip_obs: float, epsilon: float,
+                 config: TrainConfig | None = None) -> None:
+        self.model = model
+        self.obs_mean, self.obs_var = obs_mean, obs_var
+        self.clip_obs, self.epsilon = clip_obs, epsilon
+        self.config = config
+
+    def normalize(self, observation: NDArray[np.float32]) -> NDArray[np.float32]:
+        """``clip((obs - mean) / sqrt(var + eps), -clip, clip)``, as ``VecNormalize`` does."""
+        normalized = (observation - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon)
+        return np.clip(normalized, -self.clip_obs, self.clip_obs).astype(np.float32)
+
+    def predict(self, observation: NDArray[np.float32], state: object = None,
+                episode_start: object = None, deterministic: bool = True,
+                ) -> tuple[NDArray[np.float32], None]:
+        action, _ = self.model.predict(self.normalize(observation), deterministic=deterministic)
+        return action, None
+
+
+def load_policy(path: str | Path, env: gym.Env | None = None) -> TrainedPolicy:
+    """Load a run folder, a shipped policy folder or a model ``.zip`` with its statistics.
+
+    Raises
+    ------
+    SpaceMismatchError
+        If ``env`` is given and its spaces differ from the model's.
+    """
+    model_path, stats_path = run_folder.policy_files(Path(path))
+    folder = model_path.parent if model_path.parent.name not in ("best", "checkpoints") else (
+        model_path.parent.parent)
+    config = load_config(folder / run_folder.CONFIG) if (folder / run_folder.CONFIG).exists() \
+        else None
+    algo = {"ppo": PPO, "sac": SAC}[config.algo if config else "ppo"]
+    model = algo.load(str(model_path), device="cpu")
+    with open(stats_path, "rb") as handle:
+        stats = pickle.load(handle)
+    if env is not None:
+        check_spaces(model, env)
+    return TrainedPolicy(model, stats.obs_rms.mean.copy(), stats.obs_rms.var.copy(),
+                         float(stats.clip_obs), float(stats.epsilon), config)

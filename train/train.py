@@ -1,0 +1,151 @@
+"""Train a policy with Stable-Baselines3: configs in, a run folder out; resumable.
+
+``python -m train train --config walk_ppo [--run-dir runs/walk_ppo] [--resume]``
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import shutil
+from pathlib import Path
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
+from stable_baselines3.common.vec_env import VecNormalize
+
+from train import run_folder
+from train.config import TrainConfig, load_config, save_config
+from train.envs import make_vec_env
+from train.policy import check_spaces
+
+ALGORITHM_CLASSES: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
+
+
+class _SaveStatsOnBest(BaseCallback):
+    """Writes the training ``VecNormalize`` statistics next to each new best model."""
+
+    def __init__(self, folder: Path) -> None:
+        super().__init__()
+        self.folder = folder
+
+    def _on_step(self) -> bool:
+        env = self.model.get_vec_normalize_env()
+        if env is not None:
+            env.save(str(self.folder / run_folder.VECNORMALIZE))
+        return True
+
+
+class _MetaOnCheckpoint(BaseCallback):
+    """Records the step count in ``meta.json`` as checkpoints are written."""
+
+    def __init__(self, folder: Path, every: int) -> None:
+        super().__init__()
+        self.folder, self.every, self._last = folder, every, 0
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps - self._last >= self.every:
+            self._last = self.num_timesteps
+            run_folder.write_meta(self.folder, timesteps=int(self.num_timesteps))
+        return True
+
+
+def train(config: TrainConfig, folder: str | Path, resume: bool = False,
+          progress_bar: bool = True, verbose: int = 0,
+          total_timesteps: int | None = None) -> BaseAlgorithm:
+    """Train ``config`` into ``folder``; with ``resume``, continue from its last checkpoint.
+
+    On resume the run's own ``config.yaml`` is used (``config`` is ignored), except that
+    ``total_timesteps``, when given, extends or shortens its budget.
+
+    Ctrl-C saves the model and statistics (``model.zip``, ``vecnormalize.pkl``) before
+    returning; a killed process loses at most ``checkpoint_every`` steps.
+
+    Raises
+    ------
+    FileExistsError
+        If ``folder`` already holds a run and ``resume`` is false.
+    FileNotFoundError
+        If ``resume`` is true and ``folder`` has no checkpoint.
+    """
+    folder = Path(folder)
+    if resume:
+        config = load_config(folder / run_folder.CONFIG)  # the run's own config, not a new one
+        if total_timesteps is not None:
+            config = dataclasses.replace(config, total_timesteps=total_timesteps)
+            run_folder.write_meta(folder, total_timesteps=total_timesteps)
+        latest = run_folder.latest_checkpoint(folder)
+        if latest is None:
+            raise FileNotFoundError(f"{folder}: nothing to resume (no complete checkpoint)")
+    else:
+        if (folder / run_folder.CONFIG).exists():
+            raise FileExistsError(f"{folder} already holds a run: pass --resume or another dir")
+        folder.mkdir(parents=True, exist_ok=True)
+        save_config(config, folder / run_folder.CONFIG)
+        run_folder.write_meta(folder, seed=config.seed, code=run_folder.code_revision(),
+                              versions=run_folder.versions(), timesteps=0)
+        latest = None
+
+    algo_class = ALGORITHM_CLASSES[config.algo]
+    gamma = float(config.algo_kwargs.get("gamma", 0.99))
+    venv = make_vec_env(config.env, config.seed)
+    eval_env = make_vec_env(config.env, config.seed + 10_000, n_envs=1)
+    if latest is None:
+        env = VecNormalize(venv, norm_obs=True, norm_reward=config.normalize_reward, gamma=gamma)
+        model = algo_class("MlpPolicy", env, seed=config.seed, verbose=verbose,
+                           tensorboard_log=str(folder / "tb"),
+                           policy_kwargs=dict(config.policy_kwargs), **config.algo_kwargs)
+    else:
+        model_path, stats_path, _ = latest
+        env = VecNormalize.load(str(stats_path), venv)
+        env.training = True
+        model = algo_class.load(str(model_path), env=env, tensorboard_log=str(folder / "tb"))
+        check_spaces(model, env)
+    eval_env = VecNormalize(eval_env, training=False, norm_obs=True, norm_reward=False)
+
+    n = config.env.n_envs
+    best = folder / "best"
+    callbacks: list[BaseCallback] = [
+        CheckpointCallback(save_freq=max(1, config.checkpoint_every // n),
+                           save_path=str(folder / "checkpoints"), name_prefix="model",
+                           save_vecnormalize=True, save_replay_buffer=config.algo == "sac"),
+        EvalCallback(eval_env, n_eval_episodes=config.eval_episodes,
+                     eval_freq=max(1, config.eval_every // n), best_model_save_path=str(best),
+                     log_path=str(folder / "eval"), deterministic=True,
+                     callback_on_new_best=_SaveStatsOnBest(best)),
+        _MetaOnCheckpoint(folder, config.checkpoint_every),
+    ]
+    if config.algo == "sac" and latest is not None:
+        buffer = latest[0].with_name(latest[0].name.replace("model_", "model_replay_buffer_")
+                                     .replace(".zip", ".pkl"))
+        if buffer.exists():
+            model.load_replay_buffer(str(buffer))
+    remaining = config.total_timesteps - model.num_timesteps
+    try:
+        if remaining > 0:
+            model.learn(total_timesteps=remaining, callback=callbacks,
+                        reset_num_timesteps=latest is None, progress_bar=progress_bar,
+                        tb_log_name="run")
+    except KeyboardInterrupt:
+        print(f"interrupted at {model.num_timesteps} steps: saving {folder}")
+    finally:
+        model.save(str(folder / run_folder.MODEL))
+        env.save(str(folder / run_folder.VECNORMALIZE))
+        run_folder.write_meta(folder, timesteps=int(model.num_timesteps))
+        env.close()
+        eval_env.close()
+    return model
+
+
+def ship(folder: str | Path, destination: str | Path, use_best: bool = True) -> Path:
+    """Copy a run's policy (best or final) with its config and metadata to ``destination``."""
+    folder, destination = Path(folder), Path(destination)
+    destination.mkdir(parents=True, exist_ok=True)
+    model, stats = ((folder / "best" / "best_model.zip", folder / "best" / run_folder.VECNORMALIZE)
+                    if use_best and (folder / "best" / "best_model.zip").exists()
+                    else run_folder.policy_files(folder))
+    shutil.copy(model, destination / run_folder.MODEL)
+    shutil.copy(stats, destination / run_folder.VECNORMALIZE)
+    for name in (run_folder.CONFIG, run_folder.META):
+        shutil.copy(folder / name, destination / name)
+    return destination
+
