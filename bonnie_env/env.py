@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from bonnie_env import rewards
 from bonnie_env.low_level import Command, LowLevelController, LowLevelGains
 from bonnie_env.robot import JOINT_NAMES, BonnieModel
+from wbc import WBCConfig
 
 #: Action layout: index -> (name, nominal, scale, low, high). The physical value is
 #: ``clip(nominal + scale * a, low, high)``: a zero action is the scripted stepping gait (a good
@@ -118,6 +119,7 @@ class BonnieEnv(gym.Env):
         observation_noise: float = 0.0,
         action_latency_steps: int = 0,
         gains: LowLevelGains | None = None,
+        wbc_config: WBCConfig | None = None,
         render_mode: str | None = None,
         width: int = 320,
         height: int = 240,
@@ -148,9 +150,17 @@ class BonnieEnv(gym.Env):
             The action applied is the one given this many policy steps before.
         gains
             Gains of the action layer outside the QP.
+        wbc_config
+            The WBC's configuration; default
+            :func:`bonnie_env.low_level.default_wbc_config` (this model's mass and inertia).
         render_mode, width, height
             ``"human"`` (passive viewer) or ``"rgb_array"`` (offscreen frames of this size).
         """
+        if min(policy_hz, control_hz, sim_hz) <= 0:
+            raise ValueError(
+                f"rates must be positive: sim_hz {sim_hz}, control_hz {control_hz}, "
+                f"policy_hz {policy_hz}"
+            )
         if sim_hz % control_hz or control_hz % policy_hz:
             raise ValueError(
                 f"rates must divide: sim_hz {sim_hz}, control_hz {control_hz}, policy_hz {policy_hz}"
@@ -175,6 +185,7 @@ class BonnieEnv(gym.Env):
         self.push_interval_s = push_interval_s
         self.push_impulse_ns = push_impulse_ns
         self.push_duration_s = push_duration_s
+        self._push_steps = max(1, int(round(push_duration_s * sim_hz)))
         self.friction_range = friction_range
         self.mass_scale_range = mass_scale_range
         self.motor_strength_range = motor_strength_range
@@ -183,7 +194,7 @@ class BonnieEnv(gym.Env):
         self.render_mode = render_mode
         self.width, self.height = width, height
 
-        self.controller = LowLevelController(self.robot, gains=gains)
+        self.controller = LowLevelController(self.robot, config=wbc_config, gains=gains)
         self._weight_n = self.controller.config.mass_times_gravity_n
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.robot.stand_key)
         mujoco.mj_forward(self.model, self.data)
@@ -216,6 +227,7 @@ class BonnieEnv(gym.Env):
         self._queue: collections.deque[NDArray[np.float64]] = collections.deque()
         self._command = np.zeros(3)
         self._time_s = 0.0
+        self._step_energy_j = 0.0
 
     # -- episode -------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):  # noqa: ANN201
@@ -234,16 +246,18 @@ class BonnieEnv(gym.Env):
         d.qpos[:] = self._stand_qpos
         mujoco.mj_forward(m, d)
         self.controller.reset(heading_rad=0.0)
+        self._ticks = 0
         self._time_s = 0.0
         self._next_command_s = self.command_resample_s
         self._command = self._sample_command()
         self._next_push_s = self._sample_push_time()
-        self._push_end_s = -1.0
+        self._push_steps_left = 0
         self._push_force = np.zeros(3)
         self._last_action = self._neutral_action()
         self._queue = collections.deque([self._last_action.copy()] * self.action_latency_steps)
         self._needs_reset = False
         self._fallbacks = 0
+        self._step_energy_j = 0.0
         if options and "command" in options:
             self._command = np.asarray(options["command"], dtype=float).reshape(3)
         return self._observation(), self._info(0.0, {}, False, False)
@@ -279,7 +293,10 @@ class BonnieEnv(gym.Env):
                 self._apply_push()
                 mujoco.mj_step(m, d)
             energy += rewards.energy(d.ctrl, self.robot.joint_velocities()) * self.control_dt
-            self._time_s += self.control_dt
+            # Time from an integer tick count: summing control_dt drifts (2.56 s read
+            # 2.5599999999999397), which moved push and command times by a tick.
+            self._ticks += 1
+            self._time_s = self._ticks * self.control_dt
         if unstable or not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()) or (
             d.warning.number.any()
         ):
@@ -288,6 +305,7 @@ class BonnieEnv(gym.Env):
             self._command = self._sample_command()
             self._next_command_s += self.command_resample_s
 
+        self._step_energy_j = energy
         fall = (not unstable) and self._fallen()
         terms = {} if unstable else self._reward_terms(action, energy / self.policy_dt,
                                                        residual / self.n_control, fall)
@@ -335,17 +353,22 @@ class BonnieEnv(gym.Env):
         if t >= self._next_push_s:
             angle = self.np_random.uniform(0.0, 2.0 * math.pi)
             impulse = self.np_random.uniform(0.0, self.push_impulse_ns)
-            self._push_force = impulse / self.push_duration_s * np.array(
+            self._push_force = impulse / (self._push_steps * self.model.opt.timestep) * np.array(
                 [math.cos(angle), math.sin(angle), 0.0])
-            self._push_end_s = t + self.push_duration_s
+            self._push_steps_left = self._push_steps
             self._next_push_s = self._sample_push_time()
-        active = t < self._push_end_s
-        d.xfrc_applied[self.robot.base_body, :3] = self._push_force if active else 0.0
+        # Counted in physics steps, so the impulse is exactly force x duration.
+        if self._push_steps_left > 0:
+            d.xfrc_applied[self.robot.base_body, :3] = self._push_force
+            self._push_steps_left -= 1
+        else:
+            d.xfrc_applied[self.robot.base_body, :3] = 0.0
 
     def apply_impulse(self, impulse_world_ns: NDArray[np.float64]) -> None:
         """Push the trunk with a horizontal impulse (N s, world) over ``push_duration_s``."""
-        self._push_force = np.asarray(impulse_world_ns, dtype=float) / self.push_duration_s
-        self._push_end_s = self._time_s + self.push_duration_s
+        self._push_force = np.asarray(impulse_world_ns, dtype=float) / (
+            self._push_steps * self.model.opt.timestep)
+        self._push_steps_left = self._push_steps
 
     def _fallen(self) -> bool:
         rotation = self.robot.base_rotation()
@@ -412,8 +435,12 @@ class BonnieEnv(gym.Env):
               unstable: bool) -> dict[str, Any]:
         info: dict[str, Any] = {f"reward_{name}": value for name, value in terms.items()}
         result = self.controller.last_result
+        heading = self._heading()
+        velocity = heading.T @ self.robot.com_velocity()
         info.update(
             fall=fall, unstable=unstable, command=self._command.copy(),
+            velocity_heading=np.array([velocity[0], velocity[1], self.robot.omega_world()[2]]),
+            energy_j=self._step_energy_j,
             com_velocity=self.robot.com_velocity().copy(), time_s=self._time_s,
             contact_schedule=self.controller.contact, wbc_fallbacks=self._fallbacks,
             wbc_residual_n=0.0 if result is None else float(np.linalg.norm(result.residual)),

@@ -83,8 +83,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.verb == "export":
         from train.export import export_onnx
 
-        export_onnx(args.policy, args.out)
-        print(f"wrote {args.out}")
+        worst = export_onnx(args.policy, args.out)
+        print(f"wrote {args.out}; largest difference to SB3 predict: {worst:.2e}")
         return 0
     if args.verb == "deploy":
         from train.deploy import deploy

@@ -1,4 +1,4 @@
-"""Fixtures and markers for the ``wbc`` tests; the helper functions live in ``wbc_testing``."""
+"""Fixtures for the ``wbc`` tests; the helper functions live in ``wbc_testing``."""
 
 from __future__ import annotations
 
@@ -7,10 +7,6 @@ import pytest
 from wbc_testing import NOMINAL_COM_M, NOMINAL_FEET_M
 
 import wbc
-
-
-def pytest_configure(config: pytest.Config) -> None:
-    config.addinivalue_line("markers", "slow: long runs kept out of a quick check")
 
 
 @pytest.fixture

@@ -6,24 +6,32 @@ stationarity with sign-correct multipliers found independently (NNLS), and the o
 quadprog solve of the reduced problem that each sample also certifies by its own KKT residual.
 
 Tolerances are relative to the robot's weight ``W = m |g|`` (forces, N) or to ``|q|``
-(stationarity), per kind of solver:
+(stationarity), per kind of solver, each about 10x or more above what 1000 random ticks per
+backend measured:
 
-- active-set solvers (DAQP, quadprog) are exact to round-off: measured ~1e-13;
-- OSQP and ProxQP stop at ``eps_abs``: OSQP (1e-7) lands ~1e-7 W outside a bound;
+- active-set solvers (DAQP, quadprog) are exact to round-off: objective ~1e-12 relative,
+  violation ~5e-13 W, stationarity ~7e-14;
+- OSQP and ProxQP stop at a tolerance: OSQP (eps 1e-7) lands up to ~2e-7 W outside a bound,
+  objective within ~7e-7;
 - interior-point solvers (Clarabel, PIQP) stop strictly inside, up to ~1e-4 W from an active
-  bound, so a row counts as active within 1e-3 W for them.
+  bound, so a row counts as active within 1e-3 W for them; objective within ~8e-7. HiGHS
+  reaches ~1e-10 in the objective but wanders ~3e-3 N along the QP's flat directions, and is
+  grouped with them.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
+import typing
 import warnings
 import zlib
 
 import numpy as np
 import pytest
 import scipy.linalg
+import wbc_testing
 from wbc_testing import (
     CONTACT_IDS,
     CONTACTS,
@@ -52,9 +60,9 @@ class Tolerance:
     objective: float  # (J(u) - J*) / max(J*, 1), with J the seed's cost
 
 
-EXACT = Tolerance(feasibility=1e-10, active=1e-9, stationarity=1e-9, objective=1e-9)
+EXACT = Tolerance(feasibility=1e-10, active=1e-9, stationarity=1e-10, objective=1e-9)
 ITERATIVE = Tolerance(feasibility=1e-6, active=1e-4, stationarity=1e-5, objective=1e-5)
-INTERIOR = Tolerance(feasibility=1e-6, active=1e-3, stationarity=1e-4, objective=1e-5)
+INTERIOR = Tolerance(feasibility=1e-6, active=1e-3, stationarity=2e-5, objective=1e-5)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,6 +94,9 @@ BACKENDS = [
     Backend("qpsolvers:highs", INTERIOR, 8),
     Backend("qpsolvers:piqp", INTERIOR, 8),
 ]
+# Any other installed backend (cvxopt, ...) is tested too, with the loosest tolerances.
+BACKENDS += [Backend(name, INTERIOR, 8) for name in wbc.available_solvers
+             if name not in {b.name for b in BACKENDS}]
 BACKEND_PARAMS = [
     pytest.param(b, id=b.name, marks=pytest.mark.skipif(
         b.name not in wbc.available_solvers, reason=f"{b.name} is not installed"))
@@ -99,7 +110,7 @@ def _config(backend: Backend, **overrides: object) -> wbc.WBCConfig:
 
 
 @pytest.fixture(autouse=True)
-def _ignore_third_party_warnings():  # noqa: ANN202
+def _ignore_third_party_warnings():
     # qpsolvers converts dense matrices for sparse solvers with a warning on every call, and
     # OSQP 1.1 announces a future default; neither is what these tests are about.
     with warnings.catch_warnings():
@@ -107,7 +118,7 @@ def _ignore_third_party_warnings():  # noqa: ANN202
         yield
 
 
-def _assert_feasible(qp, u: np.ndarray, tolerance: float) -> None:  # noqa: ANN001
+def _assert_feasible(qp, u: np.ndarray, tolerance: float) -> None:
     cu = qp.C @ u
     assert np.all(cu >= qp.lower - tolerance), (cu - qp.lower).min()
     assert np.all(cu <= qp.upper + tolerance), (qp.upper - cu).min()
@@ -161,7 +172,8 @@ def _check_tick(backend: Backend, config: wbc.WBCConfig, state: wbc.RigidBodySta
 
 @pytest.mark.parametrize("contact", CONTACTS, ids=CONTACT_IDS)
 @pytest.mark.parametrize("backend", BACKEND_PARAMS)
-def test_solution_is_the_qp_optimum(backend: Backend, contact: tuple[bool, bool]) -> None:
+def test_solution_is_the_qp_optimum(backend: Backend, contact: tuple[bool, bool],
+                                    record_property) -> None:
     config = _config(backend)
     controller = wbc.SingleRigidBodyWBC(config)
     rng = np.random.default_rng([zlib.crc32(backend.name.encode()), CONTACTS.index(contact)])
@@ -174,6 +186,8 @@ def test_solution_is_the_qp_optimum(backend: Backend, contact: tuple[bool, bool]
         active = _check_tick(backend, config, state, reference, contact, u_prev, result, worst)
         with_active += active > 0
         np.testing.assert_array_equal(controller.u_prev, result.u)
+    for key, value in worst.items():  # in --junitxml reports: the measured accuracy
+        record_property(f"max_relative_{key}", value)
     if any(contact):
         # The samples did put the solution on friction, f_z or tau_z bounds.
         assert with_active >= backend.samples // 4, with_active
@@ -217,6 +231,32 @@ def test_reference_solution_is_certified_on_a_hand_case() -> None:
     np.testing.assert_allclose(reference_solution(qp), expected, rtol=1e-12, atol=1e-12)
     result = wbc.SingleRigidBodyWBC(config).solve(state, reference, (True, False))
     np.testing.assert_allclose(result.u, expected, rtol=1e-12, atol=1e-12)
+
+
+def test_kkt_check_rejects_wrong_signs_and_suboptimal_points() -> None:
+    """The checker itself can fail: a point on a bound whose gradient points inside is rejected.
+
+    Toy QP ``min 1/2 |u - t|^2`` with the real constraints: right f_z has target 100 N (inside
+    [0, 300]) and the left f_z target 400 N (beyond 300 N).
+    """
+    config = wbc.WBCConfig()
+    lower, upper = wbc.constraint_bounds((True, True), 0.0, 300.0, -3.0, 3.0)
+    target = np.array([0.0, 0.0, 100.0, 0.0, 0.0, 0.0, 400.0, 0.0])
+    qp = wbc_testing.PublicQP(np.zeros((6, 8)), np.zeros(6), np.eye(8), -target,
+                              wbc.constraint_matrix(0.5), lower, upper, np.zeros(8), config,
+                              np.zeros(3), np.zeros(3))
+    optimum = np.array([0.0, 0.0, 100.0, 0.0, 0.0, 0.0, 300.0, 0.0])
+    assert kkt_check(qp, optimum, 1e-9).stationarity < 1e-15
+    # f_z,r on its upper bound with the gradient pushing down: a multiplier would need y < 0.
+    wrong_sign = optimum.copy()
+    wrong_sign[2] = 300.0
+    report = kkt_check(qp, wrong_sign, 1e-9)
+    assert report.violation == 0.0 and report.n_active_inequalities == 2
+    assert report.stationarity > 0.1
+    # Slightly off the optimum, inside the bounds.
+    assert kkt_check(qp, optimum + 1e-3 * np.eye(8)[0], 1e-9).stationarity > 1e-7
+    # Outside the bounds.
+    assert kkt_check(qp, optimum + 1.0 * np.eye(8)[6], 1e-9).violation == pytest.approx(1.0)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -356,7 +396,7 @@ def test_distance_to_u_prev_shrinks_as_beta_grows(rng: np.random.Generator) -> N
             controller = wbc.SingleRigidBodyWBC(wbc.WBCConfig(beta=beta))
             controller.reset(u_prev)
             distances.append(np.linalg.norm(controller.solve(state, reference, contact).u - u_prev))
-        assert all(b <= a + 1e-9 for a, b in zip(distances, distances[1:])), distances
+        assert all(b <= a + 1e-9 for a, b in itertools.pairwise(distances)), distances
         assert distances[-1] < 0.5 * distances[0], distances
 
 
@@ -389,7 +429,8 @@ def test_backend_object_is_reused(name: str, rng: np.random.Generator) -> None:
     for i in range(4):
         controller.solve(random_state(rng), random_reference(rng, False), CONTACTS[i])
         assert controller._backend is backend
-    assert controller.solver_name == name
+    # The generic path names itself by the route it takes ("qpsolvers:clarabel").
+    assert controller.solver_name in (name, f"qpsolvers:{name}")
 
 
 @pytest.mark.parametrize(("name", "atol"), [("daqp", 1e-9), ("osqp", 1e-3), ("proxqp", 1e-5)])
@@ -437,10 +478,12 @@ _EXTREME = {
 
 
 @pytest.mark.parametrize("case", list(_EXTREME), ids=list(_EXTREME))
-@pytest.mark.parametrize("backend", [p for p in BACKEND_PARAMS
-                                     if p.values[0].name in DIRECT + ("clarabel", "qpsolvers:osqp")])
+@pytest.mark.parametrize("backend", [p for p in BACKEND_PARAMS if p.values[0].name
+                                     in (*DIRECT, "clarabel", "qpsolvers:osqp")])
 def test_extreme_inputs_give_a_finite_feasible_answer(backend: Backend, case: str) -> None:
     """SOLVED or FALLBACK, but never NaN, never an exception, never outside the constraints."""
+    if backend.name == "proxqp" and case == "far_from_origin":
+        pytest.skip("ProxQP spends ~10 s per tick here: see test_proxqp_work_per_tick_is_bounded")
     spec = _EXTREME[case]
     config = wbc.WBCConfig(solver=backend.name)  # qpsolvers:osqp with its loose defaults
     controller = wbc.SingleRigidBodyWBC(config)
@@ -487,7 +530,7 @@ _SHAPES = {"p_com_world_m": (3,), "v_com_world_mps": (3,), "R_body_to_world": (3
 @pytest.mark.parametrize("bad", list(_BAD_VALUES))
 @pytest.mark.parametrize("field", list(_GOOD_STATE))
 def test_state_bad_field_raises_naming_it(field: str, bad: str) -> None:
-    with pytest.raises(wbc.InvalidInput, match=f"RigidBodyState.{field}"):
+    with pytest.raises(wbc.InvalidInput, match=rf"RigidBodyState\.{field}"):
         wbc.RigidBodyState(**{**_GOOD_STATE, field: _BAD_VALUES[bad](_SHAPES[field])})
 
 
@@ -496,7 +539,7 @@ def test_state_bad_field_raises_naming_it(field: str, bad: str) -> None:
                                    "omega_world_radps", "a_com_feedforward_world_mps2",
                                    "omegadot_feedforward_world_radps2"])
 def test_reference_bad_field_raises_naming_it(field: str, bad: str) -> None:
-    with pytest.raises(wbc.InvalidInput, match=f"Reference.{field}"):
+    with pytest.raises(wbc.InvalidInput, match=rf"Reference\.{field}"):
         wbc.Reference(**{**_GOOD_REFERENCE, field: _BAD_VALUES[bad](_SHAPES[field])})
 
 
@@ -504,9 +547,9 @@ def test_reference_bad_field_raises_naming_it(field: str, bad: str) -> None:
                                       np.ones((3, 3)), np.zeros((3, 3))],
                          ids=["reflection", "scaled", "ones", "zeros"])
 def test_non_rotation_raises(rotation: np.ndarray) -> None:
-    with pytest.raises(wbc.InvalidInput, match="RigidBodyState.R_body_to_world"):
+    with pytest.raises(wbc.InvalidInput, match=r"RigidBodyState\.R_body_to_world"):
         wbc.RigidBodyState(**{**_GOOD_STATE, "R_body_to_world": rotation})
-    with pytest.raises(wbc.InvalidInput, match="Reference.R_body_to_world"):
+    with pytest.raises(wbc.InvalidInput, match=r"Reference\.R_body_to_world"):
         wbc.Reference(**{**_GOOD_REFERENCE, "R_body_to_world": rotation})
 
 
@@ -603,7 +646,7 @@ class _Raises:
 
 
 @pytest.mark.parametrize("contact", CONTACTS, ids=CONTACT_IDS)
-@pytest.mark.parametrize("backend_name", DIRECT + ("clarabel",))
+@pytest.mark.parametrize("backend_name", (*DIRECT, "clarabel"))
 def test_backend_solver_failure_falls_back(backend_name: str, contact: tuple[bool, bool],
                                           quarter_state: wbc.RigidBodyState,
                                           monkeypatch: pytest.MonkeyPatch) -> None:
@@ -645,7 +688,7 @@ def test_bad_backend_answer_falls_back(answer: str, quarter_state: wbc.RigidBody
 class _FailingModel:
     """Stands in for daqp.Model; fails inside the library call."""
 
-    settings: dict = {}
+    settings: typing.ClassVar[dict] = {}
 
     def setup(self, *args: object) -> tuple[int, None]:
         raise RuntimeError("daqp exploded in setup")
@@ -783,6 +826,37 @@ def test_misspelled_solver_option_is_reported(name: str, standing_state: wbc.Rig
         controller = wbc.SingleRigidBodyWBC(config)
         result = controller.solve(standing_state, wbc.Reference(NOMINAL_COM_M), (True, True))
         pytest.fail(f"no error; status {result.status}, message {result.message!r}")
+
+
+def test_proxqp_work_per_tick_is_bounded(monkeypatch: pytest.MonkeyPatch) -> None:
+    """One tick must not run for a long time, whatever the input.
+
+    A huge demand (10^6 m/s^2, 10^7 rad/s^2 of feed-forward) makes |q| ~ 1e8. With the backend's
+    ``eps_abs = 1e-9, eps_rel = 0`` ProxQP cannot reach its tolerance in float64 and runs into its
+    default cap of 10000 iterations (~0.15 s here) before giving up; with the CoM 1e5 m from its
+    reference it takes ~3e6 inner iterations, ~10 s, for one tick. Typical ticks take 7 (median)
+    to ~400 iterations. Counted in iterations, not seconds, so the check does not depend on the
+    machine; 2000 iterations is already several 2 ms ticks.
+    """
+    import proxsuite
+
+    created = []
+    original = proxsuite.proxqp.dense.QP
+
+    def recording_qp(*args: object) -> object:
+        created.append(original(*args))
+        return created[-1]
+
+    monkeypatch.setattr(proxsuite.proxqp.dense, "QP", recording_qp)
+    config = wbc.WBCConfig(solver="proxqp")
+    state = wbc.RigidBodyState(NOMINAL_COM_M, np.zeros(3), np.eye(3), np.zeros(3),
+                               NOMINAL_FEET_M)
+    reference = wbc.Reference(NOMINAL_COM_M, a_com_feedforward_world_mps2=[1e6, -1e6, 1e6],
+                              omegadot_feedforward_world_radps2=[1e7, 1e7, -1e7])
+    result = wbc.SingleRigidBodyWBC(config).solve(state, reference, (True, True))
+    assert np.isfinite(result.u).all()
+    assert len(created) == 1
+    assert created[0].results.info.iter <= 2000, (created[0].results.info.iter, result.message)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -144,12 +144,12 @@ _COM_CASE = {  # x, x_d, v, v_d, a_ff
     ],
     ids=["scalar", "diagonal", "full"],
 )
-def test_desired_com_acceleration_by_hand(k_xp, k_xd, expected: list[float]) -> None:  # noqa: ANN001
+def test_desired_com_acceleration_by_hand(k_xp, k_xd, expected: list[float]) -> None:
     got = wbc.desired_com_acceleration(k_xp, k_xd, **_COM_CASE)
     np.testing.assert_allclose(got, expected, rtol=1e-14, atol=1e-15)
     with_ff = wbc.desired_com_acceleration(k_xp, k_xd, **_COM_CASE,
                                            a_com_feedforward_world_mps2=[1.0, -2.0, 3.0])
-    np.testing.assert_allclose(with_ff, np.array(expected) + [1.0, -2.0, 3.0], rtol=1e-14,
+    np.testing.assert_allclose(with_ff, np.add(expected, [1.0, -2.0, 3.0]), rtol=1e-14,
                                atol=1e-15)
 
 
@@ -236,14 +236,14 @@ _SWING_UPPER = [INF, INF, INF, INF, 0.0, 0.0]
     ],
     ids=CONTACT_IDS,
 )
-def test_constraint_bounds_by_hand(contact, lower, upper) -> None:  # noqa: ANN001
+def test_constraint_bounds_by_hand(contact, lower, upper) -> None:
     got_lower, got_upper = wbc.constraint_bounds(contact, 10.0, 300.0, -3.0, 3.0)
     np.testing.assert_array_equal(got_lower, lower)
     np.testing.assert_array_equal(got_upper, upper)
 
 
 @pytest.mark.parametrize("contact", CONTACTS, ids=CONTACT_IDS)
-def test_swing_foot_bounds_pin_the_whole_wrench(contact) -> None:  # noqa: ANN001
+def test_swing_foot_bounds_pin_the_whole_wrench(contact) -> None:
     """For a swing foot, lower <= M_c w <= upper admits only w = 0 (the seed's remark)."""
     lower, upper = wbc.constraint_bounds(contact, 0.0, 300.0, -3.0, 3.0)
     c = wbc.constraint_matrix(0.5)

@@ -1,4 +1,4 @@
-"""wbc runs on the robot: no simulator or learning imports, and errors that survive ``python -O``."""
+"""wbc runs on the robot: no simulator or learning imports; errors that survive ``python -O``."""
 
 from __future__ import annotations
 

@@ -79,7 +79,8 @@ def test_virtual_work_vanishes(rng: np.random.Generator) -> None:
             tau = wbc.foot_wrench_to_joint_torques(jacobian, wrench)
             assert tau.shape == (n,)
             twist = jacobian[[0, 1, 2, 5]] @ qdot  # [v_x, v_y, v_z, omega_z] of the foot
-            assert tau @ qdot + wrench @ twist == pytest.approx(0.0, abs=1e-10 * (1 + abs(tau @ qdot)))
+            scale = 1.0 + abs(tau @ qdot)
+            assert tau @ qdot + wrench @ twist == pytest.approx(0.0, abs=1e-10 * scale)
 
 
 def test_uses_rows_vx_vy_vz_wz_only(rng: np.random.Generator) -> None:
@@ -109,6 +110,6 @@ def test_uses_rows_vx_vy_vz_wz_only(rng: np.random.Generator) -> None:
         (np.zeros((6, 5)), [0.0, np.inf, 0.0, 0.0], "wrench_on_foot"),
     ],
 )
-def test_bad_shapes_raise_invalid_input(jacobian, wrench, field: str) -> None:  # noqa: ANN001
+def test_bad_shapes_raise_invalid_input(jacobian, wrench, field: str) -> None:
     with pytest.raises(wbc.InvalidInput, match=field):
         wbc.foot_wrench_to_joint_torques(jacobian, wrench)

@@ -367,7 +367,7 @@ _NAN3 = np.full((3, 3), np.nan)
         (lambda: so3.rotation_error(np.eye(3), _NAN3), "rotation_current", "NaN"),
     ],
 )
-def test_bad_input_raises_invalid_input_naming_the_field(call, field: str, detail: str) -> None:  # noqa: ANN001
+def test_bad_input_raises_invalid_input_naming_the_field(call, field: str, detail: str) -> None:
     with pytest.raises(wbc.InvalidInput, match=detail) as info:
         call()
     assert isinstance(info.value, ValueError)

@@ -1,0 +1,57 @@
+"""Deployment example: an ONNX policy with onnxruntime plus ``wbc``, against the simulator.
+
+This is the loop that runs on the robot, with the simulator standing in for the hardware: it
+imports numpy, onnxruntime and the environment (whose action layer is ``wbc``), never torch or
+Stable-Baselines3. The observation normalisation is folded into the ONNX graph, so the raw
+observation goes in and the action in [-1, 1] comes out.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import gymnasium as gym
+import numpy as np
+import onnxruntime
+from numpy.typing import NDArray
+
+import bonnie_env  # noqa: F401  (registers the environments)
+
+
+class OnnxPolicy:
+    """``predict(observation) -> (action, None)`` from an exported ``policy.onnx``."""
+
+    def __init__(self, path: str) -> None:
+        options = onnxruntime.SessionOptions()
+        options.intra_op_num_threads = 1  # a 128x128 MLP gains nothing from threads
+        self.session = onnxruntime.InferenceSession(str(path), options,
+                                                    providers=["CPUExecutionProvider"])
+        self.input_name = self.session.get_inputs()[0].name
+
+    def predict(self, observation: NDArray[np.float32], state: object = None,
+                episode_start: object = None, deterministic: bool = True,
+                ) -> tuple[NDArray[np.float32], None]:
+        batch = np.asarray(observation, dtype=np.float32).reshape(1, -1)
+        return self.session.run(None, {self.input_name: batch})[0][0], None
+
+
+def deploy(onnx_path: str, env_id: str = "BonnieWalk-v0", episodes: int = 1,
+           seed: int = 0) -> list[tuple[float, bool]]:
+    """Run ``episodes`` episodes; returns (duration s, fell) of each and prints them."""
+    policy = OnnxPolicy(onnx_path)
+    env = gym.make(env_id)
+    out = []
+    for episode in range(episodes):
+        observation, _ = env.reset(seed=seed + episode)
+        while True:
+            action, _ = policy.predict(observation)
+            observation, _, terminated, truncated, info = env.step(action)
+            if terminated or truncated:
+                break
+        out.append((info["time_s"], bool(info["fall"])))
+        print(f"episode {episode}: {info['time_s']:.1f} s, fall={info['fall']}, "
+              f"command {np.round(info['command'], 2).tolist()}")
+    heavy = [name for name in ("torch", "stable_baselines3") if name in sys.modules]
+    print(f"torch or SB3 imported: {heavy or 'no'}")
+    env.close()
+    return out
