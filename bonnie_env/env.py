@@ -230,7 +230,7 @@ class BonnieEnv(gym.Env):
         self._step_energy_j = 0.0
 
     # -- episode -------------------------------------------------------------------------------
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):  # noqa: ANN201
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         rng = self.np_random
         m, d = self.model, self.data
@@ -262,7 +262,7 @@ class BonnieEnv(gym.Env):
             self._command = np.asarray(options["command"], dtype=float).reshape(3)
         return self._observation(), self._info(0.0, {}, False, False)
 
-    def step(self, action: Any):  # noqa: ANN201
+    def step(self, action: Any):
         if self._needs_reset:
             raise RuntimeError("BonnieEnv.step: call reset() first (after termination too)")
         action = np.asarray(action, dtype=float)

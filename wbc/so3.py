@@ -24,9 +24,11 @@ from wbc.exceptions import InvalidInput
 #: Below this angle (rad) the series expansions replace ``sin(theta) / theta`` and friends, whose
 #: direct evaluation loses digits to cancellation.
 _SMALL_ANGLE_RAD = 1e-6
-#: Above ``pi`` minus this angle (rad) the axis is read from the symmetric part of ``R``: the
-#: skew part ``R - R^T`` that the seed's formula uses vanishes at ``pi`` and carries no direction.
-_NEAR_PI_RAD = 1e-2
+#: Above this angle (rad) the axis is read from the symmetric part of ``R``: the skew part
+#: ``R - R^T`` that the seed's formula uses shrinks as ``2 sin(theta)`` and vanishes at ``pi``.
+#: From ``pi / 2`` on, the symmetric part's column is at least ``1/sqrt(3)`` long, so the axis is
+#: as accurate as the input there (a switch at ``pi - 1e-2`` amplified noise in ``R`` 400 times).
+_SYMMETRIC_AXIS_ABOVE_RAD = 0.5 * math.pi
 
 
 def hat(w: ArrayLike) -> NDArray[np.float64]:
@@ -61,8 +63,9 @@ def log(rotation: ArrayLike) -> NDArray[np.float64]:
     - ``theta = atan2(|l|, r11 + r22 + r33 - 1)`` with ``l = [r32 - r23, r13 - r31, r21 - r12]``,
       which is ``2 sin(theta) * axis``, and the result ``theta * l / |l|``; near ``theta = 0`` the
       ratio ``theta / |l|`` is replaced by its series, so the identity gives exactly zero;
-    - near ``theta = pi`` (every axis, not only the coordinate axes that the seed's diagonal case
-      covers) ``l`` vanishes, so the axis comes from the symmetric part
+    - for ``theta > pi/2``, and so near ``theta = pi`` (every axis, not only the coordinate axes
+      that the seed's diagonal case covers) where ``l`` vanishes, the axis comes from the
+      symmetric part
       ``(R + R^T) / 2 - cos(theta) I = (1 - cos(theta)) axis axis^T`` and its sign from ``l``.
 
     At exactly ``pi`` both ``+pi axis`` and ``-pi axis`` are correct; the one returned has a
@@ -157,7 +160,7 @@ def _log9(r: list[float]) -> list[float]:
         # theta / |l| = theta / (2 sin theta) = (1 + theta^2 / 6) / 2 + O(theta^4)
         factor = 0.5 + theta * theta / 12.0
         return [factor * lx, factor * ly, factor * lz]
-    if theta < math.pi - _NEAR_PI_RAD:
+    if theta < _SYMMETRIC_AXIS_ABOVE_RAD:
         factor = theta / norm_l
         return [factor * lx, factor * ly, factor * lz]
     cos_theta = max(-1.0, min(1.0, 0.5 * two_cos))

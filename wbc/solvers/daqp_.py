@@ -16,7 +16,7 @@ import daqp
 import numpy as np
 from numpy.typing import NDArray
 
-from wbc.exceptions import SolverFailure
+from wbc.exceptions import InvalidInput, SolverFailure
 from wbc.solvers.backend import QPBackend
 
 #: DAQP's own "infinity" for bounds (``DAQP_INF``).
@@ -30,6 +30,10 @@ class DAQPBackend(QPBackend):
 
     def __init__(self, constraint_matrix: NDArray[np.float64], options: Mapping[str, Any]) -> None:
         super().__init__(constraint_matrix, options)
+        # DAQP ignores unknown settings silently; a typo must not pass unnoticed.
+        unknown = sorted(set(self.options) - set(daqp.Model().settings))
+        if unknown:
+            raise InvalidInput(f"solver_options: daqp has no settings {unknown}")
         self._model: daqp.Model | None = None
         self._sense = np.zeros(self.constraint_matrix.shape[0], dtype=np.int32)
 

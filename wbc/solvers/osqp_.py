@@ -21,7 +21,7 @@ import osqp
 import scipy.sparse as sparse
 from numpy.typing import NDArray
 
-from wbc.exceptions import SolverFailure
+from wbc.exceptions import InvalidInput, SolverFailure
 from wbc.solvers.backend import QPBackend
 
 DEFAULT_OPTIONS: dict[str, Any] = {
@@ -51,6 +51,13 @@ class OSQPBackend(QPBackend):
         self._pattern = upper_pattern
         self._solver: osqp.OSQP | None = None
         self._a = sparse.csc_matrix(self.constraint_matrix)
+        # OSQP checks settings only in setup: try them on a 1x1 problem now, so a typo fails
+        # here rather than sending every tick to the fallback.
+        one = sparse.csc_matrix(np.ones((1, 1)))
+        try:
+            osqp.OSQP().setup(one, np.zeros(1), one, np.zeros(1), np.ones(1), **self.options)
+        except (TypeError, ValueError) as error:
+            raise InvalidInput(f"solver_options: osqp rejected {self.options}: {error}") from None
 
     def reset(self) -> None:
         self._solver = None
@@ -74,7 +81,9 @@ class OSQPBackend(QPBackend):
                 self._solver = solver
             else:
                 self._solver.update(Px=values, q=linear, l=lower, u=upper)
-            result = self._solver.solve()
+            # raise_error=False: the status is checked below; without it OSQP 1.1 warns on
+            # every call that the default will change.
+            result = self._solver.solve(raise_error=False)
         except Exception as error:
             self._solver = None
             raise SolverFailure(f"osqp: {type(error).__name__}: {error}") from error

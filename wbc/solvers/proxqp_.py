@@ -13,10 +13,12 @@ import numpy as np
 import proxsuite
 from numpy.typing import NDArray
 
-from wbc.exceptions import SolverFailure
+from wbc.exceptions import InvalidInput, SolverFailure
 from wbc.solvers.backend import QPBackend
 
-DEFAULT_OPTIONS: dict[str, Any] = {"eps_abs": 1e-9, "eps_rel": 0.0}
+# max_iter bounds the work of one tick: with an absolute 1e-9 tolerance an absurd demand (a CoM
+# 1e5 m off its target) otherwise ran ProxQP's default caps, seconds per tick, before failing.
+DEFAULT_OPTIONS: dict[str, Any] = {"eps_abs": 1e-9, "eps_rel": 0.0, "max_iter": 200}
 _PROX_INF = 1e20
 
 
@@ -27,6 +29,10 @@ class ProxQPBackend(QPBackend):
 
     def __init__(self, constraint_matrix: NDArray[np.float64], options: Mapping[str, Any]) -> None:
         super().__init__(constraint_matrix, {**DEFAULT_OPTIONS, **options})
+        settings = proxsuite.proxqp.Settings()
+        unknown = sorted(key for key in self.options if not hasattr(settings, key))
+        if unknown:
+            raise InvalidInput(f"solver_options: proxqp has no settings {unknown}")
         self._qp = None
 
     def reset(self) -> None:

@@ -17,10 +17,16 @@ import numpy as np
 import qpsolvers
 from numpy.typing import NDArray
 
-from wbc.exceptions import SolverFailure
+from wbc.exceptions import InvalidInput, SolverFailure
 from wbc.solvers.backend import QPBackend, one_sided_rows
 
 PREFIX = "qpsolvers:"
+#: Tolerances qpsolvers would otherwise leave at the solvers' own defaults: OSQP's 1e-3 made a
+#: third of the ticks fail the controller's feasibility check (tests/wbc measured 321 of 1000).
+DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
+    "osqp": {"eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": False, "max_iter": 10000},
+    "proxqp": {"eps_abs": 1e-9, "eps_rel": 0.0, "max_iter": 200},
+}
 
 
 class QpsolversBackend(QPBackend):
@@ -29,10 +35,17 @@ class QpsolversBackend(QPBackend):
     def __init__(
         self, constraint_matrix: NDArray[np.float64], options: Mapping[str, Any], solver: str
     ) -> None:
-        super().__init__(constraint_matrix, options)
+        super().__init__(constraint_matrix, {**DEFAULT_OPTIONS.get(solver, {}), **options})
         self.solver = solver
         self.name = PREFIX + solver
         self._previous: NDArray[np.float64] | None = None
+        # Options reach the solver only in a solve: try them on a 1-variable problem now.
+        try:
+            qpsolvers.solve_qp(np.eye(1), np.zeros(1), lb=-np.ones(1), ub=np.ones(1),
+                               solver=solver, **self.options)
+        except (TypeError, ValueError, AttributeError, KeyError) as error:
+            raise InvalidInput(f"solver_options: {solver} rejected {self.options}: {error}") \
+                from None
 
     def reset(self) -> None:
         self._previous = None

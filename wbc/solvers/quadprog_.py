@@ -7,13 +7,14 @@ warm start; it is exact to round-off like DAQP and about twice as slow here.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 import quadprog
 from numpy.typing import NDArray
 
-from wbc.exceptions import SolverFailure
+from wbc.exceptions import InvalidInput, SolverFailure
 from wbc.solvers.backend import QPBackend, one_sided_rows
 
 
@@ -21,6 +22,12 @@ class QuadprogBackend(QPBackend):
     """The controller's QP solved by ``quadprog.solve_qp``."""
 
     name = "quadprog"
+
+    def __init__(self, constraint_matrix: NDArray[np.float64], options: Mapping[str, Any]) -> None:
+        super().__init__(constraint_matrix, options)
+        unknown = sorted(set(self.options) - {"factorized"})
+        if unknown:
+            raise InvalidInput(f"solver_options: quadprog takes only 'factorized', got {unknown}")
 
     def prepare_bounds(
         self, lower: NDArray[np.float64], upper: NDArray[np.float64]
