@@ -57,7 +57,7 @@ def survives_push(impulse: np.ndarray) -> bool:
     for k in range(200):
         if k == 50:
             env.unwrapped.apply_impulse(impulse)
-        obs, _, terminated, _, info = env.step(policy.predict(obs)[0])
+        obs, _, terminated, _, _info = env.step(policy.predict(obs)[0])
         if terminated:
             return False
     return True

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import collections
 import math
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import mujoco
@@ -98,7 +98,8 @@ class BonnieEnv(gym.Env):
     **Version history**: v0, first release.
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"],
+                                          "render_fps": 50}
 
     def __init__(
         self,
@@ -163,15 +164,16 @@ class BonnieEnv(gym.Env):
             )
         if sim_hz % control_hz or control_hz % policy_hz:
             raise ValueError(
-                f"rates must divide: sim_hz {sim_hz}, control_hz {control_hz}, policy_hz {policy_hz}"
+                f"rates must divide: sim_hz {sim_hz}, control_hz {control_hz}, "
+                f"policy_hz {policy_hz}"
             )
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode: {render_mode!r} not in {self.metadata['render_modes']}")
         self.robot = BonnieModel()
         self.model, self.data = self.robot.model, self.robot.data
         self.model.opt.timestep = 1.0 / sim_hz
-        self.n_control = int(round(control_hz / policy_hz))
-        self.n_substeps = int(round(sim_hz / control_hz))
+        self.n_control = round(control_hz / policy_hz)
+        self.n_substeps = round(sim_hz / control_hz)
         self.control_dt = 1.0 / control_hz
         self.policy_dt = 1.0 / policy_hz
         self.stand_only = stand_only
@@ -185,7 +187,7 @@ class BonnieEnv(gym.Env):
         self.push_interval_s = push_interval_s
         self.push_impulse_ns = push_impulse_ns
         self.push_duration_s = push_duration_s
-        self._push_steps = max(1, int(round(push_duration_s * sim_hz)))
+        self._push_steps = max(1, round(push_duration_s * sim_hz))
         self.friction_range = friction_range
         self.mass_scale_range = mass_scale_range
         self.motor_strength_range = motor_strength_range
