@@ -170,93 +170,114 @@ class LowLevelController:
         self.torque[:] = 0.0
 
     def step(self, command: Command, dt_s: float) -> NDArray[np.float64]:
-        """Joint torques (N m, ordered as ``JOINT_NAMES``) for one control tick of ``dt_s``."""
+        """Joint torques (N m, ordered as ``JOINT_NAMES``) for one control tick of ``dt_s``.
+
+        Written for speed (it runs 500 times per simulated second): 3-vectors are Python
+        floats, and the heading rotation is applied by hand.
+        """
         robot, g = self.robot, self.gains
-        vx, vy, wz = command.velocity_command
+        vx, vy, wz = command.velocity_command.tolist()
         self.heading_rad += wz * dt_s
         self.clock.advance(dt_s, command.period_s)
         contact, progress = self.clock.schedule(command.duty)
         self.contact = contact
+        ch, sh = math.cos(self.heading_rad), math.sin(self.heading_rad)
 
-        rotation = robot.base_rotation()
-        p_com = robot.com_position()
-        v_com = robot.com_velocity()
         feet = robot.foot_positions()
-        omega = robot.omega_world()
-        heading = _rot_z(self.heading_rad)
-        v_cmd_world = heading @ np.array([vx, vy, 0.0])
-
-        p_des = np.array([p_com[0], p_com[1], g.com_height_m])
+        state = wbc.RigidBodyState(robot.com_position(), robot.com_velocity(),
+                                   robot.base_rotation(), robot.omega_world(), feet)
+        x = state._floats  # the state's entries as Python floats
+        px, py, _ = x["p_com_world_m"]
+        v_com = x["v_com_world_mps"]
+        foot = x["p_foot_world_m"]
+        v_cmd = (ch * vx - sh * vy, sh * vx + ch * vy, 0.0)
         if vx == 0.0 and vy == 0.0:
             # Standing or stepping in place: hold the CoM over the middle of the feet. When a
             # speed is commanded the CoM has no position target, only the velocity one.
-            p_des[:2] = 0.5 * (feet[0, :2] + feet[1, :2])
-        state = wbc.RigidBodyState(p_com, v_com, rotation, omega, feet)
+            px, py = 0.5 * (foot[0] + foot[3]), 0.5 * (foot[1] + foot[4])
+        ax, ay, az = command.a_com_feedforward_mps2.tolist()
         reference = wbc.Reference(
-            p_com_world_m=p_des,
-            v_com_world_mps=v_cmd_world,
+            p_com_world_m=(px, py, g.com_height_m),
+            v_com_world_mps=v_cmd,
             R_body_to_world=_rpy(command.roll_rad, command.pitch_rad,
                                  self.heading_rad + command.yaw_offset_rad),
             omega_world_radps=(0.0, 0.0, wz),
-            a_com_feedforward_world_mps2=heading @ command.a_com_feedforward_mps2,
+            a_com_feedforward_world_mps2=(ch * ax - sh * ay, sh * ax + ch * ay, az),
         )
         result = self.wbc.solve(state, reference, contact)
         self.last_result = result
 
-        q = robot.joint_positions()
-        qd = robot.joint_velocities()
-        tau = self.torque
-        # Trunk pitch in the heading frame: forward lean positive.
-        omega_heading = heading.T @ omega
-        forward = heading[:, 0]
-        body_x = rotation[:, 0]
-        pitch = math.atan2(-body_x[2], float(body_x @ forward))
+        r = x["R_body_to_world"]
+        omega = x["omega_world_radps"]
+        # Trunk pitch in the heading frame (forward lean positive) and its rate.
+        pitch = math.atan2(-r[6], r[0] * ch + r[3] * sh)
         pitch_error = pitch - command.pitch_rad
-        support = 0.5 * (feet[0] + feet[1]) if contact[0] and contact[1] else (
-            feet[0] if contact[0] else feet[1])
-        com_error_x = float(forward @ (p_com - support))
-        com_rate_x = float(forward @ (v_com - v_cmd_world))
-        stance_time = command.duty * command.period_s
-        swing_time = max((1.0 - command.duty) * command.period_s, 1e-3)
+        pitch_rate = -sh * omega[0] + ch * omega[1]
+        if contact[0] and contact[1]:
+            sx, sy = 0.5 * (foot[0] + foot[3]), 0.5 * (foot[1] + foot[4])
+        else:
+            k = 0 if contact[0] else 3
+            sx, sy = foot[k], foot[k + 1]
+        p_com = x["p_com_world_m"]
+        com_error_x = ch * (p_com[0] - sx) + sh * (p_com[1] - sy)
+        com_rate_x = ch * (v_com[0] - v_cmd[0]) + sh * (v_com[1] - v_cmd[1])
+        ankle_stance = (g.ankle_kp_nm_per_rad * pitch_error + g.ankle_kd_nms_per_rad * pitch_rate)
+
+        tau = self.torque
+        u = result.u
+        qd_all = robot.data.qvel
         for side in (0, 1):
-            joints = slice(5 * side, 5 * side + 5)
-            jac = robot.foot_jacobian(side)
+            jac = robot.full_foot_jacobian(side)
+            d0 = robot.leg_dof_start[side]
+            j0 = 5 * side
             if contact[side]:
-                wrench = result.u[4 * side: 4 * side + 4]
-                tau[5 * side: 5 * side + 4] = -(wrench @ jac[_WRENCH_ROWS, :4])
-                f_z = wrench[2]
-                ankle = g.ankle_kp_nm_per_rad * pitch_error + g.ankle_kd_nms_per_rad * (
-                    omega_heading[1]) + f_z * (g.cop_kp * com_error_x + g.cop_kd_s * com_rate_x)
-                tau[5 * side + 4] = min(0.8 * f_z * TOE_M, max(-0.8 * f_z * HEEL_M, ankle))
+                fx, fy, fz, tz = u[4 * side: 4 * side + 4].tolist()
+                # tau = -J^T w on hip yaw, hip roll, hip pitch, knee: rows [v; omega_z].
+                legs = jac[:, d0:d0 + 4]
+                tau[j0:j0 + 4] = -(fx * legs[0] + fy * legs[1] + fz * legs[2] + tz * legs[5])
+                ankle = ankle_stance + fz * (g.cop_kp * com_error_x + g.cop_kd_s * com_rate_x)
+                tau[j0 + 4] = min(0.8 * fz * TOE_M, max(-0.8 * fz * HEEL_M, ankle))
                 self._was_stance[side] = True
                 continue
-            if self._was_stance[side]:
-                self._liftoff[side] = feet[side]
-                self._was_stance[side] = False
-            p_hip = robot.data.qpos[0:3] + rotation @ HIP_OFFSETS_BASE_M[side]
-            offset = np.array([command.foothold_offset_m[0],
-                               command.foothold_offset_m[1] * (1.0 if side else -1.0), 0.0])
-            target = raibert_foothold(p_hip, v_com, v_cmd_world, stance_time, g.raibert_gain_s,
-                                      heading @ offset)
-            p_ref, v_ref = swing_trajectory(self._liftoff[side], target, progress[side],
-                                            command.swing_height_m, swing_time)
-            v_foot = robot.foot_linear_velocity()
-            force = g.swing_kp_n_per_m * (p_ref - feet[side]) + g.swing_kd_ns_per_m * (
-                v_ref - v_foot)
-            force[2] += g.swing_gravity_n
-            tau[5 * side + 1: 5 * side + 4] = force @ jac[0:3, 1:4]
-            tau[5 * side] = -g.hip_yaw_kp * (q[5 * side] - command.yaw_offset_rad * 0.0) - (
-                g.hip_yaw_kd * qd[5 * side])
-            ankle_level = -(pitch + q[5 * side + 2] + q[5 * side + 3])
-            tau[5 * side + 4] = g.swing_ankle_kp * (ankle_level - q[5 * side + 4]) - (
-                g.swing_ankle_kd * qd[5 * side + 4])
-            del joints
+            self._swing_torques(command, side, jac, d0, progress[side], pitch, ch, sh, v_cmd,
+                                feet, qd_all)
         # np.minimum/maximum: np.clip costs several times more on a 10-vector.
         np.minimum(tau, robot.torque_limit, out=tau)
         np.maximum(tau, -robot.torque_limit, out=tau)
         if not math.isfinite(float(tau @ tau)):
             raise FloatingPointError(f"non-finite joint torque {tau.tolist()}")
         return tau
+
+    def _swing_torques(self, command: Command, side: int, jac: NDArray[np.float64], d0: int,
+                       progress: float, pitch: float, ch: float, sh: float,
+                       v_cmd: tuple[float, float, float], feet: NDArray[np.float64],
+                       qvel: NDArray[np.float64]) -> None:
+        """Swing leg: sole on its path to the Raibert foothold, hip yaw held, foot level."""
+        robot, g, tau = self.robot, self.gains, self.torque
+        j0 = 5 * side
+        if self._was_stance[side]:
+            self._liftoff[side] = feet[side]
+            self._was_stance[side] = False
+        rotation = robot.base_rotation()
+        p_hip = robot.data.qpos[0:3] + rotation @ HIP_OFFSETS_BASE_M[side]
+        ox = command.foothold_offset_m[0]
+        oy = command.foothold_offset_m[1] * (1.0 if side else -1.0)
+        offset = np.array([ch * ox - sh * oy, sh * ox + ch * oy, 0.0])
+        stance_time = command.duty * command.period_s
+        swing_time = max((1.0 - command.duty) * command.period_s, 1e-3)
+        target = raibert_foothold(p_hip, robot.com_velocity(), np.array(v_cmd), stance_time,
+                                  g.raibert_gain_s, offset)
+        p_ref, v_ref = swing_trajectory(self._liftoff[side], target, progress,
+                                        command.swing_height_m, swing_time)
+        v_foot = jac[:3] @ qvel
+        force = g.swing_kp_n_per_m * (p_ref - feet[side]) + g.swing_kd_ns_per_m * (v_ref - v_foot)
+        force[2] += g.swing_gravity_n
+        tau[j0 + 1:j0 + 4] = force @ jac[:3, d0 + 1:d0 + 4]
+        q = robot.data.qpos
+        qa = robot.joint_qpos[j0]
+        tau[j0] = -g.hip_yaw_kp * q[qa] - g.hip_yaw_kd * qvel[d0]
+        ankle_level = -(pitch + q[qa + 2] + q[qa + 3])
+        tau[j0 + 4] = g.swing_ankle_kp * (ankle_level - q[qa + 4]) - g.swing_ankle_kd * qvel[d0 + 4]
 
 
 def default_wbc_config(robot: BonnieModel) -> wbc.WBCConfig:

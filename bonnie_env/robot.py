@@ -64,8 +64,13 @@ class BonnieModel:
         self.mass_kg = float(mujoco.mj_getTotalmass(m))
         # Per leg, the dof columns of its five joints in a full Jacobian.
         self.leg_dofs = self.joint_qvel.reshape(2, 5)
-        self._jacp = np.zeros((3, m.nv))
-        self._jacr = np.zeros((3, m.nv))
+        # One (6, nv) buffer per foot: linear rows on top of angular rows. Its halves are
+        # contiguous, so mj_jacSite writes straight into them.
+        self._jac = np.zeros((2, 6, m.nv))
+        self._jacp = self._jac[0, :3]
+        self.leg_dof_start = self.leg_dofs[:, 0].copy()
+        if not all(np.array_equal(d, np.arange(d[0], d[0] + 5)) for d in self.leg_dofs):
+            raise ValueError("bonnie.xml: each leg's five dofs must be contiguous")
         # Sensor addresses, resolved once: a by-name lookup costs microseconds per call.
         self._com_vel = self._sensor_slice("com_vel")
         self._touch = np.array([m.sensor(n).adr[0] for n in ("right_foot_touch",
@@ -104,20 +109,24 @@ class BonnieModel:
         """Sole points below the ankles (m, world), (2, 3): right, left."""
         return self.data.site_xpos[self.foot_site]
 
+    def full_foot_jacobian(self, side: int) -> NDArray[np.float64]:
+        """Geometric Jacobian of a sole point over all dofs, world frame (6, nv), linear rows on
+        top of angular rows. A view of an internal buffer, overwritten by the next call."""
+        jac = self._jac[side]
+        mujoco.mj_jacSite(self.model, self.data, jac[:3], jac[3:], self.foot_site[side])
+        self._jacp = jac[:3]
+        return jac
+
     def foot_jacobian(self, side: int) -> NDArray[np.float64]:
         """Geometric Jacobian of a sole point over its leg's five joints, world frame (6, 5).
 
         Linear rows on top of angular rows, as ``mj_jacSite`` gives them.
         """
-        mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.foot_site[side])
-        dofs = self.leg_dofs[side]
-        out = np.empty((6, 5))
-        out[:3] = self._jacp[:, dofs]
-        out[3:] = self._jacr[:, dofs]
-        return out
+        start = self.leg_dof_start[side]
+        return self.full_foot_jacobian(side)[:, start:start + 5].copy()
 
     def foot_linear_velocity(self) -> NDArray[np.float64]:
-        """World velocity (m/s) of the sole point of the last :meth:`foot_jacobian` call."""
+        """World velocity (m/s) of the sole point of the last Jacobian call."""
         return self._jacp @ self.data.qvel
 
     def foot_contact_forces(self) -> NDArray[np.float64]:
