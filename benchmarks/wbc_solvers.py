@@ -4,7 +4,8 @@ Prints, from one run in one process:
 
 - the floor: median time of ``numpy.linalg.solve`` on an 8x8 system;
 - per backend, the median time of ``solve`` and its ratio to the floor, and the same for a whole
-  tick (building the ``RigidBodyState`` and ``Reference`` too);
+  tick (building the ``RigidBodyState`` and ``Reference`` too); the floor is re-timed in blocks
+  interleaved with the solves, and a ratio is the median over blocks;
 - per backend, accuracy over the same trajectory: the largest relative error of the seed's cost
   ``J`` against an exact reference solve (quadprog's Goldfarb-Idnani active-set method, called
   directly on the matrices from the public functions), the largest constraint violation, and how
@@ -119,19 +120,29 @@ def run(solvers: list[str], ticks: int) -> None:
         controller = wbc.SingleRigidBodyWBC(config)
         for state, reference, contact in states[:50]:
             controller.solve(state, reference, contact)
-        # Timing passes first, with nothing else in the loop, then the accuracy pass.
+        # Timing first, with nothing else in the loop, then the accuracy pass. The machine is
+        # shared and its speed drifts, so the floor is timed in blocks interleaved with the
+        # solves, and the ratio is the median over blocks of (solve median / floor median).
         controller.reset()
-        times = []
-        for state, reference, contact in states:
-            start = time.perf_counter()
-            controller.solve(state, reference, contact)
-            times.append(time.perf_counter() - start)
-        controller.reset()
-        tick_times = []
-        for s_kwargs, r_kwargs, contact in trajectory:
-            start = time.perf_counter()
-            controller.solve(wbc.RigidBodyState(**s_kwargs), wbc.Reference(**r_kwargs), contact)
-            tick_times.append(time.perf_counter() - start)
+        times, tick_times, ratios, tick_ratios = [], [], [], []
+        block = 100
+        for first in range(0, len(states), block):
+            floor_block = floor_time(block)
+            chunk = []
+            for state, reference, contact in states[first:first + block]:
+                start = time.perf_counter()
+                controller.solve(state, reference, contact)
+                chunk.append(time.perf_counter() - start)
+            tick_chunk = []
+            for s_kwargs, r_kwargs, contact in trajectory[first:first + block]:
+                start = time.perf_counter()
+                controller.solve(wbc.RigidBodyState(**s_kwargs), wbc.Reference(**r_kwargs),
+                                 contact)
+                tick_chunk.append(time.perf_counter() - start)
+            times += chunk
+            tick_times += tick_chunk
+            ratios.append(statistics.median(chunk) / floor_block)
+            tick_ratios.append(statistics.median(tick_chunk) / floor_block)
         controller.reset()
         worst_cost, worst_violation, fallbacks = 0.0, 0.0, 0
         c = wbc.constraint_matrix(config.mu)
@@ -151,9 +162,9 @@ def run(solvers: list[str], ticks: int) -> None:
             worst_violation = max(worst_violation, violation)
         solve = statistics.median(times)
         tick = statistics.median(tick_times)
-        print(f"{name:18s} {solve * 1e6:9.1f} {solve / floor:6.2f} {tick * 1e6:8.1f}"
-              f" {tick / floor:6.2f} {worst_cost:11.2e} {max(worst_violation, 0.0):9.1e}"
-              f" {fallbacks:9d}")
+        print(f"{name:18s} {solve * 1e6:9.1f} {statistics.median(ratios):6.2f} {tick * 1e6:8.1f}"
+              f" {statistics.median(tick_ratios):6.2f} {worst_cost:11.2e}"
+              f" {max(worst_violation, 0.0):9.1e} {fallbacks:9d}")
 
 
 def main() -> None:

@@ -83,16 +83,14 @@ def _fill_dynamics_matrix(
 ) -> None:
     """Write the two lever-arm blocks ``[p_foot - p_CoM]x`` of ``A`` in place."""
     cx, cy, cz = p_com
-    for foot, (fx, fy, fz) in enumerate(p_feet):
-        rx, ry, rz = fx - cx, fy - cy, fz - cz
-        col = WRENCH_SIZE * foot
-        # [r]x = [[0, -rz, ry], [rz, 0, -rx], [-ry, rx, 0]]
-        out[3, col + 1] = -rz
-        out[3, col + 2] = ry
-        out[4, col + 0] = rz
-        out[4, col + 2] = -rx
-        out[5, col + 0] = -ry
-        out[5, col + 1] = rx
+    (ax, ay, az), (bx, by, bz) = p_feet
+    rx, ry, rz = ax - cx, ay - cy, az - cz
+    lx, ly, lz = bx - cx, by - cy, bz - cz
+    # Rows 3-5 of A: [[r]x, e_z, [l]x, e_z] with [r]x = [[0, -rz, ry], [rz, 0, -rx], [-ry, rx, 0]].
+    # Whole-row writes: three numpy calls instead of twelve element writes.
+    out[3, :8] = (0.0, -rz, ry, 0.0, 0.0, -lz, ly, 0.0)
+    out[4, :8] = (rz, 0.0, -rx, 0.0, lz, 0.0, -lx, 0.0)
+    out[5, :8] = (-ry, rx, 0.0, 1.0, -ly, lx, 0.0, 1.0)
 
 
 def _dynamics_target(

@@ -1,0 +1,437 @@
+"""The training pipeline end to end, on budgets of a few hundred steps: a run folder and what it
+holds, reloading, resuming (also after a kill), space checks, ONNX export parity, deployment
+without torch, configuration validation, the SAC path and the evaluation table.
+
+Step counts are budgeted: one environment step costs about 5 ms on a busy 2-core machine, and a
+PPO update on the smoke config's 32x32 network well under a second.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import os
+import re
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import onnx
+import pytest
+import torch
+import yaml
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.base_class import BaseAlgorithm
+
+from bonnie_env.env import ACTION_SIZE
+from bonnie_env.scripted import ScriptedController
+from train import run_folder
+from train.__main__ import main
+from train.config import CONFIG_DIR, EnvConfig, TrainConfig, from_dict, load_config, save_config
+from train.deploy import OnnxPolicy
+from train.evaluate import evaluate, format_table
+from train.export import PARITY_TOLERANCE, export_onnx
+from train.policy import SpaceMismatchError, check_spaces, load_policy
+from train.train import train
+
+STAND = "BonnieStand-v0"
+REPO = Path(__file__).resolve().parents[2]
+SmokeRun = tuple[Path, BaseAlgorithm]
+
+
+# -- helpers -------------------------------------------------------------------------------------
+def checkpoint_steps(folder: Path) -> dict[str, set[int]]:
+    """Step counts of the checkpoint files, by kind (model zip, statistics, replay buffer)."""
+    kinds = {"model": r"model_(\d+)_steps\.zip", "stats": r"model_vecnormalize_(\d+)_steps\.pkl",
+             "buffer": r"model_replay_buffer_(\d+)_steps\.pkl"}
+    out: dict[str, set[int]] = {kind: set() for kind in kinds}
+    for path in (folder / "checkpoints").iterdir():
+        for kind, pattern in kinds.items():
+            match = re.fullmatch(pattern, path.name)
+            if match:
+                out[kind].add(int(match.group(1)))
+    return out
+
+
+def digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def real_observations(policy: object, count: int, seed: int = 0) -> np.ndarray:
+    """``count`` observations of BonnieStand-v0 driven by ``policy`` (reset at episode ends)."""
+    env = gym.make(STAND, max_episode_steps=25)
+    observation, _ = env.reset(seed=seed)
+    out = []
+    while len(out) < count:
+        out.append(observation)
+        action, _ = policy.predict(observation)
+        observation, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            observation, _ = env.reset(seed=seed + len(out))
+    env.close()
+    return np.array(out, dtype=np.float32)
+
+
+def subprocess_env() -> dict[str, str]:
+    return {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+
+
+class _ExtraObservation(gym.ObservationWrapper):
+    """Appends one zero to the observation: same env, observation shape one larger."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        size = env.observation_space.shape[0] + 1
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size,), np.float32)
+
+    def observation(self, observation: np.ndarray) -> np.ndarray:
+        return np.append(observation, np.float32(0.0))
+
+
+class _WiderActions(gym.ActionWrapper):
+    """Actions in [-2, 2] (halved for the env): same shape, other bounds."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.action_space = gym.spaces.Box(-2.0, 2.0, (ACTION_SIZE,), np.float32)
+
+    def action(self, action: np.ndarray) -> np.ndarray:
+        return np.asarray(action) / 2.0
+
+
+# -- 1. the run folder ---------------------------------------------------------------------------
+def test_smoke_run_folder_holds_everything(smoke_run: SmokeRun, smoke_config: TrainConfig) -> None:
+    folder, model = smoke_run
+    assert model.num_timesteps == smoke_config.total_timesteps == 256
+    for name in (run_folder.MODEL, run_folder.VECNORMALIZE, run_folder.CONFIG, run_folder.META):
+        assert (folder / name).is_file(), name
+    assert (folder / "best" / "best_model.zip").is_file()
+    assert (folder / "best" / run_folder.VECNORMALIZE).is_file()
+
+    assert load_config(folder / run_folder.CONFIG) == smoke_config
+
+    meta = run_folder.read_meta(folder)
+    assert meta["seed"] == smoke_config.seed
+    assert meta["timesteps"] == smoke_config.total_timesteps
+    commit = meta["code"]["commit"]
+    assert commit is None or re.fullmatch(r"[0-9a-f]{40}", commit), commit
+    if commit is not None:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True,
+                              text=True, check=True).stdout.strip()
+        assert commit == head
+        assert isinstance(meta["code"]["dirty"], bool)
+    versions = meta["versions"]
+    assert versions["torch"] == torch.__version__
+    assert versions["gymnasium"] == gym.__version__
+    assert versions["python"] == ".".join(map(str, sys.version_info[:3]))
+    assert {"numpy", "mujoco", "stable_baselines3"} <= set(versions)
+
+    # checkpoint_every 128 of 256 steps: two checkpoints, each a model with its statistics.
+    steps = checkpoint_steps(folder)
+    assert steps["model"] == steps["stats"] == {128, 256}
+    assert steps["buffer"] == set()  # PPO has no replay buffer
+
+
+def test_reload_and_evaluate(smoke_run: SmokeRun, smoke_config: TrainConfig) -> None:
+    folder, model = smoke_run
+    policy = load_policy(folder)
+    assert isinstance(policy.model, PPO)
+    assert policy.config == smoke_config
+    assert policy.model.num_timesteps == model.num_timesteps
+    # The final model is what was reloaded, not best/ or a checkpoint: same weights.
+    for name, value in model.policy.state_dict().items():
+        assert torch.equal(value, policy.model.policy.state_dict()[name]), name
+
+    stats = evaluate(policy, STAND, episodes=2, seconds=1)
+    assert len(stats) == 2
+    for episode in stats:
+        assert np.isfinite(episode.episode_return)
+        assert 0.0 < episode.length_s <= 1.0 + 1e-9
+        if not episode.fell:
+            assert episode.length_s == pytest.approx(1.0)
+    table = format_table("smoke", stats)
+    assert "fall rate" in table and "forward speed error" in table
+
+
+def test_eval_command_prints_the_table(smoke_run: SmokeRun) -> None:
+    folder, _ = smoke_run
+    result = subprocess.run(
+        [sys.executable, "-m", "train", "eval", "--policy", str(folder), "--env", STAND,
+         "--episodes", "1", "--seconds", "1"],
+        cwd=REPO, env=subprocess_env(), capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert "fall rate" in result.stdout
+    assert "forward speed error" in result.stdout
+    assert f"policy {folder} on {STAND}, 1 seeded episodes" in result.stdout
+    episode_length = re.search(r"episode length \(s\)\s+(\S+)", result.stdout)
+    assert episode_length is not None and 0.0 < float(episode_length.group(1)) <= 1.0
+
+
+# -- 2. resuming ---------------------------------------------------------------------------------
+def test_resume_continues_the_step_count(smoke_config: TrainConfig, tmp_path: Path) -> None:
+    config = dataclasses.replace(smoke_config, total_timesteps=128, checkpoint_every=64)
+    folder = tmp_path / "run"
+    first = train(config, folder, progress_bar=False)
+    assert first.num_timesteps == 128
+    assert checkpoint_steps(folder)["model"] == {64, 128}
+    before = {steps: digest(folder / "checkpoints" / f"model_{steps}_steps.zip")
+              for steps in (64, 128)}
+
+    model = train(config, folder, resume=True, total_timesteps=256, progress_bar=False)
+    assert model._num_timesteps_at_start == 128  # continued from the checkpoint, not from 0
+    assert model.num_timesteps >= 256
+    meta = run_folder.read_meta(folder)
+    assert meta["timesteps"] == model.num_timesteps
+    assert meta["total_timesteps"] == 256
+    steps = checkpoint_steps(folder)
+    assert steps["model"] == steps["stats"] == {64, 128, 192, 256}
+    for count, value in before.items():  # the earlier checkpoints are kept, untouched
+        assert digest(folder / "checkpoints" / f"model_{count}_steps.zip") == value
+
+    # The command line resumes the same way, with a new budget.
+    assert main(["train", "--run-dir", str(folder), "--resume", "--total-timesteps", "320",
+                 "--no-progress"]) == 0
+    assert run_folder.read_meta(folder)["timesteps"] == 320
+    assert load_policy(folder).model.num_timesteps == 320
+
+    with pytest.raises(FileExistsError, match="already holds a run"):
+        train(config, folder, progress_bar=False)
+
+
+def test_resume_needs_a_checkpoint(smoke_config: TrainConfig, tmp_path: Path) -> None:
+    folder = tmp_path / "run"
+    folder.mkdir()
+    save_config(smoke_config, folder / run_folder.CONFIG)
+    with pytest.raises(FileNotFoundError, match="nothing to resume"):
+        train(smoke_config, folder, resume=True, progress_bar=False)
+    with pytest.raises(SystemExit):
+        main(["train", "--resume"])  # --resume needs --run-dir
+
+
+def test_latest_checkpoint_needs_both_files(tmp_path: Path) -> None:
+    checkpoints = tmp_path / "checkpoints"
+    checkpoints.mkdir()
+    assert run_folder.latest_checkpoint(tmp_path) is None
+    for steps in (900, 1000, 1100):
+        (checkpoints / f"model_{steps}_steps.zip").touch()
+    for steps in (900, 1000):  # 1100 was being written when the process died
+        (checkpoints / f"model_vecnormalize_{steps}_steps.pkl").touch()
+    (checkpoints / "model_final_steps.zip").touch()
+    model, stats, steps = run_folder.latest_checkpoint(tmp_path)
+    assert steps == 1000  # by number: "900" sorts after "1000" as text
+    assert model == checkpoints / "model_1000_steps.zip"
+    assert stats == checkpoints / "model_vecnormalize_1000_steps.pkl"
+
+
+def test_killed_run_resumes_from_latest_complete_checkpoint(smoke_run: SmokeRun,
+                                                            tmp_path: Path) -> None:
+    folder = tmp_path / "run"
+    shutil.copytree(smoke_run[0], folder)
+    # A kill: no final model, and the last checkpoint's statistics were never written.
+    (folder / run_folder.MODEL).unlink()
+    (folder / run_folder.VECNORMALIZE).unlink()
+    (folder / "checkpoints" / "model_vecnormalize_256_steps.pkl").unlink()
+    latest = run_folder.latest_checkpoint(folder)
+    assert latest is not None and latest[2] == 128
+
+    model = train(load_config(folder / run_folder.CONFIG), folder, resume=True,
+                  progress_bar=False)
+    assert model._num_timesteps_at_start == 128
+    assert model.num_timesteps == 256
+    assert run_folder.read_meta(folder)["timesteps"] == 256
+    assert (folder / run_folder.MODEL).is_file() and (folder / run_folder.VECNORMALIZE).is_file()
+    steps = checkpoint_steps(folder)
+    assert steps["model"] == steps["stats"] == {128, 256}
+
+
+# -- 3. spaces -----------------------------------------------------------------------------------
+def test_space_mismatch_names_the_space(smoke_run: SmokeRun) -> None:
+    folder, _ = smoke_run
+    assert issubclass(SpaceMismatchError, ValueError)
+    stand = gym.make(STAND)
+    load_policy(folder, stand)  # the env it was trained on: no error
+    cases = [(gym.make("Pendulum-v1"), "observation_space"),
+             (_ExtraObservation(gym.make(STAND)), "observation_space"),
+             (_WiderActions(gym.make(STAND)), "action_space")]
+    for env, kind in cases:
+        with pytest.raises(SpaceMismatchError, match=f"^{kind} mismatch") as error:
+            load_policy(folder, env)
+        assert str(getattr(env, kind)) in str(error.value)
+        env.close()
+    model = load_policy(folder).model
+    with pytest.raises(ValueError, match="action_space"):
+        check_spaces(model, _WiderActions(stand))
+    stand.close()
+
+
+# -- 4. ONNX parity ------------------------------------------------------------------------------
+def test_export_reports_parity(smoke_onnx: tuple[Path, float]) -> None:
+    path, worst = smoke_onnx
+    assert path.is_file()
+    assert 0.0 <= worst <= PARITY_TOLERANCE <= 1e-5
+    graph = onnx.load(str(path)).graph
+    assert [i.name for i in graph.input] == ["observation"]
+    assert [o.name for o in graph.output] == ["action"]
+
+
+def test_onnx_matches_predict_on_real_observations(smoke_run: SmokeRun,
+                                                   smoke_onnx: tuple[Path, float]) -> None:
+    folder, _ = smoke_run
+    policy, onnx_policy = load_policy(folder), OnnxPolicy(str(smoke_onnx[0]))
+    observations = real_observations(onnx_policy, 50)
+    assert observations.shape == (50, *gym.make(STAND).observation_space.shape)
+    assert np.ptp(observations, axis=0).max() > 0.01  # a trajectory, not one state 50 times
+
+    # The policy's normalisation is VecNormalize's, read from the same statistics.
+    import pickle
+
+    with open(folder / run_folder.VECNORMALIZE, "rb") as handle:
+        vecnormalize = pickle.load(handle)
+    np.testing.assert_allclose(policy.normalize(observations),
+                               vecnormalize.normalize_obs(observations), atol=1e-6)
+
+    expected = np.array([policy.predict(o)[0] for o in observations])
+    actual = np.array([onnx_policy.predict(o)[0] for o in observations])
+    assert expected.shape == actual.shape == (50, ACTION_SIZE)
+    assert np.max(np.abs(expected - actual)) <= 1e-5
+
+
+def test_onnx_clips_actions(smoke_run: SmokeRun, smoke_onnx: tuple[Path, float],
+                            tmp_path: Path) -> None:
+    size = load_policy(smoke_run[0]).obs_mean.shape[0]
+    signs = np.where(np.arange(size) % 2, 1.0, -1.0)
+    extremes = [np.full(size, 1e6), np.full(size, -1e6), 1e6 * signs]
+    onnx_policy = OnnxPolicy(str(smoke_onnx[0]))
+    for observation in extremes:
+        action, _ = onnx_policy.predict(observation.astype(np.float32))
+        assert np.isfinite(action).all() and np.all(np.abs(action) <= 1.0)
+
+    # An actor whose raw output lies far outside [-1, 1]: the clip must be in the graph.
+    folder = tmp_path / "loud"
+    folder.mkdir()
+    for name in (run_folder.CONFIG, run_folder.VECNORMALIZE):
+        shutil.copy(smoke_run[0] / name, folder / name)
+    model = PPO.load(str(smoke_run[0] / run_folder.MODEL), device="cpu")
+    with torch.no_grad():
+        model.policy.action_net.weight.mul_(1000.0)
+    model.save(str(folder / run_folder.MODEL))
+    export_onnx(folder, tmp_path / "loud.onnx", check=False)
+    loud, policy = OnnxPolicy(str(tmp_path / "loud.onnx")), load_policy(folder)
+    saturated = 0
+    for observation in extremes:
+        action, _ = loud.predict(observation.astype(np.float32))
+        assert np.all(np.abs(action) <= 1.0)
+        saturated += int(np.sum(np.abs(action) == 1.0))
+        np.testing.assert_allclose(action, policy.predict(observation.astype(np.float32))[0],
+                                   atol=1e-4)
+    assert saturated > 0
+
+
+# -- 5. deployment without torch -----------------------------------------------------------------
+def test_deploy_runs_without_torch(smoke_onnx: tuple[Path, float]) -> None:
+    script = textwrap.dedent(f"""
+        import sys
+        from train.deploy import deploy
+        out = deploy({str(smoke_onnx[0])!r}, {STAND!r}, 1, 0)
+        assert len(out) == 1 and 0.0 < out[0][0] <= 20.0 + 1e-9, out
+        heavy = [m for m in ("torch", "stable_baselines3") if m in sys.modules]
+        assert not heavy, heavy
+    """)
+    result = subprocess.run([sys.executable, "-c", script], cwd=REPO, env=subprocess_env(),
+                            capture_output=True, text=True, timeout=180)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "episode 0:" in result.stdout
+    assert "torch or SB3 imported: no" in result.stdout
+
+
+# -- 6. configuration ----------------------------------------------------------------------------
+def write_yaml(path: Path, data: dict) -> Path:
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_config_rejects_unknown_keys(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="learning_rat"):
+        load_config(write_yaml(tmp_path / "a.yaml", {"name": "x", "learning_rat": 1e-3}))
+    with pytest.raises(ValueError, match=r"config\.env: unknown keys \['n_env'\]"):
+        load_config(write_yaml(tmp_path / "b.yaml", {"name": "x", "env": {"n_env": 2}}))
+
+
+@pytest.mark.parametrize(("data", "field"), [
+    ({"name": "x", "algo": "ddpg"}, "algo"),
+    ({"name": "x", "env": {"n_envs": 0}}, "n_envs"),
+    ({"name": "x", "env": {"vec_env": "ray"}}, "vec_env"),
+    ({"name": "x", "total_timesteps": 0}, "total_timesteps"),
+    ({"name": "x", "checkpoint_every": -1}, "checkpoint_every"),
+])
+def test_config_rejects_bad_values(data: dict, field: str, tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match=field):
+        load_config(write_yaml(tmp_path / "c.yaml", data))
+
+
+def test_config_dataclasses_validate_directly() -> None:
+    with pytest.raises(ValueError, match="n_envs"):
+        EnvConfig(n_envs=0)
+    with pytest.raises(ValueError, match="algo"):
+        TrainConfig(name="x", algo="PPO")
+    assert from_dict({"name": "x"}) == TrainConfig(name="x")
+
+
+@pytest.mark.parametrize("path", sorted(CONFIG_DIR.glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_shipped_config_loads(path: Path, tmp_path: Path) -> None:
+    config = load_config(path)
+    assert config == load_config(path.stem)  # by name, as the command line takes it
+    assert config.name == path.stem  # runs/<name> is the file's name
+    save_config(config, tmp_path / "config.yaml")
+    assert load_config(tmp_path / "config.yaml") == config
+    env = gym.make(config.env.id, **config.env.kwargs)  # every kwarg is one the env takes
+    env.close()
+
+
+def test_shipped_config_names_are_found() -> None:
+    assert {p.stem for p in CONFIG_DIR.glob("*.yaml")} >= {"smoke_ppo", "walk_ppo", "walk_sac"}
+
+
+# -- 7. SAC --------------------------------------------------------------------------------------
+def test_sac_trains_resumes_and_exports(smoke_config: TrainConfig, tmp_path: Path) -> None:
+    config = dataclasses.replace(
+        smoke_config, name="smoke_sac", algo="sac", total_timesteps=128,
+        algo_kwargs={"learning_starts": 32, "buffer_size": 1000, "batch_size": 32},
+        policy_kwargs={"net_arch": [32, 32]}, checkpoint_every=64)
+    folder = tmp_path / "run"
+    model = train(config, folder, progress_bar=False)
+    assert isinstance(model, SAC) and model.num_timesteps == 128
+    assert (folder / run_folder.MODEL).is_file() and (folder / run_folder.VECNORMALIZE).is_file()
+    steps = checkpoint_steps(folder)
+    assert steps["model"] == steps["stats"] == steps["buffer"] == {64, 128}
+
+    # Resuming reloads the checkpoint's replay buffer: 128 old transitions plus 64 new ones,
+    # less one: SB3 runs callbacks (the checkpoint) before storing the step's transition.
+    resumed = train(config, folder, resume=True, total_timesteps=192, progress_bar=False)
+    assert resumed._num_timesteps_at_start == 128 and resumed.num_timesteps == 192
+    assert resumed.replay_buffer.size() == 128 - 1 + 64
+
+    policy = load_policy(folder)
+    assert isinstance(policy.model, SAC)
+    worst = export_onnx(folder, tmp_path / "policy.onnx")
+    assert worst <= 1e-5
+    onnx_policy = OnnxPolicy(str(tmp_path / "policy.onnx"))
+    observations = real_observations(onnx_policy, 20)
+    expected = np.array([policy.predict(o)[0] for o in observations])
+    actual = np.array([onnx_policy.predict(o)[0] for o in observations])
+    assert np.max(np.abs(expected - actual)) <= 1e-5
+
+
+# -- 8. the scripted baseline --------------------------------------------------------------------
+def test_scripted_stand_table() -> None:
+    stats = evaluate(ScriptedController("stand"), STAND, episodes=2, seconds=2)
+    assert len(stats) == 2
+    assert np.mean([s.fell for s in stats]) == 0.0
+    assert all(s.length_s == pytest.approx(2.0) for s in stats)
+    assert np.mean([s.vx_error_mps for s in stats]) < 0.05
+    table = format_table("scripted stand", stats)
+    assert re.search(r"fall rate\s+0\.00%", table), table
