@@ -78,8 +78,17 @@ class LowLevelGains:
     Attributes
     ----------
     ankle_kp_nm_per_rad, ankle_kd_nms_per_rad
-        Ankle strategy on trunk pitch, per stance foot. 40 N m/rad moves the centre of pressure
-        to the toe (about 6 N m at half the weight) for 0.15 rad of lean.
+        The seed prototype's ankle strategy on trunk pitch, per stance foot (N m/rad,
+        N m s/rad). Off by default: on this model it fell within 2 s at 40 and 3 (README).
+    cop_kp, cop_kd_s
+        The default ankle strategy: the centre of pressure moves ``cop_kp`` (m per m) with the
+        CoM's horizontal offset from the support point and ``cop_kd_s`` (s) with its velocity
+        error, along the heading; ``tau_ankle = f_z * cop``. Chosen by measurement: 2.0 and 0.5
+        stand and survive 3 N s pushes from all four sides.
+    cop_edge_fraction
+        How far towards toe and heel the centre of pressure may go (fraction of 0.09 m and
+        0.06 m). 0.95 took the largest survived sagittal push from 3.0 to 3.5 N s (0.8 and 0.9
+        gave 3.0 and 3.25); 1.0 would let the foot start to roll.
     swing_kp_n_per_m, swing_kd_ns_per_m
         Task-space PD of a swing sole (N/m, N s/m): about 25 Hz bandwidth on the 1.7 kg leg.
     swing_gravity_n
@@ -98,6 +107,7 @@ class LowLevelGains:
     ankle_kd_nms_per_rad: float = 0.0
     cop_kp: float = 2.0
     cop_kd_s: float = 0.5
+    cop_edge_fraction: float = 0.95
     swing_kp_n_per_m: float = 600.0
     swing_kd_ns_per_m: float = 25.0
     swing_gravity_n: float = 17.0
@@ -235,8 +245,12 @@ class LowLevelController:
                 # tau = -J^T w on hip yaw, hip roll, hip pitch, knee: rows [v; omega_z].
                 legs = jac[:, d0:d0 + 4]
                 tau[j0:j0 + 4] = -(fx * legs[0] + fy * legs[1] + fz * legs[2] + tz * legs[5])
-                ankle = ankle_stance + fz * (g.cop_kp * com_error_x + g.cop_kd_s * com_rate_x)
-                tau[j0 + 4] = min(0.8 * fz * TOE_M, max(-0.8 * fz * HEEL_M, ankle))
+                # Centre of pressure ahead of the ankle (m) from the CoM's error and rate; the
+                # ankle torque that puts it there is f_z times it.
+                cop = g.cop_kp * com_error_x + g.cop_kd_s * com_rate_x
+                ankle = ankle_stance + fz * cop
+                edge = g.cop_edge_fraction * fz
+                tau[j0 + 4] = min(edge * TOE_M, max(-edge * HEEL_M, ankle))
                 self._was_stance[side] = True
                 continue
             self._swing_torques(command, side, jac, d0, progress[side], pitch, ch, sh, v_cmd,

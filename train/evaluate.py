@@ -101,7 +101,7 @@ def evaluate(policy: Policy, env_id: str = "BonnieWalk-v0", episodes: int = 10, 
              env_kwargs: dict[str, Any] | None = None) -> list[EpisodeStats]:
     """Run ``episodes`` episodes seeded ``seed, seed + 1, ...``; optionally record the first."""
     kwargs = dict(env_kwargs or {})
-    kwargs["max_episode_steps"] = round(seconds * 50)
+    kwargs["max_episode_steps"] = round(seconds * kwargs.get("policy_hz", 50.0))
     if video:
         kwargs["render_mode"] = "rgb_array"
     env = gym.make(env_id, **kwargs)

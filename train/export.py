@@ -3,7 +3,9 @@
 The graph computes ``clip(actor(clip((obs - mean) / sqrt(var + eps), -c, c)), -1, 1)``: the same
 deterministic action as SB3's ``predict`` on the ``VecNormalize``-d observation (PPO: the Gaussian's
 mean, clipped to the action space; SAC: ``tanh`` of the mean). After writing, the export is checked
-against ``predict`` on random and real observations; a difference above 1e-5 raises.
+against ``predict`` on observations drawn around the normalisation statistics (out to 20 standard
+deviations, so the clips are exercised); a difference above 1e-5 raises. ``tests/train`` also
+checks it on real observations from the environment.
 """
 
 from __future__ import annotations
@@ -55,6 +57,8 @@ def export_onnx(policy_path: str | Path, out: str | Path, check: bool = True) ->
     module = _NormalizedActor(policy).eval()
     size = policy.obs_mean.shape[0]
     dummy = torch.zeros(1, size)
+    # The TorchScript exporter (dynamo=False): the torch.export-based one needs onnxscript, an
+    # extra dependency, to export a two-layer MLP.
     torch.onnx.export(module, (dummy,), str(out), input_names=["observation"],
                       output_names=["action"], dynamic_axes={"observation": {0: "batch"}},
                       opset_version=17, dynamo=False)

@@ -98,7 +98,9 @@ def policy_files(path: Path) -> tuple[Path, Path]:
     """
     path = Path(path)
     if path.is_file() and path.suffix == ".zip":
-        stats = path.with_name(VECNORMALIZE)
+        match = _CHECKPOINT.search(path.name)  # a checkpoint's statistics carry its step count
+        stats = path.with_name(f"model_vecnormalize_{match.group(1)}_steps.pkl" if match
+                               else VECNORMALIZE)
         return path, stats
     for model, stats in ((path / MODEL, path / VECNORMALIZE),
                          (path / "best" / "best_model.zip", path / "best" / VECNORMALIZE)):

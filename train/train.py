@@ -9,6 +9,7 @@ import dataclasses
 import shutil
 from pathlib import Path
 
+import numpy as np
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
@@ -105,14 +106,17 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
 
     n = config.env.n_envs
     best = folder / "best"
+    evaluation = EvalCallback(eval_env, n_eval_episodes=config.eval_episodes,
+                              eval_freq=max(1, config.eval_every // n),
+                              best_model_save_path=str(best), log_path=str(folder / "eval"),
+                              deterministic=True, callback_on_new_best=_SaveStatsOnBest(best))
+    if latest is not None:
+        _restore_evaluations(evaluation, folder / "eval" / "evaluations.npz")
     callbacks: list[BaseCallback] = [
         CheckpointCallback(save_freq=max(1, config.checkpoint_every // n),
                            save_path=str(folder / "checkpoints"), name_prefix="model",
                            save_vecnormalize=True, save_replay_buffer=config.algo == "sac"),
-        EvalCallback(eval_env, n_eval_episodes=config.eval_episodes,
-                     eval_freq=max(1, config.eval_every // n), best_model_save_path=str(best),
-                     log_path=str(folder / "eval"), deterministic=True,
-                     callback_on_new_best=_SaveStatsOnBest(best)),
+        evaluation,
         _MetaOnCheckpoint(folder, config.checkpoint_every),
     ]
     if config.algo == "sac" and latest is not None:
@@ -137,8 +141,25 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
     return model
 
 
+def _restore_evaluations(callback: EvalCallback, path: Path) -> None:
+    """Give a resumed run's EvalCallback its history and best score.
+
+    Without this the first evaluation after a resume would count as a new best (and replace
+    ``best/``) however poor, and ``evaluations.npz`` would lose the earlier evaluations.
+    """
+    if not path.exists():
+        return
+    history = np.load(path)
+    callback.evaluations_timesteps = list(history["timesteps"])
+    callback.evaluations_results = [list(r) for r in history["results"]]
+    callback.evaluations_length = [list(r) for r in history["ep_lengths"]]
+    if len(history["results"]):
+        callback.best_mean_reward = float(np.max(np.mean(history["results"], axis=1)))
+
+
 def ship(folder: str | Path, destination: str | Path, use_best: bool = True) -> Path:
-    """Copy a run's policy (best or final) with its config and metadata to ``destination``."""
+    """Copy a run's policy (best or final) with its config and metadata to ``destination``,
+    and export it there as ``policy.onnx`` (what the deployment loop and the demo run)."""
     folder, destination = Path(folder), Path(destination)
     destination.mkdir(parents=True, exist_ok=True)
     model, stats = ((folder / "best" / "best_model.zip", folder / "best" / run_folder.VECNORMALIZE)
@@ -148,5 +169,8 @@ def ship(folder: str | Path, destination: str | Path, use_best: bool = True) -> 
     shutil.copy(stats, destination / run_folder.VECNORMALIZE)
     for name in (run_folder.CONFIG, run_folder.META):
         shutil.copy(folder / name, destination / name)
+    from train.export import export_onnx
+
+    export_onnx(destination, destination / "policy.onnx")
     return destination
 

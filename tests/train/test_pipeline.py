@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import os
+import pickle
 import re
 import shutil
 import subprocess
@@ -36,7 +37,7 @@ from train.deploy import OnnxPolicy
 from train.evaluate import evaluate, format_table
 from train.export import PARITY_TOLERANCE, export_onnx
 from train.policy import SpaceMismatchError, check_spaces, load_policy
-from train.train import train
+from train.train import ship, train
 
 STAND = "BonnieStand-v0"
 REPO = Path(__file__).resolve().parents[2]
@@ -157,6 +158,36 @@ def test_reload_and_evaluate(smoke_run: SmokeRun, smoke_config: TrainConfig) -> 
     assert "fall rate" in table and "forward speed error" in table
 
 
+def test_load_policy_from_a_checkpoint_or_best_zip(smoke_run: SmokeRun,
+                                                   smoke_config: TrainConfig) -> None:
+    folder, _ = smoke_run
+    final = load_policy(folder)
+    checkpoint = load_policy(folder / "checkpoints" / "model_128_steps.zip")
+    assert checkpoint.model.num_timesteps == 128
+    assert checkpoint.config == smoke_config  # found two levels up
+    # Its own statistics (at 128 steps), not the final ones.
+    with open(folder / "checkpoints" / "model_vecnormalize_128_steps.pkl", "rb") as handle:
+        stats = pickle.load(handle)
+    np.testing.assert_array_equal(checkpoint.obs_mean, stats.obs_rms.mean)
+    assert not np.allclose(checkpoint.obs_mean, final.obs_mean)
+    best = load_policy(folder / "best" / "best_model.zip")
+    assert best.config == smoke_config
+
+
+def test_ship_copies_the_best_policy(smoke_run: SmokeRun, tmp_path: Path) -> None:
+    folder, _ = smoke_run
+    out = ship(folder, tmp_path / "shipped")
+    assert {p.name for p in out.iterdir()} == {run_folder.MODEL, run_folder.VECNORMALIZE,
+                                               run_folder.CONFIG, run_folder.META,
+                                               "policy.onnx"}
+    best = folder / "best"
+    assert digest(out / run_folder.MODEL) == digest(best / "best_model.zip")
+    assert digest(out / run_folder.VECNORMALIZE) == digest(best / run_folder.VECNORMALIZE)
+    shipped = load_policy(out)
+    assert shipped.config == load_policy(folder).config
+    assert run_folder.read_meta(out) == run_folder.read_meta(folder)
+
+
 def test_eval_command_prints_the_table(smoke_run: SmokeRun) -> None:
     folder, _ = smoke_run
     result = subprocess.run(
@@ -200,6 +231,28 @@ def test_resume_continues_the_step_count(smoke_config: TrainConfig, tmp_path: Pa
 
     with pytest.raises(FileExistsError, match="already holds a run"):
         train(config, folder, progress_bar=False)
+
+
+def test_resume_keeps_the_evaluation_history_and_best(smoke_config: TrainConfig,
+                                                      tmp_path: Path) -> None:
+    """A resumed run's first evaluation is compared with the best before the interruption."""
+    config = dataclasses.replace(smoke_config, total_timesteps=128, checkpoint_every=64,
+                                 eval_every=64)
+    folder = tmp_path / "run"
+    train(config, folder, progress_bar=False)
+    before = np.load(folder / "eval" / "evaluations.npz")
+    assert list(before["timesteps"]) == [64, 128]
+    best_before = float(np.max(before["results"].mean(axis=1)))
+    best_file = folder / "best" / "best_model.zip"
+    # Make the earlier best unbeatable: a resumed evaluation must not replace best/.
+    np.savez(folder / "eval" / "evaluations.npz", timesteps=before["timesteps"],
+             results=before["results"] + 1e6, ep_lengths=before["ep_lengths"])
+    best_digest = digest(best_file)
+    train(config, folder, resume=True, total_timesteps=192, progress_bar=False)
+    after = np.load(folder / "eval" / "evaluations.npz")
+    assert list(after["timesteps"]) == [64, 128, 192]  # history kept, one evaluation added
+    assert float(np.max(after["results"].mean(axis=1))) > best_before
+    assert digest(best_file) == best_digest
 
 
 def test_resume_needs_a_checkpoint(smoke_config: TrainConfig, tmp_path: Path) -> None:
@@ -287,8 +340,6 @@ def test_onnx_matches_predict_on_real_observations(smoke_run: SmokeRun,
     assert np.ptp(observations, axis=0).max() > 0.01  # a trajectory, not one state 50 times
 
     # The policy's normalisation is VecNormalize's, read from the same statistics.
-    import pickle
-
     with open(folder / run_folder.VECNORMALIZE, "rb") as handle:
         vecnormalize = pickle.load(handle)
     np.testing.assert_allclose(policy.normalize(observations),
