@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import dataclasses
 import shutil
+import signal
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -125,6 +127,12 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
         if buffer.exists():
             model.load_replay_buffer(str(buffer))
     remaining = config.total_timesteps - model.num_timesteps
+    # Ctrl-C and SIGTERM (a scheduler's kill) both end in the save below. A process started in
+    # the background by a shell has SIGINT ignored, so the handler is installed explicitly.
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, _interrupt)
+        signal.signal(signal.SIGTERM, _interrupt)
     try:
         if remaining > 0:
             model.learn(total_timesteps=remaining, callback=callbacks,
@@ -133,12 +141,19 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
     except KeyboardInterrupt:
         print(f"interrupted at {model.num_timesteps} steps: saving {folder}")
     finally:
+        if threading.current_thread() is threading.main_thread():
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
         model.save(str(folder / run_folder.MODEL))
         env.save(str(folder / run_folder.VECNORMALIZE))
         run_folder.write_meta(folder, timesteps=int(model.num_timesteps))
         env.close()
         eval_env.close()
     return model
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
 
 
 def _restore_evaluations(callback: EvalCallback, path: Path) -> None:

@@ -255,6 +255,40 @@ def test_resume_keeps_the_evaluation_history_and_best(smoke_config: TrainConfig,
     assert digest(best_file) == best_digest
 
 
+def test_sigterm_saves_and_the_run_resumes(smoke_config: TrainConfig, tmp_path: Path) -> None:
+    """A run killed with SIGTERM (started in the background, where SIGINT is ignored) saves its
+    model and statistics, and resumes from there."""
+    import signal
+    import time
+
+    config = dataclasses.replace(smoke_config, name="long", total_timesteps=1_000_000,
+                                 checkpoint_every=64, eval_every=1_000_000)
+    config_path = tmp_path / "long.yaml"
+    save_config(config, config_path)
+    folder = tmp_path / "run"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "train", "train", "--config", str(config_path), "--run-dir",
+         str(folder), "--no-progress"], env=subprocess_env(), cwd=Path(__file__).parents[2],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    try:
+        deadline = time.monotonic() + 120
+        while run_folder.latest_checkpoint(folder) is None:
+            assert process.poll() is None, process.stderr.read().decode()
+            assert time.monotonic() < deadline, "no checkpoint within 120 s"
+            time.sleep(0.5)
+        process.send_signal(signal.SIGTERM)
+        assert process.wait(timeout=60) == 0
+    finally:
+        if process.poll() is None:
+            process.kill()
+    steps = run_folder.read_meta(folder)["timesteps"]
+    assert steps >= 64
+    assert load_policy(folder).model.num_timesteps == steps
+    resumed = train(config, folder, resume=True, total_timesteps=steps + 64, progress_bar=False)
+    assert resumed.num_timesteps >= steps + 64
+
+
 def test_resume_needs_a_checkpoint(smoke_config: TrainConfig, tmp_path: Path) -> None:
     folder = tmp_path / "run"
     folder.mkdir()
