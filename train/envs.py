@@ -14,7 +14,15 @@ from train.config import EnvConfig
 def make_env_fn(env: EnvConfig, seed: int, rank: int) -> Callable[[], gym.Env]:
     """A function that builds environment ``rank``, seeded ``seed + rank``, in a Monitor."""
     def build() -> gym.Env:
+        import multiprocessing
+        import signal
+
         import bonnie_env  # noqa: F401  (registers the environments in a subprocess too)
+
+        if multiprocessing.parent_process() is not None:
+            # A worker of SubprocVecEnv: Ctrl-C is for the trainer, which saves and then closes
+            # the workers; a worker dying of it first would break that save.
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
 
         instance = Monitor(gym.make(env.id, **env.kwargs))
         instance.action_space.seed(seed + rank)

@@ -147,8 +147,11 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
         model.save(str(folder / run_folder.MODEL))
         env.save(str(folder / run_folder.VECNORMALIZE))
         run_folder.write_meta(folder, timesteps=int(model.num_timesteps))
-        env.close()
-        eval_env.close()
+        for vec_env in (env, eval_env):
+            try:
+                vec_env.close()
+            except (OSError, EOFError, BrokenPipeError):  # workers already gone: nothing to free
+                pass
     return model
 
 
