@@ -1,19 +1,21 @@
 """The main job: run Bonnie in MuJoCo and print what it does.
 
-``python -m bonnie_env.demo`` runs the shipped walking policy when one is installed
-(``models/policies/walk``), otherwise the scripted controller: standing, a push, stepping in
-place, then walking. ``--video out.mp4`` records it offscreen (``MUJOCO_GL=egl``); ``--viewer``
-opens the MuJoCo viewer.
+``python -m bonnie_env.demo`` runs the scripted controller (standing, a 3 N s push, stepping in
+place, walking), then, when a walking policy is shipped (``models/policies/walk/policy.onnx``),
+that policy on ``BonnieWalk-v0`` through onnxruntime. ``--video out.mp4`` records it offscreen
+(``MUJOCO_GL=egl``); ``--viewer`` opens the MuJoCo viewer.
 """
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
 import bonnie_env  # noqa: F401  (registers the environments)
+from bonnie_env.robot import model_dir
 from bonnie_env.scripted import ScriptedController
 
 
@@ -42,12 +44,40 @@ def run(video: str | None, viewer: bool, seconds_per_phase: float) -> None:
         moved = raw.robot.com_position() - start
         print(f"{name:11s}: {seconds_per_phase:.0f} s up, CoM moved {moved.round(3).tolist()} m, "
               f"WBC residual {info['wbc_residual_n']:.2f} N, fallbacks {info['wbc_fallbacks']}")
+    env.close()
+    policy_file = model_dir() / "policies" / "walk" / "policy.onnx"
+    if policy_file.exists():
+        frames += run_policy(policy_file, render_mode, seconds_per_phase * 2, bool(video))
+    else:
+        print(f"no shipped walking policy at {policy_file}: scripted controller only")
     if video:
         import imageio
 
         imageio.mimsave(video, frames, fps=25)
         print(f"video: {video} ({len(frames)} frames)")
+
+
+def run_policy(path: Path, render_mode: str | None, seconds: float,
+               record: bool) -> list[np.ndarray]:
+    """The shipped policy on BonnieWalk-v0 (with its randomization and pushes)."""
+    from train.deploy import OnnxPolicy
+
+    policy = OnnxPolicy(str(path))
+    env = gym.make("BonnieWalk-v0", render_mode=render_mode,
+                   max_episode_steps=int(seconds * 50))
+    obs, info = env.reset(seed=0)
+    frames, errors = [], []
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy.predict(obs)[0])
+        errors.append(abs(info["command"][0] - info["velocity_heading"][0]))
+        if record and len(errors) % 2 == 0:
+            frames.append(env.render())
+        if terminated or truncated:
+            break
+    print(f"policy     : {info['time_s']:.1f} s on BonnieWalk-v0, fall={info['fall']}, command "
+          f"{np.round(info['command'], 2).tolist()}, mean forward error {np.mean(errors):.3f} m/s")
     env.close()
+    return frames
 
 
 def main() -> None:
