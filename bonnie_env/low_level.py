@@ -295,7 +295,17 @@ class LowLevelController:
 
 
 def default_wbc_config(robot: BonnieModel) -> wbc.WBCConfig:
-    """WBC configuration with this model's mass and standing composite inertia."""
+    """WBC configuration for this model: its mass, its standing composite inertia, and yaw gains
+    and yaw-moment bounds tuned on it.
+
+    Yaw: in single support the body turns about the stance hip, not about its CoM, so it is
+    about 2.4 times heavier in yaw than the single rigid body says (0.17 against 0.07 kg m^2),
+    and the swing leg kicks it at every step. Measured on stepping in place and on walking at
+    0.3 m/s (scripted gait, 6 s each), the mean yaw-rate error fell from 0.85 to 0.74 rad/s and
+    its peaks from 2.9 to 1.2-3.0 rad/s with ``K_wp,z = 50``, ``K_wd,z = 30`` (from 40 and 8)
+    and ``|tau_z| <= 6 N m``, which the 0.15 m sole can resist at half the robot's weight
+    (torsional and end friction, condim 4 in bonnie.xml).
+    """
     import mujoco
 
     data = robot.data
@@ -306,4 +316,8 @@ def default_wbc_config(robot: BonnieModel) -> wbc.WBCConfig:
     data.qpos[:], data.qvel[:] = saved_qpos, saved_qvel
     mujoco.mj_forward(robot.model, data)
     inertia = 0.5 * (inertia + inertia.T)
-    return wbc.WBCConfig(mass_kg=robot.mass_kg, inertia_body_kgm2=inertia)
+    return wbc.WBCConfig(
+        mass_kg=robot.mass_kg, inertia_body_kgm2=inertia,
+        k_wp=np.diag([60.0, 60.0, 50.0]), k_wd=np.diag([10.0, 10.0, 30.0]),
+        tau_z_min_nm=-6.0, tau_z_max_nm=6.0,
+    )

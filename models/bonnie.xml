@@ -105,13 +105,17 @@
           plane touches along a line and cannot resist a roll moment, which matches the
           controller's foot wrench (f_x, f_y, f_z, tau_z).
           friction: sliding 1.0 (rubber on a floor; the controller assumes 0.5), torsional
-          0.02 and rolling 0.01; with condim 3 only the sliding value acts, the other two are
-          there for a condim 4/6 experiment. A contact takes the larger coefficient of its two
-          geoms, so this sets the foot-floor friction while the floor keeps MuJoCo's default.
-          The foot still resists a yaw moment through the sliding friction at its two ends.
+          0.02 m and rolling 0.01 (unused with condim 4). A contact takes the larger coefficient
+          of its two geoms, so this sets the foot-floor friction while the floor keeps
+          MuJoCo's default.
+          condim 4 adds torsional friction (0.02 m x normal force per contact) to the sliding
+          friction: a real sole is a few centimetres wide and resists pivoting about the
+          vertical. With condim 3 the line foot's yaw moment came only from the sliding friction
+          at its two ends, and stepping yawed the trunk more (mean yaw-rate error 1.02 against
+          0.85 rad/s for the scripted gait).
         -->
         <default class="foot">
-          <geom type="capsule" size="0.015" fromto="-0.06 0 -0.025 0.09 0 -0.025" condim="3"
+          <geom type="capsule" size="0.015" fromto="-0.06 0 -0.025 0.09 0 -0.025" condim="4"
                 friction="1.0 0.02 0.01" rgba="0.2 0.2 0.2 0.5"/>
         </default>
       </default>
