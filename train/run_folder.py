@@ -91,6 +91,21 @@ def latest_checkpoint(folder: Path) -> tuple[Path, Path, int] | None:
     return model, stats, steps
 
 
+def resume_point(folder: Path) -> tuple[Path, Path, int] | None:
+    """Where to resume: the newest complete checkpoint, or the final save if it is newer.
+
+    Ctrl-C and SIGTERM save ``model.zip`` and ``vecnormalize.pkl`` at the step they stopped,
+    which can be up to a checkpoint interval past the last checkpoint.
+    """
+    folder = Path(folder)
+    latest = latest_checkpoint(folder)
+    final, stats = folder / MODEL, folder / VECNORMALIZE
+    steps = int(read_meta(folder).get("timesteps", 0))
+    if final.exists() and stats.exists() and (latest is None or steps > latest[2]):
+        return final, stats, steps
+    return latest
+
+
 def policy_files(path: Path) -> tuple[Path, Path]:
     """Model and ``VecNormalize`` files of a run folder or shipped policy folder.
 

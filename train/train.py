@@ -10,12 +10,13 @@ import shutil
 import signal
 import threading
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
-from stable_baselines3.common.vec_env import VecNormalize
+from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize
 
 from train import run_folder
 from train.config import TrainConfig, load_config, save_config
@@ -77,7 +78,7 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
         if total_timesteps is not None:
             config = dataclasses.replace(config, total_timesteps=total_timesteps)
             run_folder.write_meta(folder, total_timesteps=total_timesteps)
-        latest = run_folder.latest_checkpoint(folder)
+        latest = run_folder.resume_point(folder)
         if latest is None:
             raise FileNotFoundError(f"{folder}: nothing to resume (no complete checkpoint)")
     else:
@@ -148,11 +149,29 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
         env.save(str(folder / run_folder.VECNORMALIZE))
         run_folder.write_meta(folder, timesteps=int(model.num_timesteps))
         for vec_env in (env, eval_env):
-            try:
-                vec_env.close()
-            except (OSError, EOFError, BrokenPipeError):  # workers already gone: nothing to free
-                pass
+            _close(vec_env)
     return model
+
+
+def _close(vec_env: Any) -> None:
+    """Close a vectorised env, also after an interrupt in the middle of a step.
+
+    An interrupt can land between the results of two workers; SubprocVecEnv.close would then
+    wait for a result that was already read. Not waiting, then stopping any worker that did not
+    exit, avoids the hang.
+    """
+    inner = vec_env
+    while hasattr(inner, "venv"):
+        inner = inner.venv
+    if isinstance(inner, SubprocVecEnv):
+        inner.waiting = False
+    try:
+        vec_env.close()
+    except (OSError, EOFError):  # workers already gone: nothing to free
+        pass
+    for process in getattr(inner, "processes", []):
+        if process.is_alive():
+            process.terminate()
 
 
 def _interrupt(signum: int, frame: object) -> None:

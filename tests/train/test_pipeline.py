@@ -261,8 +261,11 @@ def test_sigterm_saves_and_the_run_resumes(smoke_config: TrainConfig, tmp_path: 
     import signal
     import time
 
+    # Two subprocess workers: an interrupt between their two results once hung the close.
     config = dataclasses.replace(smoke_config, name="long", total_timesteps=1_000_000,
-                                 checkpoint_every=64, eval_every=1_000_000)
+                                 checkpoint_every=64, eval_every=1_000_000,
+                                 env=dataclasses.replace(smoke_config.env, n_envs=2,
+                                                         vec_env="subproc"))
     config_path = tmp_path / "long.yaml"
     save_config(config, config_path)
     folder = tmp_path / "run"
@@ -285,7 +288,10 @@ def test_sigterm_saves_and_the_run_resumes(smoke_config: TrainConfig, tmp_path: 
     steps = run_folder.read_meta(folder)["timesteps"]
     assert steps >= 64
     assert load_policy(folder).model.num_timesteps == steps
+    # Resumes from the save at the signal, which is past the last checkpoint.
+    assert run_folder.resume_point(folder)[2] == steps
     resumed = train(config, folder, resume=True, total_timesteps=steps + 64, progress_bar=False)
+    assert resumed._num_timesteps_at_start == steps
     assert resumed.num_timesteps >= steps + 64
 
 
