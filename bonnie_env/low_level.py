@@ -8,13 +8,15 @@ should step. Each control tick :class:`LowLevelController`:
 3. solves the seed's QP (``wbc.SingleRigidBodyWBC``) for the stance feet's wrenches;
 4. stance legs: ``tau = -J^T w`` on hip yaw, hip roll, hip pitch and knee (``J`` the sole
    point's world Jacobian rows ``[v; omega_z]``), and the released ankle driven by the ankle
-   strategy: a PD on the trunk's pitch error and rate, clipped so that the centre of pressure
-   stays on the foot (``-0.8 f_z heel <= tau_ankle <= 0.8 f_z toe``). The QP has no pitch moment
-   (the 4-component wrench), and without this the sagittal plane is an inverted pendulum on a
-   line contact (the seed's README);
+   strategy: the centre of pressure moves with the CoM's horizontal error and velocity along
+   the heading, ``tau_ankle = f_z cop``, clipped to the foot
+   (``-0.95 f_z heel <= tau_ankle <= 0.95 f_z toe``). The QP has no pitch moment (the
+   4-component wrench), and without this the sagittal plane is an inverted pendulum on a line
+   contact (the seed's README). The seed prototype's PD on trunk pitch is kept as an option
+   (``ankle_kp_nm_per_rad``); it did not stand on this model;
 5. swing legs: the sole tracks a path from lift-off to a Raibert foothold with task-space PD
-   (``tau = J_v^T F`` on hip roll, hip pitch and knee), hip yaw holds its angle, and the ankle
-   keeps the foot level.
+   (``tau = J_v^T F`` on hip roll, hip pitch and knee), hip yaw holds its angle relative to the
+   trunk, and the ankle keeps the foot level.
 
 Torques are clipped to the motors' limits; a non-finite torque is never sent (it raises).
 """
