@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from bonnie_env import rewards
 from bonnie_env.low_level import Command, LowLevelController, LowLevelGains
 from bonnie_env.robot import JOINT_NAMES, BonnieModel
-from wbc import WBCConfig
+from wbc import InvalidInput, WBCConfig
 
 #: Action layout: index -> (name, nominal, scale, low, high). The physical value is
 #: ``clip(nominal + scale * a, low, high)``: a zero action is the scripted stepping gait (a good
@@ -91,7 +91,11 @@ class BonnieEnv(gym.Env):
 
     **Termination**: a fall (CoM below 0.3 m, tilt beyond 60 degrees, or anything but a foot on
     the floor; ``info["fall"]``) or an unstable simulation (NaN state or a MuJoCo warning;
-    ``info["unstable"]``; the env must then be reset). Time limit: ``max_episode_steps``.
+    ``info["unstable"]`` and ``info["unstable_reason"]``; it costs the fall penalty, and the env
+    must then be reset). Time limit: ``max_episode_steps``.
+
+    **Commands** are drawn per episode and redrawn every ``command_resample_s``; one passed as
+    ``reset(options={"command": [vx, vy, wz]})`` holds for the whole episode.
 
     **Arguments** (all keyword, all pass through ``gymnasium.make``): see ``__init__``.
 
@@ -205,6 +209,7 @@ class BonnieEnv(gym.Env):
         self._nominal_friction = self.model.geom_friction.copy()
         self._nominal_mass = self.model.body_mass.copy()
         self._nominal_inertia = self.model.body_inertia.copy()
+        self._nominal_gear = self.model.actuator_gear[:, 0].copy()
         self._motor_strength = np.ones(len(JOINT_NAMES))
 
         self.observation_structure = {
@@ -228,6 +233,7 @@ class BonnieEnv(gym.Env):
         self._last_action = np.zeros(ACTION_SIZE)
         self._queue: collections.deque[NDArray[np.float64]] = collections.deque()
         self._command = np.zeros(3)
+        self._command_fixed = False
         self._time_s = 0.0
         self._step_energy_j = 0.0
 
@@ -243,7 +249,14 @@ class BonnieEnv(gym.Env):
         m.body_inertia[:] = self._nominal_inertia
         m.body_mass[self.robot.base_body] *= scale
         m.body_inertia[self.robot.base_body] *= scale
+        # Motor strength scales the gear, so it acts at saturation too (ctrlrange clamps the
+        # command before the gear multiplies it).
         self._motor_strength = rng.uniform(*self.motor_strength_range, size=len(JOINT_NAMES))
+        m.actuator_gear[self.robot.actuator, 0] = (
+            self._nominal_gear[self.robot.actuator] * self._motor_strength)
+        # Derived constants (subtree masses, which subtree_com and the com_vel sensor divide by)
+        # must follow the new mass; mj_setConst also rewrites qpos, so it comes before the reset.
+        mujoco.mj_setConst(m, d)
         mujoco.mj_resetData(m, d)
         d.qpos[:] = self._stand_qpos
         mujoco.mj_forward(m, d)
@@ -260,7 +273,9 @@ class BonnieEnv(gym.Env):
         self._needs_reset = False
         self._fallbacks = 0
         self._step_energy_j = 0.0
-        if options and "command" in options:
+        self._command_fixed = bool(options and "command" in options)
+        if self._command_fixed:
+            # A command given at reset holds for the whole episode (no resampling).
             self._command = np.asarray(options["command"], dtype=float).reshape(3)
         return self._observation(), self._info(0.0, {}, False, False)
 
@@ -279,38 +294,52 @@ class BonnieEnv(gym.Env):
 
         d, m = self.data, self.model
         energy = 0.0
-        residual = 0.0
-        unstable = False
+        residual_sum = 0.0
+        unstable, reason = False, ""
         for _ in range(self.n_control):
+            # mj_step1 brings positions, velocities and sensors up to date with qpos and qvel,
+            # the controller reads them and sets ctrl, mj_step2 integrates: the controller never
+            # mixes the previous step's kinematics with the new state.
+            mujoco.mj_step1(m, d)
             try:
                 torque = self.controller.step(command, self.control_dt)
-            except (FloatingPointError, ValueError):
-                unstable = True
+            except (FloatingPointError, InvalidInput) as error:
+                unstable, reason = True, f"{type(error).__name__}: {error}"
                 break
             self._fallbacks += not self.controller.last_result.solved
-            residual += rewards.wbc_residual(self.controller.last_result.residual,
-                                             self._weight_n)
-            d.ctrl[:] = torque * self._motor_strength
-            for _ in range(self.n_substeps):
+            residual = self.controller.last_result.residual
+            residual_sum += math.sqrt(float(residual @ residual)) / self._weight_n
+            d.ctrl[:] = torque
+            self._apply_push()
+            mujoco.mj_step2(m, d)
+            for _ in range(self.n_substeps - 1):
                 self._apply_push()
                 mujoco.mj_step(m, d)
-            energy += rewards.energy(d.ctrl, self.robot.joint_velocities()) * self.control_dt
+            # The joint torques the motors applied (gear included), against the joint rates.
+            energy += rewards.energy(d.qfrc_actuator[self.robot.joint_qvel],
+                                     self.robot.joint_velocities()) * self.control_dt
             # Time from an integer tick count: summing control_dt drifts (2.56 s read
             # 2.5599999999999397), which moved push and command times by a tick.
             self._ticks += 1
             self._time_s = self._ticks * self.control_dt
-        if unstable or not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()) or (
-            d.warning.number.any()
-        ):
-            unstable = True
-        if self._time_s >= self._next_command_s:
+        if not unstable and not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+            unstable, reason = True, "non-finite state"
+        if not unstable and d.warning.number.any():
+            unstable, reason = True, "MuJoCo warning " + ", ".join(
+                mujoco.mjtWarning(i).name for i in np.flatnonzero(d.warning.number))
+        if self._time_s >= self._next_command_s and not self._command_fixed:
             self._command = self._sample_command()
             self._next_command_s += self.command_resample_s
 
         self._step_energy_j = energy
+        if not unstable:
+            mujoco.mj_forward(m, d)  # observation and rewards see the state after the step
         fall = (not unstable) and self._fallen()
-        terms = {} if unstable else self._reward_terms(action, energy / self.policy_dt,
-                                                       residual / self.n_control, fall)
+        # An unstable simulation ends the episode with the fall penalty: it must never be the
+        # cheaper way out for a policy.
+        terms = ({"fall": self.reward_weights["fall"]} if unstable
+                 else self._reward_terms(action, energy / self.policy_dt,
+                                         residual_sum / self.n_control, fall))
         reward = float(sum(terms.values()))
         self._last_action = action
         terminated = unstable or fall
@@ -320,7 +349,9 @@ class BonnieEnv(gym.Env):
                        else self._observation())
         if self.render_mode == "human":
             self.render()
-        return observation, reward, terminated, False, self._info(reward, terms, fall, unstable)
+        info = self._info(reward, terms, fall, unstable)
+        info["unstable_reason"] = reason
+        return observation, reward, terminated, False, info
 
     # -- pieces --------------------------------------------------------------------------------
     def _neutral_action(self) -> NDArray[np.float64]:

@@ -92,7 +92,8 @@ class LowLevelGains:
         0.06 m). 0.95 took the largest survived sagittal push from 3.0 to 3.5 N s (0.8 and 0.9
         gave 3.0 and 3.25); 1.0 would let the foot start to roll.
     swing_kp_n_per_m, swing_kd_ns_per_m
-        Task-space PD of a swing sole (N/m, N s/m): about 25 Hz bandwidth on the 1.7 kg leg.
+        Task-space PD of a swing sole (N/m, N s/m): about 19 rad/s (3 Hz), critically damped
+        within a factor 1.4, on the 1.7 kg leg.
     swing_gravity_n
         Upward feed-forward on a swing sole (N): the weight of thigh, shank and foot.
     hip_yaw_kp, hip_yaw_kd
@@ -310,13 +311,12 @@ def default_wbc_config(robot: BonnieModel) -> wbc.WBCConfig:
     """
     import mujoco
 
-    data = robot.data
-    saved_qpos, saved_qvel = data.qpos.copy(), data.qvel.copy()
-    mujoco.mj_resetDataKeyframe(robot.model, data, robot.stand_key)
-    mujoco.mj_forward(robot.model, data)
-    inertia = robot.composite_inertia_body()
-    data.qpos[:], data.qvel[:] = saved_qpos, saved_qvel
-    mujoco.mj_forward(robot.model, data)
+    # A scratch copy of the model and data at the standing keyframe: the robot's own data is
+    # left exactly as it was.
+    scratch = BonnieModel(robot.model)
+    mujoco.mj_resetDataKeyframe(scratch.model, scratch.data, scratch.stand_key)
+    mujoco.mj_forward(scratch.model, scratch.data)
+    inertia = scratch.composite_inertia_body()
     inertia = 0.5 * (inertia + inertia.T)
     return wbc.WBCConfig(
         mass_kg=robot.mass_kg, inertia_body_kgm2=inertia,

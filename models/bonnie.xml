@@ -105,9 +105,10 @@
           plane touches along a line and cannot resist a roll moment, which matches the
           controller's foot wrench (f_x, f_y, f_z, tau_z).
           friction: sliding 1.0 (rubber on a floor; the controller assumes 0.5), torsional
-          0.02 m and rolling 0.01 (unused with condim 4). A contact takes the larger coefficient
-          of its two geoms, so this sets the foot-floor friction while the floor keeps
-          MuJoCo's default.
+          0.02 m and rolling 0.01 (unused with condim 4). priority 1: a contact takes the
+          friction of its higher-priority geom, so the foot's value is the foot-floor friction
+          (without it MuJoCo takes the larger of the two, and the floor's 1.0 would hide any
+          randomized foot friction below 1).
           condim 4 adds torsional friction (0.02 m x normal force per contact) to the sliding
           friction: a real sole is a few centimetres wide and resists pivoting about the
           vertical. With condim 3 the line foot's yaw moment came only from the sliding friction
@@ -116,7 +117,7 @@
         -->
         <default class="foot">
           <geom type="capsule" size="0.015" fromto="-0.06 0 -0.025 0.09 0 -0.025" condim="4"
-                friction="1.0 0.02 0.01" rgba="0.2 0.2 0.2 0.5"/>
+                priority="1" friction="1.0 0.02 0.01" rgba="0.2 0.2 0.2 0.5"/>
         </default>
       </default>
     </default>

@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
         import dataclasses
 
         from train.config import load_config
-        from train.train import train
+        from train.train import TrainingInterrupted, train
 
         if args.resume:
             if not args.run_dir:
@@ -72,8 +72,12 @@ def main(argv: list[str] | None = None) -> int:
             if args.total_timesteps:
                 config = dataclasses.replace(config, total_timesteps=args.total_timesteps)
         folder = Path(args.run_dir or Path("runs") / config.name)
-        train(config, folder, resume=args.resume, progress_bar=not args.no_progress,
-              total_timesteps=args.total_timesteps if args.resume else None)
+        try:
+            train(config, folder, resume=args.resume, progress_bar=not args.no_progress,
+                  total_timesteps=args.total_timesteps if args.resume else None)
+        except TrainingInterrupted as stopped:
+            print(f"run folder: {folder} (stopped by signal {stopped.signum}; --resume continues)")
+            return 128 + stopped.signum
         print(f"run folder: {folder}")
         return 0
     if args.verb == "eval":

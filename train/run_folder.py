@@ -100,8 +100,9 @@ def resume_point(folder: Path) -> tuple[Path, Path, int] | None:
     folder = Path(folder)
     latest = latest_checkpoint(folder)
     final, stats = folder / MODEL, folder / VECNORMALIZE
-    steps = int(read_meta(folder).get("timesteps", 0))
-    if final.exists() and stats.exists() and (latest is None or steps > latest[2]):
+    # "saved_timesteps" is written only with model.zip; "timesteps" also follows checkpoints.
+    steps = int(read_meta(folder).get("saved_timesteps", -1))
+    if final.exists() and stats.exists() and steps >= 0 and (latest is None or steps > latest[2]):
         return final, stats, steps
     return latest
 

@@ -24,6 +24,16 @@ from train.envs import make_vec_env
 from train.policy import check_spaces
 
 ALGORITHM_CLASSES: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
+#: SAC's replay buffer beside the final model (checkpoints keep their own).
+REPLAY_BUFFER = "replay_buffer.pkl"
+
+
+class TrainingInterrupted(KeyboardInterrupt):
+    """Raised after a run stopped by Ctrl-C or SIGTERM has been saved; ``signum`` says which."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(f"training stopped by signal {signum}; the run was saved")
+        self.signum = signum
 
 
 class _SaveStatsOnBest(BaseCallback):
@@ -47,6 +57,9 @@ class _MetaOnCheckpoint(BaseCallback):
         super().__init__()
         self.folder, self.every, self._last = folder, every, 0
 
+    def _on_training_start(self) -> None:
+        self._last = self.num_timesteps  # a resumed run counts from where it stands
+
     def _on_step(self) -> bool:
         if self.num_timesteps - self._last >= self.every:
             self._last = self.num_timesteps
@@ -62,8 +75,9 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
     On resume the run's own ``config.yaml`` is used (``config`` is ignored), except that
     ``total_timesteps``, when given, extends or shortens its budget.
 
-    Ctrl-C saves the model and statistics (``model.zip``, ``vecnormalize.pkl``) before
-    returning; a killed process loses at most ``checkpoint_every`` steps.
+    Ctrl-C and SIGTERM save the model and statistics (``model.zip``, ``vecnormalize.pkl``) and
+    then raise :class:`TrainingInterrupted`; a killed process loses at most
+    ``checkpoint_every`` steps.
 
     Raises
     ------
@@ -103,8 +117,9 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
         model_path, stats_path, _ = latest
         env = VecNormalize.load(str(stats_path), venv)
         env.training = True
-        model = algo_class.load(str(model_path), env=env, tensorboard_log=str(folder / "tb"))
-        check_spaces(model, env)
+        model = algo_class.load(str(model_path), tensorboard_log=str(folder / "tb"))
+        check_spaces(model, env)  # our message, before SB3's own in set_env
+        model.set_env(env)
     eval_env = VecNormalize(eval_env, training=False, norm_obs=True, norm_reward=False)
 
     n = config.env.n_envs
@@ -123,11 +138,15 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
         _MetaOnCheckpoint(folder, config.checkpoint_every),
     ]
     if config.algo == "sac" and latest is not None:
-        buffer = latest[0].with_name(latest[0].name.replace("model_", "model_replay_buffer_")
-                                     .replace(".zip", ".pkl"))
+        if latest[0].name == run_folder.MODEL:
+            buffer = folder / REPLAY_BUFFER
+        else:
+            buffer = latest[0].with_name(latest[0].name.replace("model_", "model_replay_buffer_")
+                                         .replace(".zip", ".pkl"))
         if buffer.exists():
             model.load_replay_buffer(str(buffer))
     remaining = config.total_timesteps - model.num_timesteps
+    stopped_by: int | None = None
     # Ctrl-C and SIGTERM (a scheduler's kill) both end in the save below. A process started in
     # the background by a shell has SIGINT ignored, so the handler is installed explicitly.
     previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -139,17 +158,23 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
             model.learn(total_timesteps=remaining, callback=callbacks,
                         reset_num_timesteps=latest is None, progress_bar=progress_bar,
                         tb_log_name="run")
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as error:
         print(f"interrupted at {model.num_timesteps} steps: saving {folder}")
+        stopped_by = getattr(error, "signum", signal.SIGINT)
     finally:
         if threading.current_thread() is threading.main_thread():
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
         model.save(str(folder / run_folder.MODEL))
         env.save(str(folder / run_folder.VECNORMALIZE))
-        run_folder.write_meta(folder, timesteps=int(model.num_timesteps))
+        if config.algo == "sac":
+            model.save_replay_buffer(str(folder / REPLAY_BUFFER))
+        run_folder.write_meta(folder, timesteps=int(model.num_timesteps),
+                              saved_timesteps=int(model.num_timesteps))
         for vec_env in (env, eval_env):
             _close(vec_env)
+    if stopped_by is not None:
+        raise TrainingInterrupted(int(stopped_by))
     return model
 
 
@@ -175,7 +200,9 @@ def _close(vec_env: Any) -> None:
 
 
 def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt(f"signal {signum}")
+    error = KeyboardInterrupt(f"signal {signum}")
+    error.signum = signum  # type: ignore[attr-defined]
+    raise error
 
 
 def _restore_evaluations(callback: EvalCallback, path: Path) -> None:

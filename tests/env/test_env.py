@@ -517,6 +517,9 @@ def test_unstable_simulation_terminates_and_needs_reset(
     assert info["unstable"] is True and info["fall"] is False
     assert np.isfinite(obs).all() and obs.dtype == np.float32
     assert math.isfinite(reward)
+    # Instability must never be cheaper than a fall: it costs exactly the fall penalty.
+    assert reward == rewards.DEFAULT_WEIGHTS["fall"] == info["reward_fall"]
+    assert info["unstable_reason"]
     with pytest.raises(RuntimeError, match="reset"):
         env.step(action)
     # Reset makes it usable again, as good as new.
@@ -698,3 +701,52 @@ def test_non_editable_install_imports_from_any_directory(make_env: MakeEnv,
     for path in (package, wbc_file, models):
         assert Path(path).resolve().is_relative_to(target.resolve()), path
     assert int(size) == sum(make_env(STAND).unwrapped.observation_structure.values())
+
+
+# -- randomization acts on the physics --------------------------------------------------------
+
+
+def test_mass_randomization_keeps_the_com_right(make_env: MakeEnv) -> None:
+    """A heavier trunk moves the CoM that MuJoCo reports (subtree_com, com_vel) correctly."""
+    env = make_env(STAND, mass_scale_range=(1.2, 1.2))
+    env.reset(seed=0)
+    raw = env.unwrapped
+    raw.data.qpos[0] += 2.0  # away from the origin, where a stale subtree mass shows most
+    mujoco.mj_forward(raw.model, raw.data)
+    m, d = raw.model, raw.data
+    true_com = (m.body_mass[1:, None] * d.xipos[1:]).sum(axis=0) / m.body_mass[1:].sum()
+    np.testing.assert_allclose(raw.robot.com_position(), true_com, atol=1e-12)
+    assert m.body_mass[raw.robot.base_body] == pytest.approx(8.5 * 1.2)
+
+
+def test_friction_randomization_reaches_the_contacts(make_env: MakeEnv) -> None:
+    """Foot friction below the floor's 1.0 is the contact's friction (geom priority)."""
+    env = make_env(STAND, friction_range=(0.4, 0.4))
+    env.reset(seed=0)
+    raw = env.unwrapped
+    mujoco.mj_forward(raw.model, raw.data)
+    frictions = [raw.data.contact.friction[i][0] for i in range(raw.data.ncon)]
+    assert frictions and np.allclose(frictions, 0.4)
+
+
+def test_motor_strength_scales_the_gear(make_env: MakeEnv) -> None:
+    env = make_env(STAND, motor_strength_range=(1.1, 1.1))
+    env.reset(seed=0)
+    raw = env.unwrapped
+    np.testing.assert_allclose(raw.model.actuator_gear[:, 0], 1.1)
+    env.reset(seed=1)  # no compounding across resets
+    np.testing.assert_allclose(raw.model.actuator_gear[:, 0], 1.1)
+    # At saturation the stronger motor delivers more than the nominal limit.
+    raw.data.ctrl[:] = raw.robot.torque_limit
+    mujoco.mj_forward(raw.model, raw.data)
+    joint_torque = raw.data.qfrc_actuator[raw.robot.joint_qvel]
+    np.testing.assert_allclose(joint_torque, 1.1 * raw.robot.torque_limit)
+
+
+def test_command_given_at_reset_holds(make_env: MakeEnv) -> None:
+    env = make_env(STAND, command_resample_s=0.1)
+    env.reset(seed=0, options={"command": [0.2, 0.0, 0.1]})
+    action = ScriptedController("walk").action
+    for _ in range(15):
+        *_, info = env.step(action)
+    np.testing.assert_array_equal(info["command"], [0.2, 0.0, 0.1])

@@ -281,7 +281,7 @@ def test_sigterm_saves_and_the_run_resumes(smoke_config: TrainConfig, tmp_path: 
             assert time.monotonic() < deadline, "no checkpoint within 120 s"
             time.sleep(0.5)
         process.send_signal(signal.SIGTERM)
-        assert process.wait(timeout=60) == 0
+        assert process.wait(timeout=60) == 128 + signal.SIGTERM  # saved, then reported
     finally:
         if process.poll() is None:
             process.kill()
