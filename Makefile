@@ -1,6 +1,8 @@
 # The two commands of the README: `make demo` (the main job) and `make test`.
 # Both install first; installing again is a no-op when nothing changed.
-PYTHON ?= python3
+# The virtual environment scripts/install.sh makes where the system Python is externally
+# managed (PEP 668), else the python3 on PATH.
+PYTHON ?= $(shell test -x .venv/bin/python && echo .venv/bin/python || echo python3)
 export MUJOCO_GL ?= egl
 
 .PHONY: install demo test lint bench

@@ -97,10 +97,11 @@ def main() -> None:
         print(f"{env_id:15s} {behaviour:5s}: {1.0 / env_time:6.0f} env steps/s; env.step "
               f"{env_time * 1e3:.2f} ms vs bare mj_step x20 {bare_time * 1e3:.2f} ms: "
               f"ratio {env_time / bare_time:.2f}")
-    for name, direction in (("front (push +x)", [1, 0, 0]), ("back (push -x)", [-1, 0, 0]),
-                            ("left side (push -y)", [0, -1, 0]),
-                            ("right side (push +y)", [0, 1, 0])):
-        print(f"largest push survived standing, {name:21s}: "
+    # Named by where the push comes from: an impulse towards +x pushes from behind.
+    for name, direction in (("from behind (+x)", [1, 0, 0]), ("from the front (-x)", [-1, 0, 0]),
+                            ("from the left (-y)", [0, -1, 0]),
+                            ("from the right (+y)", [0, 1, 0])):
+        print(f"largest push survived standing, {name:19s}: "
               f"{largest_push(np.array(direction, float)):.2f} N s")
     for speed in (0.2, 0.4):
         vx, up, drift = walker(speed)
