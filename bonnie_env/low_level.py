@@ -33,6 +33,7 @@ import wbc
 from bonnie_env.gait import GaitClock
 from bonnie_env.robot import HEEL_M, TOE_M, BonnieModel
 from bonnie_env.swing import raibert_foothold, swing_trajectory
+from wbc.joint_torques import _joint_torques
 
 
 @dataclasses.dataclass
@@ -244,10 +245,11 @@ class LowLevelController:
             d0 = robot.leg_dof_start[side]
             j0 = 5 * side
             if contact[side]:
-                fx, fy, fz, tz = u[4 * side: 4 * side + 4].tolist()
-                # tau = -J^T w on hip yaw, hip roll, hip pitch, knee: rows [v; omega_z].
-                legs = jac[:, d0:d0 + 4]
-                tau[j0:j0 + 4] = -(fx * legs[0] + fy * legs[1] + fz * legs[2] + tz * legs[5])
+                wrench = u[4 * side: 4 * side + 4]
+                fz = float(wrench[2])
+                # tau = -J^T w on hip yaw, hip roll, hip pitch and knee (wbc's kernel of
+                # foot_wrench_to_joint_torques: rows [v; omega_z] of the sole's Jacobian).
+                tau[j0:j0 + 4] = _joint_torques(jac[:, d0:d0 + 4], wrench)
                 # Centre of pressure ahead of the ankle (m) from the CoM's error and rate; the
                 # ankle torque that puts it there is f_z times it.
                 cop = g.cop_kp * com_error_x + g.cop_kd_s * com_rate_x

@@ -68,8 +68,9 @@ class SingleRigidBodyWBC:
     -----
     Safety: the returned ``u`` is always finite and inside the constraint set of the requested
     contact state, to within ``1e-6`` of the force scale (``max(fz_max, m g)``, so 0.3 mN by
-    default: the slack a tolerance-based backend such as OSQP needs; DAQP's answers are exact). If the backend raises, fails to converge, or returns a non-finite or infeasible
-    point, the tick answers with :func:`wbc.fallback.static_support_wrench` (each stance foot
+    default: the slack a tolerance-based backend such as OSQP needs; DAQP's answers are exact).
+    If the backend raises, fails to converge, or returns a non-finite or infeasible point, the
+    tick answers with :func:`wbc.fallback.static_support_wrench` (each stance foot
     carries its lever-rule share of the weight straight up) and ``status = FALLBACK``. Inputs that
     are themselves invalid raise :class:`wbc.InvalidInput` instead (they are checked when the
     :class:`RigidBodyState` and :class:`Reference` are built), since no wrench is safe to send for
