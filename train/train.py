@@ -95,6 +95,10 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
         latest = run_folder.resume_point(folder)
         if latest is None:
             raise FileNotFoundError(f"{folder}: nothing to resume (no complete checkpoint)")
+        # Each resume records the code it ran: the environment may have changed in between.
+        resumes = run_folder.read_meta(folder).get("resumes", [])
+        resumes.append({"at_timesteps": latest[2], "code": run_folder.code_revision()})
+        run_folder.write_meta(folder, resumes=resumes)
     else:
         if (folder / run_folder.CONFIG).exists():
             raise FileExistsError(f"{folder} already holds a run: pass --resume or another dir")
@@ -233,6 +237,12 @@ def ship(folder: str | Path, destination: str | Path, use_best: bool = True) -> 
     shutil.copy(stats, destination / run_folder.VECNORMALIZE)
     for name in (run_folder.CONFIG, run_folder.META):
         shutil.copy(folder / name, destination / name)
+    history = folder / "eval" / "evaluations.npz"
+    if model.parent.name == "best" and history.exists():
+        evaluations = np.load(history)
+        best = int(np.argmax(evaluations["results"].mean(axis=1)))
+        run_folder.write_meta(destination, policy="best evaluation",
+                              policy_timesteps=int(evaluations["timesteps"][best]))
     from train.export import export_onnx
 
     export_onnx(destination, destination / "policy.onnx")
