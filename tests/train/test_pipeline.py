@@ -185,7 +185,12 @@ def test_ship_copies_the_best_policy(smoke_run: SmokeRun, tmp_path: Path) -> Non
     assert digest(out / run_folder.VECNORMALIZE) == digest(best / run_folder.VECNORMALIZE)
     shipped = load_policy(out)
     assert shipped.config == load_policy(folder).config
-    assert run_folder.read_meta(out) == run_folder.read_meta(folder)
+    shipped_meta = run_folder.read_meta(out)
+    evaluations = np.load(folder / "eval" / "evaluations.npz")
+    best_step = int(evaluations["timesteps"][np.argmax(evaluations["results"].mean(axis=1))])
+    assert shipped_meta.pop("policy_timesteps") == best_step  # which model was shipped
+    assert shipped_meta.pop("policy") == "best evaluation"
+    assert shipped_meta == run_folder.read_meta(folder)
 
 
 def test_eval_command_prints_the_table(smoke_run: SmokeRun) -> None:
