@@ -307,8 +307,8 @@ class BonnieEnv(gym.Env):
                 unstable, reason = True, f"{type(error).__name__}: {error}"
                 break
             self._fallbacks += not self.controller.last_result.solved
-            residual = self.controller.last_result.residual
-            residual_sum += math.sqrt(float(residual @ residual)) / self._weight_n
+            residual_sum += rewards.wbc_residual(self.controller.last_result.residual,
+                                                 self._weight_n)
             d.ctrl[:] = torque
             self._apply_push()
             mujoco.mj_step2(m, d)

@@ -65,5 +65,9 @@ def foot_slip(foot_velocity_xy: NDArray[np.float64], in_contact: NDArray[np.bool
 
 
 def wbc_residual(residual: NDArray[np.float64], weight_n: float) -> float:
-    """``|A u - b_d|`` relative to the robot's weight: how far the QP fell short."""
-    return float(np.linalg.norm(residual)) / weight_n
+    """``|A u - b_d|`` relative to the robot's weight: how far the QP fell short.
+
+    Called on every control tick: ``sqrt(r @ r)`` is several times cheaper than
+    ``np.linalg.norm`` on a 6-vector.
+    """
+    return math.sqrt(float(residual @ residual)) / weight_n
