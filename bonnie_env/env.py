@@ -15,9 +15,10 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from bonnie_env import rewards
+from bonnie_env import rewards, tick
 from bonnie_env.low_level import Command, LowLevelController, LowLevelGains
 from bonnie_env.robot import JOINT_NAMES, BonnieModel
+from bonnie_env.tick import RESIDUAL, STATUS
 from wbc import InvalidInput, WBCConfig
 
 #: Action layout: index -> (name, nominal, scale, low, high). The physical value is
@@ -202,6 +203,7 @@ class BonnieEnv(gym.Env):
 
         self.controller = LowLevelController(self.robot, config=wbc_config, gains=gains)
         self._weight_n = self.controller.config.mass_times_gravity_n
+        self._joint_dofs = self.robot.joint_qvel.astype(np.int64)
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.robot.stand_key)
         mujoco.mj_forward(self.model, self.data)
         self._stand_qpos = self.data.qpos.copy()
@@ -267,6 +269,7 @@ class BonnieEnv(gym.Env):
         self._command = self._sample_command()
         self._next_push_s = self._sample_push_time()
         self._push_steps_left = 0
+        self._push_active = False
         self._push_force = np.zeros(3)
         self._last_action = self._neutral_action()
         self._queue = collections.deque([self._last_action.copy()] * self.action_latency_steps)
@@ -293,6 +296,11 @@ class BonnieEnv(gym.Env):
         command = self._command_from_action(applied)
 
         d, m = self.data, self.model
+        controller = self.controller
+        memory = controller.memory
+        power = tick.joint_power
+        qfrc, qvel, dofs = d.qfrc_actuator, d.qvel, self._joint_dofs
+        step1, step2, step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
         energy = 0.0
         residual_sum = 0.0
         unstable, reason = False, ""
@@ -300,28 +308,28 @@ class BonnieEnv(gym.Env):
             # mj_step1 brings positions, velocities and sensors up to date with qpos and qvel,
             # the controller reads them and sets ctrl, mj_step2 integrates: the controller never
             # mixes the previous step's kinematics with the new state.
-            mujoco.mj_step1(m, d)
+            step1(m, d)
             try:
-                torque = self.controller.step(command, self.control_dt)
+                d.ctrl[:] = controller.step(command, self.control_dt)
             except (FloatingPointError, InvalidInput) as error:
                 unstable, reason = True, f"{type(error).__name__}: {error}"
                 break
-            self._fallbacks += not self.controller.last_result.solved
-            residual_sum += rewards.wbc_residual(self.controller.last_result.residual,
-                                                 self._weight_n)
-            d.ctrl[:] = torque
-            self._apply_push()
-            mujoco.mj_step2(m, d)
-            for _ in range(self.n_substeps - 1):
+            self._fallbacks += memory[STATUS] != 1.0
+            residual_sum += memory[RESIDUAL]
+            if self._push_active or self._time_s >= self._next_push_s:
                 self._apply_push()
-                mujoco.mj_step(m, d)
+            step2(m, d)
+            for _ in range(self.n_substeps - 1):
+                if self._push_active:
+                    self._apply_push()
+                step(m, d)
             # The joint torques the motors applied (gear included), against the joint rates.
-            energy += rewards.energy(d.qfrc_actuator[self.robot.joint_qvel],
-                                     self.robot.joint_velocities()) * self.control_dt
+            energy += power(qfrc, qvel, dofs) * self.control_dt
             # Time from an integer tick count: summing control_dt drifts (2.56 s read
             # 2.5599999999999397), which moved push and command times by a tick.
             self._ticks += 1
             self._time_s = self._ticks * self.control_dt
+        residual_sum /= self._weight_n
         if not unstable and not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
             unstable, reason = True, "non-finite state"
         if not unstable and d.warning.number.any():
@@ -381,9 +389,13 @@ class BonnieEnv(gym.Env):
         return self._time_s + self.np_random.uniform(*self.push_interval_s)
 
     def _apply_push(self) -> None:
+        """Start a random push when one is due, and hold its force for its physics steps.
+
+        The loop calls this only while a push is due or active (``_push_active``): writing
+        zeros to ``xfrc_applied`` at every physics step cost more than the check.
+        """
         d = self.data
-        t = self._time_s
-        if t >= self._next_push_s:
+        if self._time_s >= self._next_push_s:
             angle = self.np_random.uniform(0.0, 2.0 * math.pi)
             impulse = self.np_random.uniform(0.0, self.push_impulse_ns)
             self._push_force = impulse / (self._push_steps * self.model.opt.timestep) * np.array(
@@ -394,14 +406,17 @@ class BonnieEnv(gym.Env):
         if self._push_steps_left > 0:
             d.xfrc_applied[self.robot.base_body, :3] = self._push_force
             self._push_steps_left -= 1
+            self._push_active = True
         else:
             d.xfrc_applied[self.robot.base_body, :3] = 0.0
+            self._push_active = False
 
     def apply_impulse(self, impulse_world_ns: NDArray[np.float64]) -> None:
         """Push the trunk with a horizontal impulse (N s, world) over ``push_duration_s``."""
         self._push_force = np.asarray(impulse_world_ns, dtype=float) / (
             self._push_steps * self.model.opt.timestep)
         self._push_steps_left = self._push_steps
+        self._push_active = True
 
     def _fallen(self) -> bool:
         rotation = self.robot.base_rotation()

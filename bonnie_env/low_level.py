@@ -30,9 +30,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 import wbc
+from bonnie_env import tick
 from bonnie_env.gait import GaitClock
 from bonnie_env.robot import HEEL_M, TOE_M, BonnieModel
 from bonnie_env.swing import raibert_foothold, swing_trajectory
+from wbc import kernels
+from wbc._jit import COMPILED
 from wbc.joint_torques import _joint_torques
 
 
@@ -164,38 +167,150 @@ class LowLevelController:
         self.config = default_wbc_config(robot) if config is None else config
         self.gains = LowLevelGains() if gains is None else gains
         self.wbc = wbc.SingleRigidBodyWBC(self.config)
-        self.clock = GaitClock()
-        self.heading_rad = 0.0
-        self.last_result: wbc.WBCResult | None = None
-        self.contact: tuple[bool, bool] = (True, True)
-        self._liftoff = np.zeros((2, 3))
-        self._was_stance = [True, True]
+        #: Heading, phase, lift-off points, ``u_prev`` and the last tick's outputs, in the
+        #: slots of :mod:`bonnie_env.tick` (shared by both implementations of :meth:`step`).
+        self.memory = np.zeros(tick.MEMORY_SIZE)
+        self._liftoff = self.memory[tick.LIFTOFF:tick.LIFTOFF + 6].reshape(2, 3)
         self.torque = np.zeros(10)
+        #: Whether :meth:`step` runs the compiled tick (``native`` solver, numba present) or the
+        #: Python one (any other backend).
+        self.compiled = self.config.solver == "native" and COMPILED
+        self._wbc_arrays = kernels.pack_config(self.config)
+        self._gains_array = np.array([getattr(self.gains, f.name)
+                                      for f in dataclasses.fields(LowLevelGains)])
+        self._foot_geometry = np.array([TOE_M, HEEL_M])
+        self._command_key: Command | None = None
+        self._command_array = np.zeros(14)
+        self._outputs = (np.zeros(8), np.zeros(6), np.zeros(6), np.zeros((4, 3)))
+        d, sites = robot.data, robot.foot_site
+        stride = int(sites[1] - sites[0])
+        # Views of MjData, taken once: MjData's arrays keep their memory for its lifetime.
+        self._views = (
+            d.qpos, d.qvel, d.xmat[robot.base_body].reshape(3, 3),
+            d.subtree_com[robot.base_body], d.sensordata[robot._com_vel],
+            d.site_xpos[sites[0]:sites[1] + 1:stride] if stride > 0 else d.site_xpos[sites],
+            robot._jac, robot.joint_qpos.astype(np.int64), robot.leg_dof_start.astype(np.int64),
+            robot.torque_limit,
+        )
+        self._result: wbc.WBCResult | None = None
+        self._result_tick = -1
+        self._ticks = 0
+        self.reset()
+
+    @property
+    def heading_rad(self) -> float:
+        """Commanded heading (rad, world yaw), integrated from the yaw-rate command."""
+        return float(self.memory[tick.HEADING])
+
+    @heading_rad.setter
+    def heading_rad(self, value: float) -> None:
+        self.memory[tick.HEADING] = value
+
+    @property
+    def clock(self) -> GaitClock:
+        """The gait clock (a copy: the phase lives in :attr:`memory`)."""
+        return GaitClock(float(self.memory[tick.PHASE]))
+
+    @property
+    def contact(self) -> tuple[bool, bool]:
+        """The last tick's contact schedule ``(right_in_stance, left_in_stance)``."""
+        return bool(self.memory[tick.CONTACT]), bool(self.memory[tick.CONTACT + 1])
+
+    @property
+    def last_solved(self) -> bool:
+        """Whether the last tick's QP was solved (False: the fallback wrench was sent)."""
+        return self.memory[tick.STATUS] == 1.0
+
+    @property
+    def last_residual_n(self) -> float:
+        """``|A u - b_d|`` (N) of the last tick."""
+        return float(self.memory[tick.RESIDUAL])
+
+    @property
+    def last_result(self) -> wbc.WBCResult | None:
+        """The last tick's :class:`wbc.WBCResult` (``None`` before the first tick)."""
+        if self.compiled and self._result_tick != self._ticks and self._ticks > 0:
+            u, b_d, residual, desired = (a.copy() for a in self._outputs)
+            status = int(self.memory[tick.STATUS])
+            u.setflags(write=False)
+            self._result = wbc.WBCResult(
+                u, wbc.WBCStatus.SOLVED if status == 1 else wbc.WBCStatus.FALLBACK, 0.0, b_d,
+                residual, desired[2], desired[3],
+                "" if status == 1 else f"native: code {status}")
+            self._result_tick = self._ticks
+        return self._result
 
     def reset(self, heading_rad: float = 0.0, phase: float = 0.0) -> None:
         """Start a new episode: heading, gait phase, WBC memory."""
         self.wbc.reset()
-        self.clock = GaitClock(phase)
-        self.heading_rad = heading_rad
-        self.last_result = None
-        self.contact = (True, True)
+        self.memory[:] = 0.0
+        self.memory[tick.HEADING] = heading_rad
+        self.memory[tick.PHASE] = phase
+        self.memory[tick.WAS_STANCE:tick.WAS_STANCE + 2] = 1.0
+        self.memory[tick.CONTACT:tick.CONTACT + 2] = 1.0
+        self.memory[tick.STATUS] = 1.0
         self._liftoff[:] = self.robot.foot_positions()
-        self._was_stance = [True, True]
+        self._result = None
+        self._ticks = 0
+        self._result_tick = -1
         self.torque[:] = 0.0
+
+    def _pack(self, command: Command) -> NDArray[np.float64]:
+        """``command`` as the kernel's (14,) array, re-packed only when the object changes."""
+        if command is not self._command_key:
+            c = command
+            self._command_array[:] = (
+                *c.a_com_feedforward_mps2, c.roll_rad, c.pitch_rad, c.yaw_offset_rad,
+                c.period_s, c.duty, *c.foothold_offset_m, c.swing_height_m,
+                *c.velocity_command)
+            self._command_key = command
+        return self._command_array
 
     def step(self, command: Command, dt_s: float) -> NDArray[np.float64]:
         """Joint torques (N m, ordered as ``JOINT_NAMES``) for one control tick of ``dt_s``.
 
-        Written for speed (it runs 500 times per simulated second): 3-vectors are Python
-        floats, and the heading rotation is applied by hand.
+        The command is read as it is at the call; a changed command must be a new
+        :class:`Command` object (the compiled tick re-packs it only then).
+
+        Raises
+        ------
+        wbc.InvalidInput
+            If the measured state is not finite.
+        FloatingPointError
+            If a torque came out non-finite (none is sent).
         """
+        self._ticks += 1
+        if not self.compiled:
+            return self._step_python(command, dt_s)
+        robot = self.robot
+        robot.full_foot_jacobian(0)
+        robot.full_foot_jacobian(1)
+        u, b_d, residual, desired = self._outputs
+        code = tick.control_tick(
+            self._pack(command), self._gains_array, self.memory, self._wbc_arrays,
+            HIP_OFFSETS_BASE_M, self._foot_geometry, *self._views, dt_s, u, b_d, residual,
+            desired, self.torque)
+        if code == kernels.INVALID_INPUT:
+            raise wbc.InvalidInput("state: the measured state is not finite")
+        if code == tick.NON_FINITE_TORQUE:
+            raise FloatingPointError("non-finite joint torque (zero sent)")
+        return self.torque
+
+    def _step_python(self, command: Command, dt_s: float) -> NDArray[np.float64]:
+        """:meth:`step` in Python, for any WBC backend: the reference the compiled tick is held
+        to. 3-vectors are Python floats, and the heading rotation is applied by hand."""
         robot, g = self.robot, self.gains
         vx, vy, wz = command.velocity_command.tolist()
-        self.heading_rad += wz * dt_s
-        self.clock.advance(dt_s, command.period_s)
-        contact, progress = self.clock.schedule(command.duty)
-        self.contact = contact
-        ch, sh = math.cos(self.heading_rad), math.sin(self.heading_rad)
+        memory = self.memory
+        memory[tick.HEADING] += wz * dt_s
+        clock = self.clock
+        clock.advance(dt_s, command.period_s)
+        memory[tick.PHASE] = clock.phase
+        contact, progress = clock.schedule(command.duty)
+        memory[tick.CONTACT:tick.CONTACT + 2] = contact
+        memory[tick.PROGRESS:tick.PROGRESS + 2] = progress
+        heading = float(memory[tick.HEADING])
+        ch, sh = math.cos(heading), math.sin(heading)
 
         feet = robot.foot_positions()
         state = wbc.RigidBodyState(robot.com_position(), robot.com_velocity(),
@@ -214,12 +329,14 @@ class LowLevelController:
             p_com_world_m=(px, py, g.com_height_m),
             v_com_world_mps=v_cmd,
             R_body_to_world=_rpy(command.roll_rad, command.pitch_rad,
-                                 self.heading_rad + command.yaw_offset_rad),
+                                 heading + command.yaw_offset_rad),
             omega_world_radps=(0.0, 0.0, wz),
             a_com_feedforward_world_mps2=(ch * ax - sh * ay, sh * ax + ch * ay, az),
         )
         result = self.wbc.solve(state, reference, contact)
-        self.last_result = result
+        self._result = result
+        memory[tick.STATUS] = 1.0 if result.solved else -1.0
+        memory[tick.RESIDUAL] = math.sqrt(float(result.residual @ result.residual))
 
         r = x["R_body_to_world"]
         omega = x["omega_world_radps"]
@@ -255,8 +372,10 @@ class LowLevelController:
                 cop = g.cop_kp * com_error_x + g.cop_kd_s * com_rate_x
                 ankle = ankle_stance + fz * cop
                 edge = g.cop_edge_fraction * fz
-                tau[j0 + 4] = min(edge * TOE_M, max(-edge * HEEL_M, ankle))
-                self._was_stance[side] = True
+                # NaN passes through (max(x, nan) would be x) for the finiteness check below.
+                tau[j0 + 4] = ankle if ankle != ankle else min(edge * TOE_M,
+                                                               max(-edge * HEEL_M, ankle))
+                memory[tick.WAS_STANCE + side] = 1.0
                 continue
             self._swing_torques(command, side, jac, d0, progress[side], pitch, ch, sh, v_cmd,
                                 feet, qd_all)
@@ -274,9 +393,9 @@ class LowLevelController:
         """Swing leg: sole on its path to the Raibert foothold, hip yaw held, foot level."""
         robot, g, tau = self.robot, self.gains, self.torque
         j0 = 5 * side
-        if self._was_stance[side]:
+        if self.memory[tick.WAS_STANCE + side]:
             self._liftoff[side] = feet[side]
-            self._was_stance[side] = False
+            self.memory[tick.WAS_STANCE + side] = 0.0
         rotation = robot.base_rotation()
         p_hip = robot.data.qpos[0:3] + rotation @ HIP_OFFSETS_BASE_M[side]
         ox = command.foothold_offset_m[0]
@@ -323,5 +442,5 @@ def default_wbc_config(robot: BonnieModel) -> wbc.WBCConfig:
     return wbc.WBCConfig(
         mass_kg=robot.mass_kg, inertia_body_kgm2=inertia,
         k_wp=np.diag([60.0, 60.0, 50.0]), k_wd=np.diag([10.0, 10.0, 30.0]),
-        tau_z_min_nm=-6.0, tau_z_max_nm=6.0,
+        tau_z_min_nm=-6.0, tau_z_max_nm=6.0, solver="native",
     )

@@ -693,9 +693,11 @@ def test_non_editable_install_imports_from_any_directory(make_env: MakeEnv,
         print(model_dir())
         print(obs.shape[0])
     """)
+    # Without numba's compilation (a fresh install compiles for ~30 s of CPU): this checks
+    # the packaging, and that the uncompiled kernels run.
     result = subprocess.run(
         [sys.executable, "-c", script], cwd=elsewhere, capture_output=True, text=True,
-        timeout=120, env={**os.environ, "PYTHONPATH": str(target)})
+        timeout=120, env={**os.environ, "PYTHONPATH": str(target), "WBC_DISABLE_NUMBA": "1"})
     assert result.returncode == 0, result.stderr
     package, wbc_file, models, size = result.stdout.split()
     for path in (package, wbc_file, models):

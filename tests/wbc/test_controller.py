@@ -79,6 +79,7 @@ _TIGHT_OSQP = {"eps_abs": 1e-7, "eps_rel": 1e-7}
 _TIGHT_PROXQP = {"eps_abs": 1e-9, "eps_rel": 0.0}
 
 BACKENDS = [
+    Backend("native", EXACT, 40),
     Backend("daqp", EXACT, 40),
     Backend("quadprog", EXACT, 40),
     Backend("osqp", ITERATIVE, 40),
@@ -102,7 +103,7 @@ BACKEND_PARAMS = [
         b.name not in wbc.available_solvers, reason=f"{b.name} is not installed"))
     for b in BACKENDS
 ]
-DIRECT = ("daqp", "osqp", "quadprog", "proxqp")
+DIRECT = ("native", "daqp", "osqp", "quadprog", "proxqp")
 
 
 def _config(backend: Backend, **overrides: object) -> wbc.WBCConfig:

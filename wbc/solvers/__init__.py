@@ -4,6 +4,7 @@ Each backend lives in its own module (trailing underscore, so ``osqp_`` does not
 and is imported lazily: a missing solver package only removes its name from
 :data:`available_solvers`.
 
+- ``native``: the project's own compiled dual active-set solver, always available.
 - ``daqp``, ``osqp``, ``quadprog``, ``proxqp``: direct interfaces, set up once and warm-started.
 - every other name in ``qpsolvers.available_solvers``: through ``qpsolvers.solve_qp``.
 - ``qpsolvers:NAME``: force the ``qpsolvers.solve_qp`` path for any installed ``NAME``.
@@ -24,6 +25,7 @@ from wbc.solvers.backend import QPBackend
 
 #: Direct backends: registry name -> (module of the solver package, backend module, class).
 _DIRECT = {
+    "native": ("numpy", "wbc.solvers.native_", "NativeBackend"),
     "daqp": ("daqp", "wbc.solvers.daqp_", "DAQPBackend"),
     "osqp": ("osqp", "wbc.solvers.osqp_", "OSQPBackend"),
     "quadprog": ("quadprog", "wbc.solvers.quadprog_", "QuadprogBackend"),

@@ -1,0 +1,241 @@
+"""The action layer's control tick as one compiled kernel (numba, through ``wbc._jit``).
+
+:func:`control_tick` is :meth:`bonnie_env.low_level.LowLevelController.step` for the ``native``
+WBC solver: gait clock, WBC reference, the seed's QP (:func:`wbc.kernels.wbc_solve`, inlined),
+stance torques with the ankle strategy, swing-leg control, torque limits. It reads MuJoCo's
+arrays in place and writes the torques straight into ``ctrl``, so a tick is one call from
+Python. At 500 ticks per simulated second the Python version cost more than the physics it
+controls (about 110 us per tick against two 21 us ``mj_step``); this one costs a few
+microseconds. The tests hold the two versions to each other tick by tick.
+
+Packed inputs (built by ``LowLevelController``):
+
+- ``command`` (14,): CoM acceleration feed-forward (3, heading frame), roll, pitch, yaw offset,
+  period, duty, foothold offset (2), swing height, velocity command (vx, vy, wz).
+- ``gains`` (14,): the fields of :class:`~bonnie_env.low_level.LowLevelGains`, in order.
+- ``memory`` (24,, slots below): heading (rad), clock phase, stance-last-tick flags (2),
+  lift-off points (2 x 3, m), ``u_prev`` (8), then outputs of the last tick: contact flags
+  (2), swing progress (2), WBC status, residual norm ``|A u - b_d|`` (N).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wbc._jit import njit
+from wbc.kernels import INVALID_INPUT, wbc_solve
+
+#: Slots of ``memory``.
+HEADING, PHASE, WAS_STANCE, LIFTOFF, U_PREV = 0, 1, 2, 4, 10
+CONTACT, PROGRESS, STATUS, RESIDUAL = 18, 20, 22, 23
+MEMORY_SIZE = 24
+#: Return codes of :func:`control_tick` besides the WBC status.
+NON_FINITE_TORQUE = -20
+
+
+@njit
+def control_tick(
+    command: NDArray[np.float64],
+    gains: NDArray[np.float64],
+    memory: NDArray[np.float64],
+    wbc_arrays: tuple,
+    hip_offsets: NDArray[np.float64],
+    foot_geometry: NDArray[np.float64],
+    qpos: NDArray[np.float64],
+    qvel: NDArray[np.float64],
+    rotation: NDArray[np.float64],
+    p_com: NDArray[np.float64],
+    v_com: NDArray[np.float64],
+    feet: NDArray[np.float64],
+    jacobians: NDArray[np.float64],
+    joint_qpos: NDArray[np.int64],
+    leg_dof_start: NDArray[np.int64],
+    torque_limit: NDArray[np.float64],
+    dt_s: float,
+    u: NDArray[np.float64],
+    b_d: NDArray[np.float64],
+    residual: NDArray[np.float64],
+    desired: NDArray[np.float64],
+    torque: NDArray[np.float64],
+) -> int:
+    """One control tick; the joint torques (N m, ``JOINT_NAMES`` order) go to ``torque``.
+
+    ``rotation`` is the base's ``R_body_to_world`` (3, 3), ``feet`` the sole points (2, 3),
+    ``jacobians`` the soles' world Jacobians over all dofs (2, 6, nv), linear rows first;
+    ``foot_geometry`` is (toe, heel) in m. Returns the WBC status (1 solved, negative for a
+    fallback), :data:`wbc.kernels.INVALID_INPUT` for a non-finite state, or
+    :data:`NON_FINITE_TORQUE`; ``torque`` is left at zero in those two cases.
+    """
+    scalars, gravity, inertia, wbc_gains, weight_s, regulariser, beta_w_p = wbc_arrays
+    for i in range(torque.shape[0]):
+        torque[i] = 0.0
+    vx, vy, wz = command[11], command[12], command[13]
+    period, duty = command[6], command[7]
+    memory[HEADING] += wz * dt_s
+    memory[PHASE] = (memory[PHASE] + dt_s / period) % 1.0
+    heading = memory[HEADING]
+    # Contact schedule (bonnie_env.gait.GaitClock.schedule).
+    swing_fraction = 1.0 - duty
+    stance = np.empty(2, dtype=np.bool_)
+    for side in range(2):
+        phi = (memory[PHASE] + 0.5 * side) % 1.0
+        if swing_fraction > 1e-6 and phi < swing_fraction:
+            stance[side] = False
+            memory[PROGRESS + side] = phi / swing_fraction
+        else:
+            stance[side] = True
+            memory[PROGRESS + side] = 0.0
+        memory[CONTACT + side] = 1.0 if stance[side] else 0.0
+    ch, sh = math.cos(heading), math.sin(heading)
+
+    # The WBC reference (LowLevelController.step).
+    reference = np.empty((6, 3))
+    v_cmd = np.array([ch * vx - sh * vy, sh * vx + ch * vy, 0.0])
+    px, py = p_com[0], p_com[1]
+    if vx == 0.0 and vy == 0.0:
+        px, py = 0.5 * (feet[0, 0] + feet[1, 0]), 0.5 * (feet[0, 1] + feet[1, 1])
+    reference[0, 0], reference[0, 1], reference[0, 2] = px, py, gains[13]
+    reference[1, :] = v_cmd
+    roll, pitch_cmd, yaw = command[3], command[4], heading + command[5]
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch_cmd), math.sin(pitch_cmd)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    reference[2, 0], reference[2, 1], reference[2, 2] = cy * cp, cy * sp * sr - sy * cr, \
+        cy * sp * cr + sy * sr
+    reference[3, 0], reference[3, 1], reference[3, 2] = sy * cp, sy * sp * sr + cy * cr, \
+        sy * sp * cr - cy * sr
+    reference[4, 0], reference[4, 1], reference[4, 2] = -sp, cp * sr, cp * cr
+    reference[5, 0], reference[5, 1], reference[5, 2] = 0.0, 0.0, wz
+    ax, ay, az = command[0], command[1], command[2]
+    desired[0, 0], desired[0, 1], desired[0, 2] = ch * ax - sh * ay, sh * ax + ch * ay, az
+    desired[1, :] = 0.0
+    u_prev = memory[U_PREV:U_PREV + 8].copy()
+    omega = _omega_world(rotation, qvel)
+    status = wbc_solve(scalars, gravity, inertia, wbc_gains, weight_s, regulariser, beta_w_p,
+                       p_com, v_com, rotation, omega, feet, reference, stance[0], stance[1],
+                       u_prev, u, b_d, residual, desired)
+    memory[STATUS] = status
+    if status == INVALID_INPUT:
+        return status
+    memory[U_PREV:U_PREV + 8] = u
+    memory[RESIDUAL] = math.sqrt(residual[0] ** 2 + residual[1] ** 2 + residual[2] ** 2
+                                 + residual[3] ** 2 + residual[4] ** 2 + residual[5] ** 2)
+
+    # Ankle strategy inputs: trunk pitch in the heading frame and the CoM's error and rate.
+    pitch = math.atan2(-rotation[2, 0], rotation[0, 0] * ch + rotation[1, 0] * sh)
+    pitch_error = pitch - pitch_cmd
+    pitch_rate = -sh * omega[0] + ch * omega[1]
+    if stance[0] and stance[1]:
+        sx, sy_ = 0.5 * (feet[0, 0] + feet[1, 0]), 0.5 * (feet[0, 1] + feet[1, 1])
+    else:
+        k = 0 if stance[0] else 1
+        sx, sy_ = feet[k, 0], feet[k, 1]
+    com_error_x = ch * (p_com[0] - sx) + sh * (p_com[1] - sy_)
+    com_rate_x = ch * (v_com[0] - v_cmd[0]) + sh * (v_com[1] - v_cmd[1])
+    ankle_stance = gains[0] * pitch_error + gains[1] * pitch_rate
+    toe, heel = foot_geometry[0], foot_geometry[1]
+    nv = qvel.shape[0]
+    for side in range(2):
+        jac = jacobians[side]
+        d0 = leg_dof_start[side]
+        j0 = 5 * side
+        if stance[side]:
+            # tau = -J^T w on hip yaw, hip roll, hip pitch and knee (rows [v; omega_z]).
+            fz = u[4 * side + 2]
+            for j in range(4):
+                col = d0 + j
+                torque[j0 + j] = -(jac[0, col] * u[4 * side] + jac[1, col] * u[4 * side + 1]
+                                   + jac[2, col] * fz + jac[5, col] * u[4 * side + 3])
+            cop = gains[2] * com_error_x + gains[3] * com_rate_x
+            ankle = ankle_stance + fz * cop
+            edge = gains[4] * fz
+            torque[j0 + 4] = _clip(ankle, -edge * heel, edge * toe)
+            memory[WAS_STANCE + side] = 1.0
+            continue
+        # Swing: sole on its path to the Raibert foothold, hip yaw held, foot level.
+        lift = LIFTOFF + 3 * side
+        if memory[WAS_STANCE + side] != 0.0:
+            memory[lift:lift + 3] = feet[side]
+            memory[WAS_STANCE + side] = 0.0
+        p_hip = np.empty(3)
+        for i in range(3):
+            p_hip[i] = qpos[i] + (rotation[i, 0] * hip_offsets[side, 0]
+                                  + rotation[i, 1] * hip_offsets[side, 1]
+                                  + rotation[i, 2] * hip_offsets[side, 2])
+        ox = command[8]
+        oy = command[9] * (1.0 if side else -1.0)
+        stance_time = duty * period
+        swing_time = max((1.0 - duty) * period, 1e-3)
+        target = np.empty(3)
+        target[0] = (p_hip[0] + 0.5 * stance_time * v_com[0] + gains[12] * (v_com[0] - v_cmd[0])
+                     + (ch * ox - sh * oy))
+        target[1] = (p_hip[1] + 0.5 * stance_time * v_com[1] + gains[12] * (v_com[1] - v_cmd[1])
+                     + (sh * ox + ch * oy))
+        target[2] = 0.0
+        x = min(max(memory[PROGRESS + side], 0.0), 1.0)
+        s = x * x * (3.0 - 2.0 * x)
+        ds = 6.0 * x * (1.0 - x) / swing_time
+        height = command[10]
+        force = np.empty(3)
+        for i in range(3):
+            delta = target[i] - memory[lift + i]
+            p_ref = memory[lift + i] + s * delta
+            v_ref = ds * delta
+            if i == 2:
+                p_ref += height * math.sin(math.pi * x)
+                v_ref += height * math.pi * math.cos(math.pi * x) / swing_time
+            v_foot = 0.0
+            for k in range(nv):
+                v_foot += jac[i, k] * qvel[k]
+            force[i] = gains[5] * (p_ref - feet[side, i]) + gains[6] * (v_ref - v_foot)
+        force[2] += gains[7]
+        for j in range(1, 4):
+            col = d0 + j
+            torque[j0 + j] = (force[0] * jac[0, col] + force[1] * jac[1, col]
+                              + force[2] * jac[2, col])
+        qa = joint_qpos[j0]
+        torque[j0] = -gains[8] * qpos[qa] - gains[9] * qvel[d0]
+        ankle_level = -(pitch + qpos[qa + 2] + qpos[qa + 3])
+        torque[j0 + 4] = gains[10] * (ankle_level - qpos[qa + 4]) - gains[11] * qvel[d0 + 4]
+    total = 0.0
+    for i in range(torque.shape[0]):
+        torque[i] = _clip(torque[i], -torque_limit[i], torque_limit[i])
+        total += torque[i] * torque[i]
+    if not np.isfinite(total):
+        for i in range(torque.shape[0]):
+            torque[i] = 0.0
+        return NON_FINITE_TORQUE
+    return status
+
+
+@njit
+def _clip(value: float, low: float, high: float) -> float:
+    """``value`` clipped to ``[low, high]``, NaN kept: ``min(high, max(low, nan))`` would give
+    ``low``, a finite torque made of garbage, where the caller must see the NaN."""
+    if value > high:
+        return high
+    if value < low:
+        return low
+    return value
+
+
+@njit
+def _omega_world(rotation: NDArray[np.float64], qvel: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Base angular velocity (rad/s, world) from the free joint's body-frame ``qvel[3:6]``."""
+    out = np.empty(3)
+    for i in range(3):
+        out[i] = rotation[i, 0] * qvel[3] + rotation[i, 1] * qvel[4] + rotation[i, 2] * qvel[5]
+    return out
+
+
+@njit
+def joint_power(qfrc_actuator: NDArray[np.float64], qvel: NDArray[np.float64],
+                dofs: NDArray[np.int64]) -> float:
+    """``sum |tau qdot|`` (W) over the joint dofs ``dofs``: :func:`bonnie_env.rewards.energy`."""
+    total = 0.0
+    for k in dofs:
+        total += abs(qfrc_actuator[k] * qvel[k])
+    return total

@@ -1,0 +1,198 @@
+"""The compiled pieces: the dual active-set QP solver and the whole-tick kernel ``wbc.kernels``.
+
+The solver is checked against quadprog (an independent Goldfarb-Idnani implementation) and by
+its own KKT conditions; the kernel against :class:`wbc.SingleRigidBodyWBC` on its Python path
+with DAQP, field by field, over random states and all four contact states.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import quadprog
+from wbc_testing import (
+    CONTACT_IDS,
+    CONTACTS,
+    random_reference,
+    random_rotation,
+    random_state,
+)
+
+import wbc
+from wbc import kernels, so3
+from wbc._jit import COMPILED
+from wbc.solvers import dual_active_set as das
+
+
+def _random_qp(rng: np.random.Generator, n: int, m: int, active: float):
+    """A strictly convex QP whose rows are feasible at a random point, about ``active`` of them
+    tight there."""
+    factor = rng.normal(size=(n, n))
+    hessian = factor @ factor.T + 0.1 * np.eye(n)
+    linear = rng.normal(size=n) * 10.0
+    rows = rng.normal(size=(m, n))
+    x0 = rng.normal(size=n)
+    slack = np.abs(rng.normal(size=m)) * (rng.uniform(size=m) > active)
+    return hessian, linear, rows, rows @ x0 - slack
+
+
+def _solve(hessian, linear, rows, bounds):
+    x = np.empty(len(linear))
+    multipliers = np.empty(len(bounds))
+    code = das.solve_dense_qp(hessian, linear, rows, bounds, x, multipliers)
+    return code, x, multipliers
+
+
+def test_the_kernels_are_compiled() -> None:
+    """numba is a dependency: the tests must exercise the machine code, not the Python."""
+    assert COMPILED
+    assert hasattr(das.solve_dense_qp, "py_func")
+    assert hasattr(kernels.wbc_solve, "py_func")
+
+
+@pytest.mark.parametrize("n", [4, 8])
+def test_solver_matches_quadprog_and_its_kkt_conditions(n: int) -> None:
+    rng = np.random.default_rng(n)
+    for _ in range(400):
+        hessian, linear, rows, bounds = _random_qp(rng, n, 2 * n, active=0.5)
+        code, x, lam = _solve(hessian, linear, rows, bounds)
+        assert code == das.SOLVED
+        scale = 1.0 + np.abs(x).max()
+        # KKT: stationarity, primal and dual feasibility, complementarity.
+        np.testing.assert_allclose(hessian @ x + linear, rows.T @ lam, atol=1e-9 * scale)
+        assert (rows @ x - bounds).min() >= -1e-9 * scale
+        assert lam.min() >= 0.0
+        assert np.abs(lam * (rows @ x - bounds)).max() <= 1e-8 * scale
+        try:
+            reference = quadprog.solve_qp(hessian, -linear, rows.T, bounds)[0]
+        except ValueError:  # quadprog's own round-off check on near-degenerate draws
+            continue
+        np.testing.assert_allclose(x, reference, atol=1e-8 * scale)
+
+
+def test_solver_known_box_solution() -> None:
+    """Diagonal P with bounds: the minimiser is the clipped unconstrained one."""
+    p = np.array([2.0, 1.0, 4.0, 0.5])
+    q = np.array([-10.0, 3.0, 1.0, -0.2])
+    low, high = np.array([0.0, -1.0, -2.0, 1.0]), np.array([3.0, 1.0, 2.0, 5.0])
+    rows = np.vstack([np.eye(4), -np.eye(4)])
+    code, x, lam = _solve(np.diag(p), q, rows, np.concatenate([low, -high]))
+    assert code == das.SOLVED
+    np.testing.assert_allclose(x, np.clip(-q / p, low, high), atol=1e-14)
+    # Multipliers of the bounds that hold: the gradient's magnitude there.
+    np.testing.assert_allclose(lam[:4] - lam[4:], p * x + q, atol=1e-13)
+
+
+def test_solver_degenerate_rows() -> None:
+    """Duplicated rows and a pyramid apex (five rows through one point in 4-D) are handled."""
+    mu = 0.5
+    apex = np.array([[1.0, 0, mu, 0], [-1.0, 0, mu, 0], [0, 1.0, mu, 0], [0, -1.0, mu, 0],
+                     [0, 0, 1.0, 0], [0, 0, 1.0, 0], [0, 0, 0, 1.0], [0, 0, 0, -1.0]])
+    bounds = np.array([0, 0, 0, 0, 0, 0, -1.0, -1.0])
+    # Pulling down and sideways: the answer is the apex f = 0 with tau on its bound.
+    code, x, lam = _solve(np.eye(4), np.array([5.0, -3.0, 10.0, -4.0]), apex, bounds)
+    assert code == das.SOLVED
+    np.testing.assert_allclose(x, [0.0, 0.0, 0.0, 1.0], atol=1e-12)
+    np.testing.assert_allclose(np.eye(4) @ x + [5.0, -3.0, 10.0, -4.0], apex.T @ lam,
+                               atol=1e-12)
+
+
+def test_solver_failures_are_reported() -> None:
+    rows, bounds = np.array([[1.0, 0.0], [-1.0, 0.0]]), np.array([1.0, 0.0])
+    assert _solve(np.eye(2), np.zeros(2), rows, bounds)[0] == das.INFEASIBLE  # x >= 1, x <= 0
+    singular = np.array([[1.0, 1.0], [1.0, 1.0]])
+    assert _solve(singular, np.zeros(2), rows[:1], bounds[:1])[0] == das.NOT_POSITIVE_DEFINITE
+    assert _solve(np.eye(2), np.array([np.nan, 0.0]), rows[:1], bounds[:1])[0] == das.NOT_FINITE
+    nan_p = np.array([[np.nan, 0.0], [0.0, 1.0]])
+    assert _solve(nan_p, np.zeros(2), rows[:1], bounds[:1])[0] == das.NOT_POSITIVE_DEFINITE
+
+
+def test_uncompiled_solver_gives_the_same_answer() -> None:
+    """The same source run as Python (``WBC_DISABLE_NUMBA=1``) agrees with the machine code."""
+    rng = np.random.default_rng(7)
+    for _ in range(10):
+        problem = _random_qp(rng, 8, 16, active=0.5)
+        code, x, _ = _solve(*problem)
+        x_py, lam_py = np.empty(8), np.empty(16)
+        assert das.solve_dense_qp.py_func(*problem, x_py, lam_py) == code
+        np.testing.assert_allclose(x_py, x, atol=1e-12 * (1 + np.abs(x).max()))
+
+
+def test_log_kernel_matches_so3_log() -> None:
+    rng = np.random.default_rng(3)
+    out = np.empty(3)
+    rotations = [random_rotation(rng, np.pi) for _ in range(300)]
+    rotations += [random_rotation(rng, 1e-7) for _ in range(20)]
+    rotations += [so3.exp(np.pi * v / np.linalg.norm(v)) for v in rng.normal(size=(20, 3))]
+    for rotation in rotations:
+        kernels.log_so3(rotation, out)
+        np.testing.assert_allclose(out, so3.log(rotation), atol=1e-12)
+
+
+def _kernel(config: wbc.WBCConfig, state: wbc.RigidBodyState, reference: wbc.Reference,
+            contact: tuple[bool, bool], u_prev: np.ndarray):
+    ref = np.vstack([reference.p_com_world_m, reference.v_com_world_mps,
+                     reference.R_body_to_world, reference.omega_world_radps])
+    desired = np.zeros((4, 3))
+    desired[0] = reference.a_com_feedforward_world_mps2
+    desired[1] = reference.omegadot_feedforward_world_radps2
+    u, b_d, residual = np.empty(8), np.empty(6), np.empty(6)
+    code = kernels.wbc_solve(
+        *kernels.pack_config(config), state.p_com_world_m, state.v_com_world_mps,
+        state.R_body_to_world, state.omega_world_radps, state.p_foot_world_m, ref,
+        contact[0], contact[1], u_prev, u, b_d, residual, desired)
+    return code, u, b_d, residual, desired
+
+
+@pytest.mark.parametrize("contact", CONTACTS, ids=CONTACT_IDS)
+def test_kernel_matches_the_python_controller(contact: tuple[bool, bool]) -> None:
+    rng = np.random.default_rng(11)
+    config = wbc.WBCConfig(solver="daqp")
+    controller = wbc.SingleRigidBodyWBC(config)
+    for k in range(150):
+        state, reference = random_state(rng), random_reference(rng, large=k % 2 == 1)
+        u_prev = controller.u_prev
+        expected = controller.solve(state, reference, contact)
+        code, u, b_d, residual, desired = _kernel(config, state, reference, contact, u_prev)
+        assert code == das.SOLVED and expected.solved
+        force_scale = 300.0
+        np.testing.assert_allclose(u, expected.u, atol=1e-9 * force_scale)
+        np.testing.assert_allclose(b_d, expected.b_d, rtol=1e-13, atol=1e-12)
+        np.testing.assert_allclose(residual, expected.residual, atol=1e-9 * force_scale)
+        np.testing.assert_allclose(desired[2], expected.a_com_desired_world_mps2, atol=1e-12)
+        np.testing.assert_allclose(desired[3], expected.omegadot_desired_world_radps2,
+                                   atol=1e-12)
+        for foot, stance in enumerate(contact):
+            if not stance:
+                assert (u[4 * foot: 4 * foot + 4] == 0.0).all()  # exact zeros
+
+
+def test_kernel_rejects_non_finite_state_and_falls_back_on_solver_failure() -> None:
+    rng = np.random.default_rng(5)
+    state, reference = random_state(rng), random_reference(rng, large=False)
+    config = wbc.WBCConfig()
+    ref = np.vstack([reference.p_com_world_m, reference.v_com_world_mps,
+                     reference.R_body_to_world, reference.omega_world_radps])
+    u = np.full(8, 7.0)
+    v_nan = state.v_com_world_mps.copy()
+    v_nan[1] = np.nan
+    code = kernels.wbc_solve(*kernels.pack_config(config), state.p_com_world_m, v_nan,
+                             state.R_body_to_world, state.omega_world_radps,
+                             state.p_foot_world_m, ref, True, True, np.zeros(8), u,
+                             np.empty(6), np.empty(6), np.zeros((4, 3)))
+    assert code == kernels.INVALID_INPUT
+    assert (u == 0.0).all()
+    # A regulariser that makes P indefinite (the config forbids it; the kernel must not trust
+    # that): the solver refuses, and the kernel sends the static support wrench.
+    packed = list(kernels.pack_config(config))
+    packed[5] = -1e6 * np.eye(8)
+    u = np.empty(8)
+    code = kernels.wbc_solve(*packed, state.p_com_world_m, state.v_com_world_mps,
+                             state.R_body_to_world, state.omega_world_radps,
+                             state.p_foot_world_m, ref, True, True, np.zeros(8), u,
+                             np.empty(6), np.empty(6), np.zeros((4, 3)))
+    assert code == das.NOT_POSITIVE_DEFINITE
+    expected = wbc.static_support_wrench((True, True), state.p_com_world_m,
+                                         state.p_foot_world_m, config.mass_times_gravity_n,
+                                         config.fz_min_n, config.fz_max_n)
+    np.testing.assert_allclose(u, expected, atol=1e-12)

@@ -1,0 +1,325 @@
+"""The whole WBC tick as one compiled kernel, for loops that compile their own control code.
+
+:func:`wbc_solve` does what :meth:`wbc.SingleRigidBodyWBC.solve` does (the seed's PD laws, ``A``
+and ``b_d``, ``P`` and ``q``, the QP, the acceptance check and the fallback) on plain arrays,
+with the ``native`` solver (:mod:`wbc.solvers.dual_active_set`). A leg in the air is removed
+from the QP instead of being pinned by zero bounds: its four entries of ``u`` are exactly zero
+either way, and the smaller problem has no linearly dependent active rows.
+
+It is what :class:`wbc.SingleRigidBodyWBC` runs when ``config.solver == "native"``, and what a
+compiled control loop (``bonnie_env``'s action layer, a robot's 1 kHz loop) calls directly:
+numba inlines one kernel into another, so the tick costs no Python call at all. The inputs are
+not validated here beyond finiteness; :class:`wbc.RigidBodyState` and :class:`wbc.Reference`
+are the validated interface. The tests hold this kernel to the Python path of
+:class:`wbc.SingleRigidBodyWBC` with DAQP and quadprog.
+
+Layout of ``scalars`` (from :func:`pack_config`): mass (kg), mu, fz_min, fz_max (N), tau_z_min,
+tau_z_max (N m), acceptance tolerance (N), weight m |g| (N).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wbc._jit import njit
+from wbc.config import WBCConfig
+from wbc.solvers.dual_active_set import SOLVED, solve_dense_qp
+
+#: :func:`wbc_solve` return codes besides the solver's own (``SOLVED`` and the negative ones).
+INVALID_INPUT = -10
+#: The solver's answer failed the acceptance test (the fallback was sent).
+REJECTED = -5
+
+_SMALL_ANGLE_RAD = 1e-6
+_SYMMETRIC_AXIS_ABOVE_RAD = 0.5 * np.pi
+
+
+def pack_config(config: WBCConfig) -> tuple[NDArray[np.float64], ...]:
+    """The constant arrays :func:`wbc_solve` takes, from a validated configuration.
+
+    Returns
+    -------
+    scalars, gravity, inertia, gains, weight_s, regulariser, beta_w_p
+        ``gains`` stacks ``K_xp, K_xd, K_wp, K_wd`` (4, 3, 3); ``regulariser`` is
+        ``alpha W_c + beta W_p`` and ``beta_w_p`` is ``beta W_p`` (8, 8).
+    """
+    c = config
+    tolerance = 1e-6 * max(1.0, c.fz_max_n, c.mass_times_gravity_n)
+    scalars = np.array([c.mass_kg, c.mu, c.fz_min_n, c.fz_max_n, c.tau_z_min_nm, c.tau_z_max_nm,
+                        tolerance, c.mass_times_gravity_n])
+    gains = np.stack([c.k_xp, c.k_xd, c.k_wp, c.k_wd]).astype(float)
+    beta_w_p = c.beta * c.weight_p
+    regulariser = c.alpha * c.weight_c + beta_w_p
+    return (scalars, np.array(c.gravity_mps2, dtype=float),
+            np.array(c.inertia_body_kgm2, dtype=float), np.ascontiguousarray(gains),
+            np.array(c.weight_s, dtype=float), np.array(regulariser), np.array(beta_w_p))
+
+
+@njit
+def log_so3(r: NDArray[np.float64], out: NDArray[np.float64]) -> None:
+    """``(ln R)^vee`` (rad) into ``out``: the branches of :func:`wbc.so3.log`, compiled."""
+    lx, ly, lz = r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]
+    norm_l = np.sqrt(lx * lx + ly * ly + lz * lz)
+    two_cos = r[0, 0] + r[1, 1] + r[2, 2] - 1.0
+    theta = np.arctan2(norm_l, two_cos)
+    if theta < _SMALL_ANGLE_RAD:
+        factor = 0.5 + theta * theta / 12.0
+        out[0], out[1], out[2] = factor * lx, factor * ly, factor * lz
+        return
+    if theta < _SYMMETRIC_AXIS_ABOVE_RAD:
+        factor = theta / norm_l
+        out[0], out[1], out[2] = factor * lx, factor * ly, factor * lz
+        return
+    # Near pi the antisymmetric part vanishes: the axis from the symmetric part's largest
+    # diagonal column, with the sign of the antisymmetric part.
+    cos_theta = max(-1.0, min(1.0, 0.5 * two_cos))
+    k = 0
+    if r[1, 1] > r[k, k]:
+        k = 1
+    if r[2, 2] > r[k, k]:
+        k = 2
+    c0 = 0.5 * (r[0, k] + r[k, 0])
+    c1 = 0.5 * (r[1, k] + r[k, 1])
+    c2 = 0.5 * (r[2, k] + r[k, 2])
+    if k == 0:
+        c0 -= cos_theta
+    elif k == 1:
+        c1 -= cos_theta
+    else:
+        c2 -= cos_theta
+    norm = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    sign = 1.0
+    if c0 * lx + c1 * ly + c2 * lz < 0.0:
+        sign = -1.0
+    out[0] = theta * sign * c0 / norm
+    out[1] = theta * sign * c1 / norm
+    out[2] = theta * sign * c2 / norm
+
+
+@njit
+def _pd(gain_p: NDArray[np.float64], gain_d: NDArray[np.float64], error: NDArray[np.float64],
+        error_rate: NDArray[np.float64], feedforward: NDArray[np.float64],
+        out: NDArray[np.float64]) -> None:
+    """``out = K_p e + K_d e_dot + ff``, summed in the order of ``wbc.desired._pd_law``."""
+    for i in range(3):
+        p = gain_p[i, 0] * error[0] + gain_p[i, 1] * error[1] + gain_p[i, 2] * error[2]
+        d = (gain_d[i, 0] * error_rate[0] + gain_d[i, 1] * error_rate[1]
+             + gain_d[i, 2] * error_rate[2])
+        out[i] = p + d + feedforward[i]
+
+
+@njit
+def _all_finite(values: NDArray[np.float64]) -> bool:
+    for value in values.ravel():
+        if not np.isfinite(value):
+            return False
+    return True
+
+
+@njit
+def _static_support(scalars: NDArray[np.float64], p_com: NDArray[np.float64],
+                    feet: NDArray[np.float64], right: bool, left: bool,
+                    u: NDArray[np.float64]) -> None:
+    """:func:`wbc.fallback.static_support_wrench` into ``u``."""
+    weight, fz_min, fz_max = scalars[7], scalars[2], scalars[3]
+    u[:] = 0.0
+    if right and left:
+        dx, dy = feet[1, 0] - feet[0, 0], feet[1, 1] - feet[0, 1]
+        length_sq = dx * dx + dy * dy
+        share_left = 0.5
+        if length_sq > 1e-12:
+            share_left = ((p_com[0] - feet[0, 0]) * dx + (p_com[1] - feet[0, 1]) * dy) / length_sq
+            share_left = min(1.0, max(0.0, share_left))
+        u[2] = (1.0 - share_left) * weight
+        u[6] = share_left * weight
+    elif right:
+        u[2] = weight
+    elif left:
+        u[6] = weight
+    if right:
+        u[2] = min(fz_max, max(fz_min, u[2]))
+    if left:
+        u[6] = min(fz_max, max(fz_min, u[6]))
+
+
+@njit
+def _acceptable(scalars: NDArray[np.float64], u: NDArray[np.float64], foot: int) -> bool:
+    """The acceptance test of ``SingleRigidBodyWBC._accept`` for one stance foot (NaN fails)."""
+    mu, tol = scalars[1], scalars[6]
+    fx, fy, fz, tau = u[4 * foot], u[4 * foot + 1], u[4 * foot + 2], u[4 * foot + 3]
+    return bool(mu * fz - abs(fx) >= -tol and mu * fz - abs(fy) >= -tol
+                and scalars[2] - tol <= fz <= scalars[3] + tol
+                and scalars[4] - tol <= tau <= scalars[5] + tol)
+
+
+@njit
+def wbc_solve(
+    scalars: NDArray[np.float64],
+    gravity: NDArray[np.float64],
+    inertia: NDArray[np.float64],
+    gains: NDArray[np.float64],
+    weight_s: NDArray[np.float64],
+    regulariser: NDArray[np.float64],
+    beta_w_p: NDArray[np.float64],
+    p_com: NDArray[np.float64],
+    v_com: NDArray[np.float64],
+    rotation: NDArray[np.float64],
+    omega: NDArray[np.float64],
+    feet: NDArray[np.float64],
+    reference: NDArray[np.float64],
+    right: bool,
+    left: bool,
+    u_prev: NDArray[np.float64],
+    u: NDArray[np.float64],
+    b_d: NDArray[np.float64],
+    residual: NDArray[np.float64],
+    desired: NDArray[np.float64],
+) -> int:
+    """One WBC tick on arrays; the answer goes to ``u``.
+
+    Parameters
+    ----------
+    scalars, gravity, inertia, gains, weight_s, regulariser, beta_w_p
+        From :func:`pack_config`.
+    p_com, v_com, rotation, omega, feet
+        Measured state, world frame: CoM (m), CoM velocity (m/s), ``R_body_to_world`` (3, 3),
+        angular velocity (rad/s), sole points (2, 3) (m), right foot first.
+    reference
+        (6, 3): desired CoM position, CoM velocity, then ``R_desired`` as rows 2-4, then the
+        desired angular velocity; the feed-forwards are rows of ``desired`` on input (see below).
+    right, left
+        Stance flags.
+    u_prev
+        The previous ``u`` (8,), for the ``beta`` term.
+    u, b_d, residual
+        Outputs (8,), (6,), (6,): wrenches, ``b_d`` and ``A u - b_d``.
+    desired
+        (4, 3). On input rows 0-1 hold the CoM acceleration feed-forward (m/s^2) and the angular
+        acceleration feed-forward (rad/s^2); on output rows 2-3 hold the desired CoM and angular
+        accelerations (the PD laws' results).
+
+    Returns
+    -------
+    int
+        ``SOLVED`` (1); :data:`INVALID_INPUT` (nothing written but zeros in ``u``); or the
+        solver's negative code, in which case ``u`` is the static support wrench (fallback).
+    """
+    u[:] = 0.0
+    if not (_all_finite(p_com) and _all_finite(v_com) and _all_finite(rotation)
+            and _all_finite(omega) and _all_finite(feet) and _all_finite(reference)
+            and _all_finite(desired[0:2]) and _all_finite(u_prev)):
+        return INVALID_INPUT
+    error = np.empty(3)
+    rate = np.empty(3)
+    for i in range(3):
+        error[i] = reference[0, i] - p_com[i]
+        rate[i] = reference[1, i] - v_com[i]
+    a_desired = desired[2]
+    _pd(gains[0], gains[1], error, rate, desired[0], a_desired)
+    # Orientation error (ln(R_d R^T))^vee, world frame.
+    r_error = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            r_error[i, j] = (reference[2 + i, 0] * rotation[j, 0]
+                             + reference[2 + i, 1] * rotation[j, 1]
+                             + reference[2 + i, 2] * rotation[j, 2])
+    log_so3(r_error, error)
+    for i in range(3):
+        rate[i] = reference[5, i] - omega[i]
+    omegadot_desired = desired[3]
+    _pd(gains[2], gains[3], error, rate, desired[1], omegadot_desired)
+
+    # A (6, 8) and b_d.
+    a = np.zeros((6, 8))
+    for foot in range(2):
+        c = 4 * foot
+        a[0, c] = a[1, c + 1] = a[2, c + 2] = 1.0
+        a[5, c + 3] = 1.0
+        rx, ry, rz = feet[foot, 0] - p_com[0], feet[foot, 1] - p_com[1], feet[foot, 2] - p_com[2]
+        a[3, c + 1], a[3, c + 2] = -rz, ry
+        a[4, c], a[4, c + 2] = rz, -rx
+        a[5, c], a[5, c + 1] = -ry, rx
+    mass = scalars[0]
+    for i in range(3):
+        b_d[i] = mass * (a_desired[i] - gravity[i])
+    # R I_b R^T omegadot_d, right to left as in wbc.dynamics.
+    body = np.empty(3)
+    for i in range(3):
+        body[i] = (rotation[0, i] * omegadot_desired[0] + rotation[1, i] * omegadot_desired[1]
+                   + rotation[2, i] * omegadot_desired[2])
+    scaled = np.empty(3)
+    for i in range(3):
+        scaled[i] = inertia[i, 0] * body[0] + inertia[i, 1] * body[1] + inertia[i, 2] * body[2]
+    for i in range(3):
+        b_d[3 + i] = (rotation[i, 0] * scaled[0] + rotation[i, 1] * scaled[1]
+                      + rotation[i, 2] * scaled[2])
+
+    # The QP over the stance feet's entries: P = A^T S A + reg, q = -A^T S b_d - beta W_p u_prev.
+    free = np.empty(8, dtype=np.int64)
+    n = 0
+    for foot, stance in ((0, right), (1, left)):
+        if stance:
+            for k in range(4):
+                free[n] = 4 * foot + k
+                n += 1
+    if n > 0:
+        # S A and S b_d by loops: BLAS calls cost more than the arithmetic at this size.
+        sa = np.zeros((6, 8))
+        sb = np.zeros(6)
+        for i in range(6):
+            for k in range(6):
+                s_ik = weight_s[i, k]
+                if s_ik != 0.0:
+                    for j in range(8):
+                        sa[i, j] += s_ik * a[k, j]
+                    sb[i] += s_ik * b_d[k]
+        hessian = np.empty((n, n))
+        linear = np.empty(n)
+        for i in range(n):
+            fi = free[i]
+            for j in range(n):
+                fj = free[j]
+                total = regulariser[fi, fj]
+                for k in range(6):
+                    total += a[k, fi] * sa[k, fj]
+                hessian[i, j] = total
+            total = 0.0
+            for k in range(6):
+                total += a[k, fi] * sb[k]
+            for j in range(8):
+                total += beta_w_p[fi, j] * u_prev[j]
+            linear[i] = -total
+        # Per stance foot: four friction faces, f_z low and high, tau_z low and high.
+        rows = np.zeros((2 * n, n))
+        bounds = np.zeros(2 * n)
+        mu = scalars[1]
+        for block in range(n // 4):
+            r0, c0 = 8 * block, 4 * block
+            for face in range(4):
+                rows[r0 + face, c0 + 2] = mu
+            rows[r0, c0], rows[r0 + 1, c0] = 1.0, -1.0
+            rows[r0 + 2, c0 + 1], rows[r0 + 3, c0 + 1] = 1.0, -1.0
+            rows[r0 + 4, c0 + 2], bounds[r0 + 4] = 1.0, scalars[2]
+            rows[r0 + 5, c0 + 2], bounds[r0 + 5] = -1.0, -scalars[3]
+            rows[r0 + 6, c0 + 3], bounds[r0 + 6] = 1.0, scalars[4]
+            rows[r0 + 7, c0 + 3], bounds[r0 + 7] = -1.0, -scalars[5]
+        x = np.empty(n)
+        multipliers = np.empty(2 * n)
+        status = solve_dense_qp(hessian, linear, rows, bounds, x, multipliers)
+        if status == SOLVED:
+            for i in range(n):
+                u[free[i]] = x[i]
+            for foot, stance in ((0, right), (1, left)):
+                if stance and not _acceptable(scalars, u, foot):
+                    status = REJECTED
+        if status != SOLVED:
+            _static_support(scalars, p_com, feet, right, left, u)
+    else:
+        status = SOLVED
+    for i in range(6):
+        total = -b_d[i]
+        for j in range(8):
+            total += a[i, j] * u[j]
+        residual[i] = total
+    return status
