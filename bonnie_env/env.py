@@ -19,7 +19,7 @@ from bonnie_env import rewards, tick
 from bonnie_env.low_level import Command, LowLevelController, LowLevelGains
 from bonnie_env.robot import JOINT_NAMES, BonnieModel
 from bonnie_env.tick import RESIDUAL, STATUS
-from wbc import InvalidInput, WBCConfig
+from wbc import InvalidInput, WBCConfig, kernels
 
 #: Action layout: index -> (name, nominal, scale, low, high). The physical value is
 #: ``clip(nominal + scale * a, low, high)``: a zero action is the scripted stepping gait (a good
@@ -204,6 +204,12 @@ class BonnieEnv(gym.Env):
         self.controller = LowLevelController(self.robot, config=wbc_config, gains=gains)
         self._weight_n = self.controller.config.mass_times_gravity_n
         self._joint_dofs = self.robot.joint_qvel.astype(np.int64)
+        self._xfrc_base = self.data.xfrc_applied[self.robot.base_body, :3]
+        # The compiled loop (numba and the native solver): whole policy steps in one call.
+        self._compiled_loop = tick.control_loop if self.controller.compiled else None
+        self._model_address, self._data_address = self.model._address, self.data._address
+        self._totals = np.zeros(3)
+        self._push_state = np.zeros(2)
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.robot.stand_key)
         mujoco.mj_forward(self.model, self.data)
         self._stand_qpos = self.data.qpos.copy()
@@ -296,39 +302,10 @@ class BonnieEnv(gym.Env):
         command = self._command_from_action(applied)
 
         d, m = self.data, self.model
-        controller = self.controller
-        memory = controller.memory
-        power = tick.joint_power
-        qfrc, qvel, dofs = d.qfrc_actuator, d.qvel, self._joint_dofs
-        step1, step2, step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
-        energy = 0.0
-        residual_sum = 0.0
-        unstable, reason = False, ""
-        for _ in range(self.n_control):
-            # mj_step1 brings positions, velocities and sensors up to date with qpos and qvel,
-            # the controller reads them and sets ctrl, mj_step2 integrates: the controller never
-            # mixes the previous step's kinematics with the new state.
-            step1(m, d)
-            try:
-                d.ctrl[:] = controller.step(command, self.control_dt)
-            except (FloatingPointError, InvalidInput) as error:
-                unstable, reason = True, f"{type(error).__name__}: {error}"
-                break
-            self._fallbacks += memory[STATUS] != 1.0
-            residual_sum += memory[RESIDUAL]
-            if self._push_active or self._time_s >= self._next_push_s:
-                self._apply_push()
-            step2(m, d)
-            for _ in range(self.n_substeps - 1):
-                if self._push_active:
-                    self._apply_push()
-                step(m, d)
-            # The joint torques the motors applied (gear included), against the joint rates.
-            energy += power(qfrc, qvel, dofs) * self.control_dt
-            # Time from an integer tick count: summing control_dt drifts (2.56 s read
-            # 2.5599999999999397), which moved push and command times by a tick.
-            self._ticks += 1
-            self._time_s = self._ticks * self.control_dt
+        if self._compiled_loop is not None:
+            energy, residual_sum, unstable, reason = self._run_ticks_compiled(command)
+        else:
+            energy, residual_sum, unstable, reason = self._run_ticks_python(command)
         residual_sum /= self._weight_n
         if not unstable and not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
             unstable, reason = True, "non-finite state"
@@ -362,6 +339,85 @@ class BonnieEnv(gym.Env):
         return observation, reward, terminated, False, info
 
     # -- pieces --------------------------------------------------------------------------------
+    def _run_ticks_python(self, command: Command) -> tuple[float, float, bool, str]:
+        """The policy step's control ticks, stepped from Python (any WBC backend).
+
+        Returns the joint energy (J), the summed WBC residual (N), and whether and why the
+        simulation went unstable.
+        """
+        d, m = self.data, self.model
+        controller = self.controller
+        memory = controller.memory
+        power = tick.joint_power
+        qfrc, qvel, dofs = d.qfrc_actuator, d.qvel, self._joint_dofs
+        step1, step2, step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
+        energy = 0.0
+        residual_sum = 0.0
+        unstable, reason = False, ""
+        for _ in range(self.n_control):
+            # mj_step1 brings positions, velocities and sensors up to date with qpos and qvel,
+            # the controller reads them and sets ctrl, mj_step2 integrates: the controller never
+            # mixes the previous step's kinematics with the new state.
+            step1(m, d)
+            try:
+                d.ctrl[:] = controller.step(command, self.control_dt)
+            except (FloatingPointError, InvalidInput) as error:
+                unstable, reason = True, f"{type(error).__name__}: {error}"
+                break
+            self._fallbacks += memory[STATUS] != 1.0
+            residual_sum += memory[RESIDUAL]
+            if self._push_active or self._time_s >= self._next_push_s:
+                self._apply_push()
+            step2(m, d)
+            for _ in range(self.n_substeps - 1):
+                if self._push_active:
+                    self._apply_push()
+                step(m, d)
+            # The joint torques the motors applied (gear included), against the joint rates.
+            energy += power(qfrc, qvel, dofs) * self.control_dt
+            # Time from an integer tick count: summing control_dt drifts (2.56 s read
+            # 2.5599999999999397), which moved push and command times by a tick.
+            self._ticks += 1
+            self._time_s = self._ticks * self.control_dt
+        return energy, residual_sum, unstable, reason
+
+    def _run_ticks_compiled(self, command: Command) -> tuple[float, float, bool, str]:
+        """:meth:`_run_ticks_python` as one compiled call per push-free stretch of ticks
+        (:func:`bonnie_env.tick.control_loop`): a push is drawn here, at the tick it is due,
+        with the same random draws in the same order."""
+        controller, dt = self.controller, self.control_dt
+        head, tail = controller.kernel_arguments(command)
+        totals = self._totals
+        totals[:] = 0.0
+        push = self._push_state
+        done = 0
+        while done < self.n_control:
+            if self._time_s >= self._next_push_s:
+                self._start_push()
+            # Run up to the next tick at which a push falls due (or to the end).
+            count = 1
+            while (done + count < self.n_control
+                   and (self._ticks + count) * dt < self._next_push_s):
+                count += 1
+            push[0], push[1] = self._push_steps_left, float(self._push_active)
+            code, ran = self._compiled_loop(
+                self._model_address, self._data_address, count, self.n_substeps, push,
+                self._push_force, self.data.qfrc_actuator, self._joint_dofs, totals, *head,
+                *tail, dt, *controller._outputs, self.data.ctrl, self._xfrc_base)
+            self._push_steps_left, self._push_active = int(push[0]), bool(push[1])
+            controller._ticks += ran + (code != 1)
+            self._ticks += ran
+            self._time_s = self._ticks * dt
+            done += ran
+            if code == kernels.INVALID_INPUT:
+                return totals[0], totals[1], True, (
+                    "InvalidInput: state: the measured state is not finite")
+            if code == tick.NON_FINITE_TORQUE:
+                return totals[0], totals[1], True, (
+                    "FloatingPointError: non-finite joint torque (zero sent)")
+        self._fallbacks += int(totals[2])
+        return totals[0], totals[1], False, ""
+
     def _neutral_action(self) -> NDArray[np.float64]:
         """The "previous action" at the start of an episode: standing."""
         values = np.array([0, 0, 0, 0, 0, 0, 0.5, 1.0, 0, 0, 0.04])
@@ -388,27 +444,30 @@ class BonnieEnv(gym.Env):
             return math.inf
         return self._time_s + self.np_random.uniform(*self.push_interval_s)
 
+    def _start_push(self) -> None:
+        """Draw the push that is due now (direction, size) and the time of the next one."""
+        angle = self.np_random.uniform(0.0, 2.0 * math.pi)
+        impulse = self.np_random.uniform(0.0, self.push_impulse_ns)
+        self._push_force = impulse / (self._push_steps * self.model.opt.timestep) * np.array(
+            [math.cos(angle), math.sin(angle), 0.0])
+        self._push_steps_left = self._push_steps
+        self._next_push_s = self._sample_push_time()
+
     def _apply_push(self) -> None:
         """Start a random push when one is due, and hold its force for its physics steps.
 
-        The loop calls this only while a push is due or active (``_push_active``): writing
-        zeros to ``xfrc_applied`` at every physics step cost more than the check.
+        The Python loop calls this only while a push is due or active (``_push_active``):
+        writing zeros to ``xfrc_applied`` at every physics step cost more than the check.
         """
-        d = self.data
         if self._time_s >= self._next_push_s:
-            angle = self.np_random.uniform(0.0, 2.0 * math.pi)
-            impulse = self.np_random.uniform(0.0, self.push_impulse_ns)
-            self._push_force = impulse / (self._push_steps * self.model.opt.timestep) * np.array(
-                [math.cos(angle), math.sin(angle), 0.0])
-            self._push_steps_left = self._push_steps
-            self._next_push_s = self._sample_push_time()
+            self._start_push()
         # Counted in physics steps, so the impulse is exactly force x duration.
         if self._push_steps_left > 0:
-            d.xfrc_applied[self.robot.base_body, :3] = self._push_force
+            self._xfrc_base[:] = self._push_force
             self._push_steps_left -= 1
             self._push_active = True
         else:
-            d.xfrc_applied[self.robot.base_body, :3] = 0.0
+            self._xfrc_base[:] = 0.0
             self._push_active = False
 
     def apply_impulse(self, impulse_world_ns: NDArray[np.float64]) -> None:

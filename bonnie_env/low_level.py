@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 import wbc
 from bonnie_env import tick
 from bonnie_env.gait import GaitClock
-from bonnie_env.robot import HEEL_M, TOE_M, BonnieModel
+from bonnie_env.robot import HEEL_M, LEG_JOINTS, SIDES, TOE_M, BonnieModel
 from bonnie_env.swing import raibert_foothold, swing_trajectory
 from wbc import kernels
 from wbc._jit import COMPILED
@@ -182,14 +182,23 @@ class LowLevelController:
         self._command_key: Command | None = None
         self._command_array = np.zeros(14)
         self._outputs = (np.zeros(8), np.zeros(6), np.zeros(6), np.zeros((4, 3)))
-        d, sites = robot.data, robot.foot_site
+        d, m, sites = robot.data, robot.model, robot.foot_site
         stride = int(sites[1] - sites[0])
-        # Views of MjData, taken once: MjData's arrays keep their memory for its lifetime.
-        self._views = (
+        if stride <= 0:
+            raise ValueError("bonnie.xml: the right foot site must come before the left one")
+        leg_joints = np.array([[m.joint(f"{side}_{joint}").id for joint in LEG_JOINTS]
+                               for side in SIDES], dtype=np.int64)
+        self._jacobians = np.zeros((2, 6, m.nv))
+        # Views of MjData, taken once (MjData's arrays keep their memory for its lifetime),
+        # and the constant arrays: the kernel's arguments around the command and dt.
+        self._head = (self._command_array, self._gains_array, self.memory, self._wbc_arrays,
+                      HIP_OFFSETS_BASE_M, self._foot_geometry)
+        self._tail = (
             d.qpos, d.qvel, d.xmat[robot.base_body].reshape(3, 3),
             d.subtree_com[robot.base_body], d.sensordata[robot._com_vel],
-            d.site_xpos[sites[0]:sites[1] + 1:stride] if stride > 0 else d.site_xpos[sites],
-            robot._jac, robot.joint_qpos.astype(np.int64), robot.leg_dof_start.astype(np.int64),
+            d.site_xpos[sites[0]:sites[1] + 1:stride],
+            d.xpos[robot.base_body], d.xanchor, d.xaxis, leg_joints, self._jacobians,
+            robot.joint_qpos.astype(np.int64), robot.leg_dof_start.astype(np.int64),
             robot.torque_limit,
         )
         self._result: wbc.WBCResult | None = None
@@ -255,15 +264,21 @@ class LowLevelController:
         self._result_tick = -1
         self.torque[:] = 0.0
 
-    def _pack(self, command: Command) -> NDArray[np.float64]:
-        """``command`` as the kernel's (14,) array, re-packed only when the object changes."""
+    def kernel_arguments(self, command: Command) -> tuple[tuple, tuple]:
+        """The arguments of :func:`bonnie_env.tick.control_tick` before and after ``dt_s``,
+        less the outputs, for ``command``: for loops that call the kernel themselves."""
         if command is not self._command_key:
-            c = command
-            self._command_array[:] = (
-                *c.a_com_feedforward_mps2, c.roll_rad, c.pitch_rad, c.yaw_offset_rad,
-                c.period_s, c.duty, *c.foothold_offset_m, c.swing_height_m,
-                *c.velocity_command)
-            self._command_key = command
+            self._pack(command)
+        return self._head, self._tail
+
+    def _pack(self, command: Command) -> NDArray[np.float64]:
+        """Write ``command`` into the kernel's (14,) command array; :meth:`step` calls this
+        only when the command object changes."""
+        c = command
+        self._command_array[:] = (
+            *c.a_com_feedforward_mps2, c.roll_rad, c.pitch_rad, c.yaw_offset_rad,
+            c.period_s, c.duty, *c.foothold_offset_m, c.swing_height_m, *c.velocity_command)
+        self._command_key = command
         return self._command_array
 
     def step(self, command: Command, dt_s: float) -> NDArray[np.float64]:
@@ -282,14 +297,9 @@ class LowLevelController:
         self._ticks += 1
         if not self.compiled:
             return self._step_python(command, dt_s)
-        robot = self.robot
-        robot.full_foot_jacobian(0)
-        robot.full_foot_jacobian(1)
-        u, b_d, residual, desired = self._outputs
-        code = tick.control_tick(
-            self._pack(command), self._gains_array, self.memory, self._wbc_arrays,
-            HIP_OFFSETS_BASE_M, self._foot_geometry, *self._views, dt_s, u, b_d, residual,
-            desired, self.torque)
+        if command is not self._command_key:
+            self._pack(command)
+        code = tick.control_tick(*self._head, *self._tail, dt_s, *self._outputs, self.torque)
         if code == kernels.INVALID_INPUT:
             raise wbc.InvalidInput("state: the measured state is not finite")
         if code == tick.NON_FINITE_TORQUE:

@@ -25,6 +25,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from bonnie_env import mujoco_c
 from wbc._jit import njit
 from wbc.kernels import INVALID_INPUT, wbc_solve
 
@@ -50,6 +51,10 @@ def control_tick(
     p_com: NDArray[np.float64],
     v_com: NDArray[np.float64],
     feet: NDArray[np.float64],
+    base_position: NDArray[np.float64],
+    joint_anchor: NDArray[np.float64],
+    joint_axis: NDArray[np.float64],
+    leg_joints: NDArray[np.int64],
     jacobians: NDArray[np.float64],
     joint_qpos: NDArray[np.int64],
     leg_dof_start: NDArray[np.int64],
@@ -63,11 +68,14 @@ def control_tick(
 ) -> int:
     """One control tick; the joint torques (N m, ``JOINT_NAMES`` order) go to ``torque``.
 
-    ``rotation`` is the base's ``R_body_to_world`` (3, 3), ``feet`` the sole points (2, 3),
-    ``jacobians`` the soles' world Jacobians over all dofs (2, 6, nv), linear rows first;
-    ``foot_geometry`` is (toe, heel) in m. Returns the WBC status (1 solved, negative for a
-    fallback), :data:`wbc.kernels.INVALID_INPUT` for a non-finite state, or
-    :data:`NON_FINITE_TORQUE`; ``torque`` is left at zero in those two cases.
+    ``rotation`` is the base's ``R_body_to_world`` (3, 3), ``feet`` the sole points (2, 3);
+    ``base_position``, ``joint_anchor`` and ``joint_axis`` are MuJoCo's ``xpos[base]``,
+    ``xanchor`` and ``xaxis``, ``leg_joints`` (2, 5) each leg's joint ids, from which the soles'
+    world Jacobians are computed into ``jacobians`` (2, 6, nv), linear rows first (what
+    ``mj_jacSite`` gives: the tests hold them to it). ``foot_geometry`` is (toe, heel) in m.
+    Returns the WBC status (1 solved, negative for a fallback),
+    :data:`wbc.kernels.INVALID_INPUT` for a non-finite state, or :data:`NON_FINITE_TORQUE`;
+    ``torque`` is left at zero in those two cases.
     """
     scalars, gravity, inertia, wbc_gains, weight_s, regulariser, beta_w_p = wbc_arrays
     for i in range(torque.shape[0]):
@@ -140,6 +148,8 @@ def control_tick(
     nv = qvel.shape[0]
     for side in range(2):
         jac = jacobians[side]
+        _site_jacobian(feet[side], base_position, rotation, joint_anchor, joint_axis,
+                       leg_joints[side], leg_dof_start[side], jac)
         d0 = leg_dof_start[side]
         j0 = 5 * side
         if stance[side]:
@@ -212,6 +222,37 @@ def control_tick(
 
 
 @njit
+def _site_jacobian(point: NDArray[np.float64], base_position: NDArray[np.float64],
+                   rotation: NDArray[np.float64], anchor: NDArray[np.float64],
+                   axis: NDArray[np.float64], joints: NDArray[np.int64], dof_start: int,
+                   out: NDArray[np.float64]) -> None:
+    """World Jacobian (6, nv) of a point on a leg: free joint, then the leg's hinges.
+
+    Free joint: ``qvel[0:3]`` is the base origin's world velocity and ``qvel[3:6]`` the body-
+    frame angular velocity, so column ``3 + i`` is ``(R e_i) x (p - x_base)`` over ``R e_i``.
+    Hinge with world axis ``a`` through ``anchor``: ``a x (p - anchor)`` over ``a``. The other
+    leg's columns are zero.
+    """
+    out[:, :] = 0.0
+    for i in range(3):
+        out[i, i] = 1.0
+    rx, ry, rz = point[0] - base_position[0], point[1] - base_position[1], \
+        point[2] - base_position[2]
+    for i in range(3):
+        ax, ay, az = rotation[0, i], rotation[1, i], rotation[2, i]
+        out[0, 3 + i], out[1, 3 + i], out[2, 3 + i] = ay * rz - az * ry, az * rx - ax * rz, \
+            ax * ry - ay * rx
+        out[3, 3 + i], out[4, 3 + i], out[5, 3 + i] = ax, ay, az
+    for k in range(joints.shape[0]):
+        j, col = joints[k], dof_start + k
+        ax, ay, az = axis[j, 0], axis[j, 1], axis[j, 2]
+        rx, ry, rz = point[0] - anchor[j, 0], point[1] - anchor[j, 1], point[2] - anchor[j, 2]
+        out[0, col], out[1, col], out[2, col] = ay * rz - az * ry, az * rx - ax * rz, \
+            ax * ry - ay * rx
+        out[3, col], out[4, col], out[5, col] = ax, ay, az
+
+
+@njit
 def _clip(value: float, low: float, high: float) -> float:
     """``value`` clipped to ``[low, high]``, NaN kept: ``min(high, max(low, nan))`` would give
     ``low``, a finite torque made of garbage, where the caller must see the NaN."""
@@ -239,3 +280,87 @@ def joint_power(qfrc_actuator: NDArray[np.float64], qvel: NDArray[np.float64],
     for k in dofs:
         total += abs(qfrc_actuator[k] * qvel[k])
     return total
+
+
+if mujoco_c.AVAILABLE:
+    _step, _step1, _step2 = mujoco_c.mj_step, mujoco_c.mj_step1, mujoco_c.mj_step2
+
+    @njit
+    def control_loop(
+        model_address: int,
+        data_address: int,
+        ticks: int,
+        substeps: int,
+        push: NDArray[np.float64],
+        push_force: NDArray[np.float64],
+        qfrc_actuator: NDArray[np.float64],
+        joint_dofs: NDArray[np.int64],
+        totals: NDArray[np.float64],
+        command: NDArray[np.float64],
+        gains: NDArray[np.float64],
+        memory: NDArray[np.float64],
+        wbc_arrays: tuple,
+        hip_offsets: NDArray[np.float64],
+        foot_geometry: NDArray[np.float64],
+        qpos: NDArray[np.float64],
+        qvel: NDArray[np.float64],
+        rotation: NDArray[np.float64],
+        p_com: NDArray[np.float64],
+        v_com: NDArray[np.float64],
+        feet: NDArray[np.float64],
+        base_position: NDArray[np.float64],
+        joint_anchor: NDArray[np.float64],
+        joint_axis: NDArray[np.float64],
+        leg_joints: NDArray[np.int64],
+        jacobians: NDArray[np.float64],
+        joint_qpos: NDArray[np.int64],
+        leg_dof_start: NDArray[np.int64],
+        torque_limit: NDArray[np.float64],
+        dt_s: float,
+        u: NDArray[np.float64],
+        b_d: NDArray[np.float64],
+        residual: NDArray[np.float64],
+        desired: NDArray[np.float64],
+        ctrl: NDArray[np.float64],
+        xfrc_base: NDArray[np.float64],
+    ) -> tuple[int, int]:
+        """``ticks`` control ticks of ``substeps`` physics steps each, as the environment's
+        Python loop runs them: ``mj_step1``, :func:`control_tick` into ``ctrl``, ``mj_step2``,
+        then ``substeps - 1`` times ``mj_step``.
+
+        ``push`` is ``[steps_left, active]``: while steps are left, each physics step applies
+        ``push_force`` (N, world) to the base (``xfrc_base``, its ``xfrc_applied[:3]``) and
+        counts one down; the step after the last one writes zeros. ``totals`` accumulates the
+        joint energy (J), the WBC residual (N, summed over ticks) and the fallback count.
+        Returns ``(code, ticks done)``: ``code`` is 1, or :func:`control_tick`'s error code for
+        the tick that stopped the loop (its physics step not taken, not counted).
+        """
+        for k in range(ticks):
+            _step1(model_address, data_address)
+            code = control_tick(command, gains, memory, wbc_arrays, hip_offsets, foot_geometry,
+                                qpos, qvel, rotation, p_com, v_com, feet, base_position,
+                                joint_anchor, joint_axis, leg_joints, jacobians, joint_qpos,
+                                leg_dof_start, torque_limit, dt_s, u, b_d, residual, desired,
+                                ctrl)
+            if code == INVALID_INPUT or code == NON_FINITE_TORQUE:
+                return code, k
+            totals[1] += memory[RESIDUAL]
+            if memory[STATUS] != 1.0:
+                totals[2] += 1.0
+            for s in range(substeps):
+                if push[0] > 0.0:
+                    xfrc_base[0], xfrc_base[1], xfrc_base[2] = \
+                        push_force[0], push_force[1], push_force[2]
+                    push[0] -= 1.0
+                    push[1] = 1.0
+                elif push[1] != 0.0:
+                    xfrc_base[0] = xfrc_base[1] = xfrc_base[2] = 0.0
+                    push[1] = 0.0
+                if s == 0:
+                    _step2(model_address, data_address)
+                else:
+                    _step(model_address, data_address)
+            totals[0] += joint_power(qfrc_actuator, qvel, joint_dofs) * dt_s
+        return 1, ticks
+else:
+    control_loop = None

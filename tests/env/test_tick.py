@@ -26,6 +26,7 @@ MakeEnv = Callable[..., gym.Env]
 def test_compiled_tick_matches_the_python_tick(make_env: MakeEnv, behaviour: str) -> None:
     env = make_env("BonnieWalk-v0", push_interval_s=(0.5, 1.0), push_impulse_ns=2.0)
     raw = env.unwrapped
+    raw._compiled_loop = None  # the Python loop, which calls controller.step at each tick
     obs, _ = env.reset(seed=4)
     compiled = raw.controller
     assert compiled.compiled and compiled.config.solver == "native"
@@ -62,6 +63,53 @@ def test_compiled_tick_matches_the_python_tick(make_env: MakeEnv, behaviour: str
     assert worst["memory"] < 1e-12, worst  # heading, phase, lift-off points
 
 
+def test_compiled_loop_steps_exactly_like_the_python_loop(make_env: MakeEnv) -> None:
+    """Whole policy steps in one compiled call (MuJoCo called from numba) give the Python
+    loop's trajectory bit for bit: same kernel, same physics calls, same push draws."""
+    frequent_pushes = {"push_interval_s": (0.3, 0.6), "push_impulse_ns": 2.0}
+    fast, slow = (make_env("BonnieWalk-v0", **frequent_pushes) for _ in range(2))
+    assert fast.unwrapped._compiled_loop is not None
+    slow.unwrapped._compiled_loop = None
+    obs_fast, _ = fast.reset(seed=9)
+    obs_slow, _ = slow.reset(seed=9)
+    policy = ScriptedController("walk")
+    pushed = 0
+    for _ in range(150):
+        action = policy.predict(obs_fast)[0]
+        obs_fast, r_fast, term_fast, _, info_fast = fast.step(action)
+        obs_slow, r_slow, term_slow, _, info_slow = slow.step(action)
+        pushed += bool(fast.unwrapped._push_active)
+        np.testing.assert_array_equal(fast.unwrapped.data.qpos, slow.unwrapped.data.qpos)
+        np.testing.assert_array_equal(obs_fast, obs_slow)
+        assert r_fast == r_slow and term_fast == term_slow
+        assert info_fast["energy_j"] == info_slow["energy_j"]
+        assert info_fast["wbc_fallbacks"] == info_slow["wbc_fallbacks"]
+        if term_fast:
+            break
+    assert pushed > 0
+
+
+def test_kernel_jacobians_match_mj_jac_site(make_env: MakeEnv) -> None:
+    """The soles' Jacobians the kernel computes from xanchor and xaxis are mj_jacSite's."""
+    env = make_env("BonnieWalk-v0")
+    obs, _ = env.reset(seed=2)
+    raw = env.unwrapped
+    policy = ScriptedController("walk")
+    checked = 0
+    for _ in range(40):
+        obs, _, terminated, _, _ = env.step(policy.predict(obs)[0])
+        assert not terminated
+        import mujoco
+
+        mujoco.mj_forward(raw.model, raw.data)
+        raw.controller.step(raw._command_from_action(raw._neutral_action()), raw.control_dt)
+        for side in (0, 1):
+            expected = raw.robot.full_foot_jacobian(side)
+            np.testing.assert_allclose(raw.controller._jacobians[side], expected, atol=1e-12)
+            checked += 1
+    assert checked == 80
+
+
 def test_compiled_tick_refuses_a_non_finite_state(make_env: MakeEnv) -> None:
     env = make_env("BonnieStand-v0")
     env.reset(seed=0)
@@ -85,12 +133,10 @@ def test_compiled_tick_never_returns_a_non_finite_torque(make_env: MakeEnv) -> N
     gains = controller._gains_array.copy()
     gains[2] = np.nan  # cop_kp
     command = env.unwrapped._command_from_action(env.unwrapped._neutral_action())
-    controller.robot.full_foot_jacobian(0)
-    controller.robot.full_foot_jacobian(1)
-    u, b_d, residual, desired = controller._outputs
     torque = np.full(10, 5.0)
-    code = control_tick(controller._pack(command), gains, controller.memory.copy(),
-                        controller._wbc_arrays, np.zeros((2, 3)), controller._foot_geometry,
-                        *controller._views, 0.002, u, b_d, residual, desired, torque)
+    controller._pack(command)
+    head = list(controller._head)
+    head[1], head[2] = gains, controller.memory.copy()
+    code = control_tick(*head, *controller._tail, 0.002, *controller._outputs, torque)
     assert code == NON_FINITE_TORQUE
     assert (torque == 0.0).all()
