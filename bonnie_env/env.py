@@ -96,7 +96,11 @@ class BonnieEnv(gym.Env):
     must then be reset). Time limit: ``max_episode_steps``.
 
     **Commands** are drawn per episode and redrawn every ``command_resample_s``; one passed as
-    ``reset(options={"command": [vx, vy, wz]})`` holds for the whole episode.
+    ``reset(options={"command": [vx, vy, wz]})`` holds for the whole episode. A drawn command is
+    approached at ``command_rate_limit`` (from zero at reset), as a joystick's filter would: a
+    step from 0.8 to -0.3 m/s is not something a 14 kg biped can follow, and such steps caused
+    most falls of the first policy. The observation, the reward and ``info["command"]`` carry
+    the rate-limited command.
 
     **Arguments** (all keyword, all pass through ``gymnasium.make``): see ``__init__``.
 
@@ -114,6 +118,7 @@ class BonnieEnv(gym.Env):
         sim_hz: float = 1000.0,
         command_ranges: dict[str, tuple[float, float]] | None = None,
         command_resample_s: float = 10.0,
+        command_rate_limit: tuple[float, float, float] | None = (1.0, 1.0, 2.0),
         stand_only: bool = False,
         reward_weights: dict[str, float] | None = None,
         push_interval_s: tuple[float, float] | None = None,
@@ -140,6 +145,9 @@ class BonnieEnv(gym.Env):
             forward -0.3..0.8, lateral +-0.3, yaw +-0.8 (zero when ``stand_only``).
         command_resample_s
             A new command is drawn this often within an episode (s).
+        command_rate_limit
+            Largest change per second of the drawn command's ``vx`` (m/s^2), ``vy`` (m/s^2) and
+            ``wz`` (rad/s^2); ``None`` switches commands in one step.
         stand_only
             Zero command throughout (the standing task).
         reward_weights
@@ -185,6 +193,11 @@ class BonnieEnv(gym.Env):
         default_ranges = {"vx": (-0.3, 0.8), "vy": (-0.3, 0.3), "wz": (-0.8, 0.8)}
         self.command_ranges = {**default_ranges, **(command_ranges or {})}
         self.command_resample_s = command_resample_s
+        self.command_rate_limit = (None if command_rate_limit is None
+                                   else np.array(command_rate_limit, dtype=float).reshape(3))
+        if self.command_rate_limit is not None and not (self.command_rate_limit > 0.0).all():
+            raise ValueError(f"command_rate_limit: expected three positive rates, got "
+                             f"{command_rate_limit}")
         self.reward_weights = {**rewards.DEFAULT_WEIGHTS, **(reward_weights or {})}
         unknown = set(self.reward_weights) - set(rewards.DEFAULT_WEIGHTS)
         if unknown:
@@ -241,6 +254,7 @@ class BonnieEnv(gym.Env):
         self._last_action = np.zeros(ACTION_SIZE)
         self._queue: collections.deque[NDArray[np.float64]] = collections.deque()
         self._command = np.zeros(3)
+        self._command_target = np.zeros(3)
         self._command_fixed = False
         self._time_s = 0.0
         self._step_energy_j = 0.0
@@ -272,7 +286,9 @@ class BonnieEnv(gym.Env):
         self._ticks = 0
         self._time_s = 0.0
         self._next_command_s = self.command_resample_s
-        self._command = self._sample_command()
+        self._command_target = self._sample_command()
+        self._command = (self._command_target if self.command_rate_limit is None
+                         else np.zeros(3))
         self._next_push_s = self._sample_push_time()
         self._push_steps_left = 0
         self._push_active = False
@@ -286,6 +302,7 @@ class BonnieEnv(gym.Env):
         if self._command_fixed:
             # A command given at reset holds for the whole episode (no resampling).
             self._command = np.asarray(options["command"], dtype=float).reshape(3)
+            self._command_target = self._command
         return self._observation(), self._info(0.0, {}, False, False)
 
     def step(self, action: Any):
@@ -313,8 +330,15 @@ class BonnieEnv(gym.Env):
             unstable, reason = True, "MuJoCo warning " + ", ".join(
                 mujoco.mjtWarning(i).name for i in np.flatnonzero(d.warning.number))
         if self._time_s >= self._next_command_s and not self._command_fixed:
-            self._command = self._sample_command()
+            self._command_target = self._sample_command()
             self._next_command_s += self.command_resample_s
+        if self.command_rate_limit is None:
+            self._command = self._command_target
+        elif not np.array_equal(self._command, self._command_target):
+            # A new array, not an in-place update: the last Command object holds the old one.
+            limit = self.command_rate_limit * self.policy_dt
+            self._command = self._command + np.clip(self._command_target - self._command,
+                                                    -limit, limit)
 
         self._step_energy_j = energy
         if not unstable:
@@ -546,6 +570,7 @@ class BonnieEnv(gym.Env):
         velocity = heading.T @ self.robot.com_velocity()
         info.update(
             fall=fall, unstable=unstable, command=self._command.copy(),
+            command_target=self._command_target.copy(),
             velocity_heading=np.array([velocity[0], velocity[1], self.robot.omega_world()[2]]),
             energy_j=self._step_energy_j,
             com_velocity=self.robot.com_velocity().copy(), time_s=self._time_s,

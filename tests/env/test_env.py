@@ -575,7 +575,7 @@ DOCUMENTED_RANGES = {"vx": (-0.3, 0.8), "vy": (-0.3, 0.3), "wz": (-0.8, 0.8)}
 
 def test_walk_commands_cover_the_documented_ranges(make_env: MakeEnv) -> None:
     env = make_env(WALK)
-    commands = np.array([env.reset(seed=seed)[1]["command"] for seed in range(300)])
+    commands = np.array([env.reset(seed=seed)[1]["command_target"] for seed in range(300)])
     for column, (low, high) in enumerate(DOCUMENTED_RANGES.values()):
         values = commands[:, column]
         assert values.min() >= low and values.max() <= high
@@ -586,7 +586,7 @@ def test_walk_commands_cover_the_documented_ranges(make_env: MakeEnv) -> None:
 
 def test_command_ranges_and_reset_option_override(make_env: MakeEnv) -> None:
     env = make_env(WALK, command_ranges={"vx": (0.5, 0.6)})
-    commands = np.array([env.reset(seed=seed)[1]["command"] for seed in range(50)])
+    commands = np.array([env.reset(seed=seed)[1]["command_target"] for seed in range(50)])
     assert commands[:, 0].min() >= 0.5 and commands[:, 0].max() <= 0.6
     assert np.abs(commands[:, 1]).max() <= 0.3 and np.abs(commands[:, 1]).max() > 0.1
     obs, info = env.reset(seed=0, options={"command": [0.1, -0.2, 0.3]})
@@ -599,7 +599,7 @@ def test_command_ranges_and_reset_option_override(make_env: MakeEnv) -> None:
 def test_commands_are_resampled_within_an_episode(make_env: MakeEnv) -> None:
     env = make_env(WALK, command_resample_s=0.2, push_interval_s=None)
     record = rollout(env, scripted("walk"), 50, seed=3)
-    commands = [info["command"] for info in record["info"]]
+    commands = [info["command_target"] for info in record["info"]]
     changes = [step for step in range(1, len(commands))
                if not np.array_equal(commands[step], commands[step - 1])]
     # Every 0.2 s = 10 policy steps (a step late at most, from the float clock).
@@ -752,3 +752,33 @@ def test_command_given_at_reset_holds(make_env: MakeEnv) -> None:
     for _ in range(15):
         *_, info = env.step(action)
     np.testing.assert_array_equal(info["command"], [0.2, 0.0, 0.1])
+
+
+# -- command rate limit -------------------------------------------------------------------------
+def test_drawn_commands_are_rate_limited(make_env: MakeEnv) -> None:
+    env = make_env("BonnieWalk-v0", command_resample_s=1.0, push_interval_s=None)
+    obs, info = env.reset(seed=3)
+    raw = env.unwrapped
+    limit = raw.command_rate_limit * raw.policy_dt
+    np.testing.assert_array_equal(info["command"], np.zeros(3))  # from zero at reset
+    previous, reached, targets = info["command"], 0, set()
+    policy = ScriptedController("stand")
+    for _ in range(150):
+        obs, _, terminated, _, info = env.step(policy.predict(obs)[0])
+        assert (np.abs(info["command"] - previous) <= limit + 1e-12).all()
+        assert obs[obs_slices(env)["command"]] == pytest.approx(info["command"], abs=1e-6)
+        reached += bool(np.array_equal(info["command"], raw._command_target))
+        targets.add(tuple(raw._command_target))
+        previous = info["command"]
+        if terminated:
+            break
+    assert len(targets) >= 2 and reached > 0
+
+
+def test_rate_limit_off_switches_in_one_step(make_env: MakeEnv) -> None:
+    env = make_env("BonnieWalk-v0", command_rate_limit=None)
+    _, info = env.reset(seed=3)
+    np.testing.assert_array_equal(info["command"], env.unwrapped._command_target)
+    assert np.abs(info["command"]).max() > 0.0
+    with pytest.raises(ValueError, match="command_rate_limit"):
+        make_env("BonnieWalk-v0", command_rate_limit=(1.0, 0.0, 1.0))
