@@ -8,12 +8,15 @@ Prints, from one run:
   survives for 3 s, per direction (bisection to 0.25 N s);
 - the scripted walker's forward speed and how long it stays up, per commanded speed.
 
-Run: ``python benchmarks/env_step.py [--steps 300]``.
+The ratio is printed for the default compiled loop (``native`` solver, numba) and for the
+Python loop with DAQP (what any other WBC backend runs). Run:
+``python benchmarks/env_step.py [--steps 300]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import gymnasium as gym
@@ -21,33 +24,46 @@ import mujoco
 import numpy as np
 
 import bonnie_env  # noqa: F401  (registers the environments)
+from bonnie_env.low_level import LowLevelController
 from bonnie_env.scripted import ScriptedController
 
 
-def step_ratio(env_id: str, behaviour: str, steps: int) -> tuple[float, float]:
+def step_ratio(env_id: str, behaviour: str, steps: int,
+               python_loop: bool = False) -> tuple[float, float]:
+    """Median time of ``env.step`` (the policy's own time excluded) and of the bare
+    ``mj_step`` calls it contains, timed in alternating blocks of 20 policy steps from the
+    same states, so that the machine's drift hits both alike."""
     env = gym.make(env_id)
+    raw = env.unwrapped
+    if python_loop:
+        raw.controller = LowLevelController(raw.robot, dataclasses.replace(
+            raw.controller.config, solver="daqp"), raw.controller.gains)
+        raw._compiled_loop = None
     obs, _ = env.reset(seed=0)
     policy = ScriptedController(behaviour)
-    raw = env.unwrapped
     for _ in range(20):
         obs, *_ = env.step(policy.predict(obs)[0])
-    start = time.perf_counter()
-    for _ in range(steps):
-        obs, _, terminated, truncated, _ = env.step(policy.predict(obs)[0])
-        if terminated or truncated:
-            obs, _ = env.reset(seed=1)
-    env_time = (time.perf_counter() - start) / steps
     model = raw.model
     data = mujoco.MjData(model)
-    data.qpos[:], data.qvel[:], data.ctrl[:] = raw.data.qpos, raw.data.qvel, raw.data.ctrl
     substeps = raw.n_control * raw.n_substeps
-    start = time.perf_counter()
-    for _ in range(steps):
-        for _ in range(substeps):
+    env_times, bare_times = [], []
+    for _ in range(max(1, steps // 20)):
+        data.qpos[:], data.qvel[:], data.ctrl[:] = raw.data.qpos, raw.data.qvel, raw.data.ctrl
+        elapsed = 0.0
+        for _ in range(20):
+            action = policy.predict(obs)[0]
+            start = time.perf_counter()
+            obs, _, terminated, truncated, _ = env.step(action)
+            elapsed += time.perf_counter() - start
+            if terminated or truncated:
+                obs, _ = env.reset(seed=1)
+        env_times.append(elapsed / 20)
+        start = time.perf_counter()
+        for _ in range(20 * substeps):
             mujoco.mj_step(model, data)
-    bare_time = (time.perf_counter() - start) / steps
+        bare_times.append((time.perf_counter() - start) / 20)
     env.close()
-    return env_time, bare_time
+    return float(np.median(env_times)), float(np.median(bare_times))
 
 
 def survives_push(impulse: np.ndarray) -> bool:
@@ -93,10 +109,12 @@ def main() -> None:
     args = parser.parse_args()
     for env_id, behaviour in (("BonnieStand-v0", "stand"), ("BonnieStand-v0", "step"),
                               ("BonnieWalk-v0", "walk")):
-        env_time, bare_time = step_ratio(env_id, behaviour, args.steps)
-        print(f"{env_id:15s} {behaviour:5s}: {1.0 / env_time:6.0f} env steps/s; env.step "
-              f"{env_time * 1e3:.2f} ms vs bare mj_step x20 {bare_time * 1e3:.2f} ms: "
-              f"ratio {env_time / bare_time:.2f}")
+        for python_loop in (False, True):
+            env_time, bare_time = step_ratio(env_id, behaviour, args.steps, python_loop)
+            loop = "Python loop, daqp" if python_loop else "compiled loop"
+            print(f"{env_id:15s} {behaviour:5s} {loop:17s}: {1.0 / env_time:6.0f} env steps/s; "
+                  f"env.step {env_time * 1e3:.2f} ms vs bare mj_step x20 "
+                  f"{bare_time * 1e3:.2f} ms: ratio {env_time / bare_time:.2f}")
     # Named by where the push comes from: an impulse towards +x pushes from behind.
     for name, direction in (("from behind (+x)", [1, 0, 0]), ("from the front (-x)", [-1, 0, 0]),
                             ("from the left (-y)", [0, -1, 0]),

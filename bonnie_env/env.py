@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from bonnie_env import rewards, tick
+from bonnie_env import observe, rewards, tick
 from bonnie_env.low_level import Command, LowLevelController, LowLevelGains
 from bonnie_env.robot import JOINT_NAMES, BonnieModel
 from bonnie_env.tick import RESIDUAL, STATUS
@@ -247,6 +247,19 @@ class BonnieEnv(gym.Env):
         ])
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (ACTION_SIZE,), np.float32)
+        # The compiled observation and reward terms (bonnie_env.observe): views and buffers.
+        robot = self.robot
+        self._observe_views = (
+            self.data.qpos, self.data.qvel, self.data.xmat[robot.base_body].reshape(3, 3),
+            robot.com_position(), robot.com_velocity(), self.controller._tail[5],
+            self.data.xpos[robot.base_body], self.data.xanchor, self.data.xaxis,
+            self.controller._tail[9], robot.leg_dof_start.astype(np.int64), np.zeros_like(
+                self.controller._jacobians), self.data.sensordata, robot._touch.astype(np.int64),
+            robot.joint_qpos.astype(np.int64), robot.joint_qvel.astype(np.int64))
+        self._observation_buffer = np.zeros(sum(self.observation_structure.values()))
+        self._terms_buffer = np.zeros(len(observe.TERMS))
+        self._velocity_heading = np.zeros(3)
+        self._observe_scalars = np.zeros(4)
 
         self._renderer: mujoco.Renderer | None = None
         self._viewer: Any = None
@@ -346,16 +359,20 @@ class BonnieEnv(gym.Env):
         fall = (not unstable) and self._fallen()
         # An unstable simulation ends the episode with the fall penalty: it must never be the
         # cheaper way out for a policy.
-        terms = ({"fall": self.reward_weights["fall"]} if unstable
-                 else self._reward_terms(action, energy / self.policy_dt,
-                                         residual_sum / self.n_control, fall))
+        power_w, residual = energy / self.policy_dt, residual_sum / self.n_control
+        previous, self._last_action = self._last_action, action
+        if unstable:
+            terms = {"fall": self.reward_weights["fall"]}
+            observation = np.zeros(self.observation_space.shape, np.float32)
+        elif self._compiled_loop is not None:
+            observation, terms = self._observe_compiled(action, previous, power_w, residual, fall)
+        else:
+            terms = self._reward_terms(action, previous, power_w, residual, fall)
+            observation = self._observation()
         reward = float(sum(terms.values()))
-        self._last_action = action
         terminated = unstable or fall
         if terminated:
             self._needs_reset = True
-        observation = (np.zeros(self.observation_space.shape, np.float32) if unstable
-                       else self._observation())
         if self.render_mode == "human":
             self.render()
         info = self._info(reward, terms, fall, unstable)
@@ -511,8 +528,8 @@ class BonnieEnv(gym.Env):
         c, s = math.cos(yaw), math.sin(yaw)
         return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
-    def _reward_terms(self, action: NDArray[np.float64], power_w: float, residual: float,
-                      fall: bool) -> dict[str, float]:
+    def _reward_terms(self, action: NDArray[np.float64], previous: NDArray[np.float64],
+                      power_w: float, residual: float, fall: bool) -> dict[str, float]:
         robot = self.robot
         rotation = robot.base_rotation()
         heading = self._heading()
@@ -530,12 +547,33 @@ class BonnieEnv(gym.Env):
             "height": rewards.height(robot.com_position()[2],
                                      self.controller.gains.com_height_m),
             "energy": power_w,
-            "action_rate": rewards.action_rate(action, self._last_action),
+            "action_rate": rewards.action_rate(action, previous),
             "foot_slip": rewards.foot_slip(feet_v, robot.foot_contact_forces() > 5.0),
             "wbc_residual": residual,
             "fall": float(fall),
         }
         return {name: self.reward_weights[name] * value for name, value in raw.items()}
+
+    def _observe_compiled(self, action: NDArray[np.float64], previous: NDArray[np.float64],
+                          power_w: float, residual: float,
+                          fall: bool) -> tuple[NDArray[np.float32], dict[str, float]]:
+        """:meth:`_observation` and :meth:`_reward_terms` in one compiled call."""
+        scalars = self._observe_scalars
+        scalars[:] = (power_w, residual, self.controller.gains.com_height_m, float(fall))
+        memory = self.controller.memory
+        observe.observe(*self._observe_views, self._stand_joints, float(memory[tick.HEADING]),
+                        float(memory[tick.PHASE]), self._command, action, previous, scalars,
+                        self._observation_buffer, self._terms_buffer, self._velocity_heading)
+        weights = self.reward_weights
+        terms = {name: weights[name] * value
+                 for name, value in zip(observe.TERMS, self._terms_buffer.tolist(), strict=True)}
+        return self._noisy(self._observation_buffer.copy()), terms
+
+    def _noisy(self, observation: NDArray[np.float64]) -> NDArray[np.float32]:
+        if self.observation_noise > 0.0:
+            observation += self.observation_noise * self._noise_base * self.np_random.normal(
+                size=observation.shape)
+        return observation.astype(np.float32)
 
     def _observation(self) -> NDArray[np.float32]:
         robot = self.robot
@@ -556,16 +594,13 @@ class BonnieEnv(gym.Env):
             self._command,
             self._last_action,
         ]
-        observation = np.concatenate(parts)
-        if self.observation_noise > 0.0:
-            observation += self.observation_noise * self._noise_base * self.np_random.normal(
-                size=observation.shape)
-        return observation.astype(np.float32)
+        return self._noisy(np.concatenate(parts))
 
     def _info(self, reward: float, terms: dict[str, float], fall: bool,
               unstable: bool) -> dict[str, Any]:
         info: dict[str, Any] = {f"reward_{name}": value for name, value in terms.items()}
-        result = self.controller.last_result
+        controller = self.controller
+        ticked = controller._ticks > 0
         heading = self._heading()
         velocity = heading.T @ self.robot.com_velocity()
         info.update(
@@ -575,8 +610,8 @@ class BonnieEnv(gym.Env):
             energy_j=self._step_energy_j,
             com_velocity=self.robot.com_velocity().copy(), time_s=self._time_s,
             contact_schedule=self.controller.contact, wbc_fallbacks=self._fallbacks,
-            wbc_residual_n=0.0 if result is None else float(np.linalg.norm(result.residual)),
-            foot_wrenches=None if result is None else result.u.copy(),
+            wbc_residual_n=controller.last_residual_n if ticked else 0.0,
+            foot_wrenches=controller.last_u if ticked else None,
         )
         return info
 

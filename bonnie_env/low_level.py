@@ -236,6 +236,13 @@ class LowLevelController:
         return float(self.memory[tick.RESIDUAL])
 
     @property
+    def last_u(self) -> NDArray[np.float64]:
+        """A copy of the last tick's wrenches ``u`` (8,): zeros before the first tick."""
+        if self.compiled:
+            return self._outputs[0].copy()
+        return np.zeros(8) if self._result is None else np.array(self._result.u)
+
+    @property
     def last_result(self) -> wbc.WBCResult | None:
         """The last tick's :class:`wbc.WBCResult` (``None`` before the first tick)."""
         if self.compiled and self._result_tick != self._ticks and self._ticks > 0:

@@ -26,14 +26,21 @@ DEFAULT_WEIGHTS: dict[str, float] = {
 }
 
 
+#: Widths of the tracking kernels: speed error (m/s) and yaw-rate error (rad/s) at which the
+#: reward has fallen to 1/e.
+LIN_VEL_SIGMA_MPS = 0.25
+ANG_VEL_SIGMA_RADPS = 0.5
+
+
 def tracking_lin_vel(command_xy: NDArray[np.float64], velocity_xy: NDArray[np.float64],
-                     sigma_mps: float = 0.25) -> float:
+                     sigma_mps: float = LIN_VEL_SIGMA_MPS) -> float:
     """``exp(-|v_cmd - v|^2 / sigma^2)`` on the heading-frame horizontal velocity, in (0, 1]."""
     error = command_xy - velocity_xy
     return math.exp(-float(error @ error) / sigma_mps**2)
 
 
-def tracking_ang_vel(command_wz: float, wz: float, sigma_radps: float = 0.5) -> float:
+def tracking_ang_vel(command_wz: float, wz: float,
+                     sigma_radps: float = ANG_VEL_SIGMA_RADPS) -> float:
     """``exp(-(w_cmd - w)^2 / sigma^2)`` on the yaw rate, in (0, 1]."""
     return math.exp(-((command_wz - wz) ** 2) / sigma_radps**2)
 

@@ -65,7 +65,8 @@ def test_compiled_tick_matches_the_python_tick(make_env: MakeEnv, behaviour: str
 
 def test_compiled_loop_steps_exactly_like_the_python_loop(make_env: MakeEnv) -> None:
     """Whole policy steps in one compiled call (MuJoCo called from numba) give the Python
-    loop's trajectory bit for bit: same kernel, same physics calls, same push draws."""
+    loop's trajectory bit for bit: same kernel, same physics calls, same push draws. (The
+    Python loop also builds the observation and rewards in Python: equal to round-off.)"""
     frequent_pushes = {"push_interval_s": (0.3, 0.6), "push_impulse_ns": 2.0}
     fast, slow = (make_env("BonnieWalk-v0", **frequent_pushes) for _ in range(2))
     assert fast.unwrapped._compiled_loop is not None
@@ -81,7 +82,8 @@ def test_compiled_loop_steps_exactly_like_the_python_loop(make_env: MakeEnv) -> 
         pushed += bool(fast.unwrapped._push_active)
         np.testing.assert_array_equal(fast.unwrapped.data.qpos, slow.unwrapped.data.qpos)
         np.testing.assert_array_equal(obs_fast, obs_slow)
-        assert r_fast == r_slow and term_fast == term_slow
+        # The reward is summed from the compiled terms on one side, Python's on the other.
+        assert r_fast == pytest.approx(r_slow, rel=1e-12) and term_fast == term_slow
         assert info_fast["energy_j"] == info_slow["energy_j"]
         assert info_fast["wbc_fallbacks"] == info_slow["wbc_fallbacks"]
         if term_fast:
@@ -140,3 +142,31 @@ def test_compiled_tick_never_returns_a_non_finite_torque(make_env: MakeEnv) -> N
     code = control_tick(*head, *controller._tail, 0.002, *controller._outputs, torque)
     assert code == NON_FINITE_TORQUE
     assert (torque == 0.0).all()
+
+
+def test_compiled_observation_and_rewards_match_the_python_ones(make_env: MakeEnv) -> None:
+    """bonnie_env.observe against BonnieEnv._observation and _reward_terms, on a pushed walk."""
+    env = make_env("BonnieWalk-v0", push_interval_s=(0.5, 1.0), push_impulse_ns=2.0,
+                   observation_noise=0.0)
+    raw = env.unwrapped
+    obs, _ = env.reset(seed=6)
+    policy = ScriptedController("walk")
+    slips = 0
+    for _ in range(120):
+        action = np.clip(policy.predict(obs)[0], -1.0, 1.0).astype(float)
+        obs, _, terminated, _, info = env.step(action)
+        if terminated:
+            break
+        previous = raw._last_action + 0.1  # any previous action: the rate term must follow it
+        power, residual = 37.0, 0.25
+        expected_terms = raw._reward_terms(action, previous, power, residual, False)
+        expected_obs = raw._observation()
+        compiled_obs, compiled_terms = raw._observe_compiled(action, previous, power, residual,
+                                                             False)
+        np.testing.assert_allclose(compiled_obs, expected_obs, rtol=1e-6, atol=1e-6)  # float32
+        assert compiled_terms.keys() == expected_terms.keys()
+        for name, value in expected_terms.items():
+            assert compiled_terms[name] == pytest.approx(value, rel=1e-10, abs=1e-12), name
+        slips += expected_terms["foot_slip"] != 0.0
+        np.testing.assert_allclose(raw._velocity_heading, info["velocity_heading"], atol=1e-12)
+    assert slips > 10
