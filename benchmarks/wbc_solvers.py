@@ -167,14 +167,68 @@ def run(solvers: list[str], ticks: int) -> None:
               f" {max(worst_violation, 0.0):9.1e} {fallbacks:9d}")
 
 
+def run_kernel(ticks: int) -> None:
+    """The whole tick as the compiled kernel (``wbc.kernels.wbc_solve``) on prepared arrays:
+    what a compiled control loop pays (the env's action layer calls it from compiled code,
+    without even this Python call)."""
+    from wbc import kernels
+
+    trajectory = make_trajectory(ticks)
+    config = wbc.WBCConfig(solver="native")
+    packed = kernels.pack_config(config)
+    calls = []
+    for s_kwargs, r_kwargs, contact in trajectory:
+        state, reference = wbc.RigidBodyState(**s_kwargs), wbc.Reference(**r_kwargs)
+        ref = np.vstack([reference.p_com_world_m, reference.v_com_world_mps,
+                         reference.R_body_to_world, reference.omega_world_radps])
+        desired = np.zeros((4, 3))
+        desired[0] = reference.a_com_feedforward_world_mps2
+        desired[1] = reference.omegadot_feedforward_world_radps2
+        calls.append((state, reference, contact, (
+            state.p_com_world_m, state.v_com_world_mps, state.R_body_to_world,
+            state.omega_world_radps, state.p_foot_world_m, ref, contact[0], contact[1]),
+            desired))
+    u, b_d, residual, u_prev = np.zeros(8), np.zeros(6), np.zeros(6), np.zeros(8)
+    for *_, args, desired in calls[:50]:
+        kernels.wbc_solve(*packed, *args, u_prev, u, b_d, residual, desired)
+    times, ratios = [], []
+    block = 100
+    for first in range(0, len(calls), block):
+        floor_block = floor_time(block)
+        chunk = []
+        for *_, args, desired in calls[first:first + block]:
+            start = time.perf_counter()
+            kernels.wbc_solve(*packed, *args, u_prev, u, b_d, residual, desired)
+            chunk.append(time.perf_counter() - start)
+            u_prev[:] = u
+        times += chunk
+        ratios.append(statistics.median(chunk) / floor_block)
+    worst_cost, fallbacks = 0.0, 0
+    u_prev[:] = 0.0
+    for state, reference, contact, args, desired in calls:
+        code = kernels.wbc_solve(*packed, *args, u_prev, u, b_d, residual, desired)
+        fallbacks += code != 1
+        cost_ref, b_ref = reference_cost(config, state, reference, contact, u_prev)
+        a = wbc.dynamics_matrix(state.p_com_world_m, state.p_foot_world_m)
+        cost = wbc.seed_cost(u, a, b_ref, u_prev, config.weight_s, config.alpha,
+                             config.weight_c, config.beta, config.weight_p)
+        worst_cost = max(worst_cost, abs(cost - cost_ref) / max(abs(cost_ref), 1e-9))
+        u_prev[:] = u
+    print(f"{'native kernel':18s} {statistics.median(times) * 1e6:9.1f} "
+          f"{statistics.median(ratios):6.2f} {'(arrays, whole tick)':>15s} {worst_cost:11.2e}"
+          f" {'':>9s} {fallbacks:9d}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ticks", type=int, default=2000)
-    default = [s for s in ("daqp", "quadprog", "proxqp", "osqp", "qpsolvers:daqp", "qpsolvers:osqp",
-                           "piqp", "clarabel", "highs") if s in wbc.available_solvers]
+    default = [s for s in ("native", "daqp", "quadprog", "proxqp", "osqp", "qpsolvers:daqp",
+                           "qpsolvers:osqp", "piqp", "clarabel", "highs")
+               if s in wbc.available_solvers]
     parser.add_argument("--solvers", nargs="+", default=default)
     args = parser.parse_args()
     run(args.solvers, args.ticks)
+    run_kernel(args.ticks)
 
 
 if __name__ == "__main__":
