@@ -4,7 +4,9 @@ Metrics per episode, averaged over the episodes:
 
 - return: sum of rewards;
 - velocity-tracking error: mean ``|command - actual|`` of forward and lateral speed (m/s,
-  heading frame) and yaw rate (rad/s);
+  heading frame) and yaw rate (rad/s), against the rate-limited command the policy sees, and
+  the forward error against the drawn command (``info["command_target"]``: the ramp's lag
+  included);
 - fall rate: fraction of episodes that ended in a fall;
 - episode length (s);
 - cost of transport: mechanical energy ``sum |tau qdot| dt`` over ``m g`` times the distance the
@@ -42,6 +44,7 @@ class EpisodeStats:
     length_s: float
     cost_of_transport: float
     wbc_residual_n: float
+    vx_target_error_mps: float = float("nan")
 
 
 @dataclasses.dataclass
@@ -62,6 +65,7 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, trace: Trace | None = N
     raw = env.unwrapped
     weight = raw.controller.config.mass_times_gravity_n
     total, errors, energy, distance, residuals = 0.0, [], 0.0, 0.0, []
+    target_errors: list[float] = []
     previous = raw.robot.com_position()[:2].copy()
     info: dict[str, Any] = {"fall": False, "time_s": 0.0}
     while True:
@@ -71,6 +75,7 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, trace: Trace | None = N
         if info["unstable"]:
             break
         errors.append(np.abs(info["command"] - info["velocity_heading"]))
+        target_errors.append(abs(info["command_target"][0] - info["velocity_heading"][0]))
         energy += info["energy_j"]
         position = raw.robot.com_position()[:2]
         distance += float(np.linalg.norm(position - previous))
@@ -90,6 +95,7 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, trace: Trace | None = N
     return EpisodeStats(
         episode_return=total, vx_error_mps=float(mean_error[0]),
         vy_error_mps=float(mean_error[1]), wz_error_radps=float(mean_error[2]),
+        vx_target_error_mps=float(np.mean(target_errors)) if target_errors else float("nan"),
         fell=bool(info["fall"] or info.get("unstable", False)), length_s=float(info["time_s"]),
         cost_of_transport=energy / (weight * distance) if distance > 1e-6 else float("nan"),
         wbc_residual_n=float(np.mean(residuals)) if residuals else float("nan"),
@@ -129,6 +135,7 @@ def format_table(name: str, stats: list[EpisodeStats]) -> str:
         ("episodes", f"{len(stats)}"),
         ("return", _mean_std(column("episode_return"))),
         ("forward speed error (m/s)", _mean_std(column("vx_error_mps"))),
+        ("  vs drawn command (m/s)", _mean_std(column("vx_target_error_mps"))),
         ("lateral speed error (m/s)", _mean_std(column("vy_error_mps"))),
         ("yaw rate error (rad/s)", _mean_std(column("wz_error_radps"))),
         ("fall rate", f"{column('fell').mean():.2%}"),
