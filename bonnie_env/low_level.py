@@ -19,6 +19,10 @@ should step. Each control tick :class:`LowLevelController`:
    trunk, and the ankle keeps the foot level.
 
 Torques are clipped to the motors' limits; a non-finite torque is never sent (it raises).
+
+Two implementations of the tick, held to each other by the tests: the compiled one
+(:mod:`bonnie_env.tick`, used with the ``native`` WBC solver when numba is present, the
+default) and :meth:`LowLevelController._step_python`, which runs with any WBC backend.
 """
 
 from __future__ import annotations
