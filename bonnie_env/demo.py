@@ -30,7 +30,7 @@ def run(video: str | None, viewer: bool, seconds_per_phase: float) -> None:
     for name, command in phases:
         policy = ScriptedController(name.split("+")[0])
         if command is not None:
-            raw._command = np.array(command, float)
+            raw.set_command(command)
         start = raw.robot.com_position().copy()
         for k in range(int(seconds_per_phase * 50)):
             if name == "stand+push" and k == 25:

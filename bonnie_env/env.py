@@ -318,6 +318,20 @@ class BonnieEnv(gym.Env):
             self._command_target = self._command
         return self._observation(), self._info(0.0, {}, False, False)
 
+    def set_command(self, command: Any, ramp: bool = True) -> None:
+        """Hold ``[vx, vy, wz]`` (m/s, m/s, rad/s, heading frame) for the rest of the episode.
+
+        With ``ramp`` the command approaches it at ``command_rate_limit``; without, it switches
+        at the next step. No command is drawn after this until the next ``reset``.
+        """
+        target = np.asarray(command, dtype=float).reshape(3)
+        if not np.isfinite(target).all():
+            raise ValueError(f"command: expected three finite numbers, got {target.tolist()}")
+        self._command_target = target
+        self._command_fixed = True
+        if not ramp or self.command_rate_limit is None:
+            self._command = target.copy()
+
     def step(self, action: Any):
         if self._needs_reset:
             raise RuntimeError("BonnieEnv.step: call reset() first (after termination too)")

@@ -782,3 +782,23 @@ def test_rate_limit_off_switches_in_one_step(make_env: MakeEnv) -> None:
     assert np.abs(info["command"]).max() > 0.0
     with pytest.raises(ValueError, match="command_rate_limit"):
         make_env("BonnieWalk-v0", command_rate_limit=(1.0, 0.0, 1.0))
+
+
+def test_set_command_holds_and_ramps(make_env: MakeEnv) -> None:
+    env = make_env(STAND)
+    obs, _ = env.reset(seed=0)
+    raw = env.unwrapped
+    raw.set_command([0.3, 0.0, 0.0])
+    policy = ScriptedController("stand")
+    commands = []
+    for _ in range(30):
+        obs, _, _, _, info = env.step(policy.predict(obs)[0])
+        commands.append(info["command"][0])
+    step = raw.command_rate_limit[0] * raw.policy_dt
+    np.testing.assert_allclose(commands[:10], step * np.arange(1, 11), atol=1e-12)
+    assert commands[-1] == 0.3
+    raw.set_command([0.0, 0.0, 0.5], ramp=False)
+    _, _, _, _, info = env.step(policy.predict(obs)[0])
+    np.testing.assert_array_equal(info["command"], [0.0, 0.0, 0.5])
+    with pytest.raises(ValueError, match="command"):
+        raw.set_command([np.nan, 0.0, 0.0])
