@@ -100,7 +100,8 @@ class BonnieEnv(gym.Env):
     approached at ``command_rate_limit`` (from zero at reset), as a joystick's filter would: a
     step from 0.8 to -0.3 m/s is not something a 14 kg biped can follow, and such steps caused
     most falls of the first policy. The observation, the reward and ``info["command"]`` carry
-    the rate-limited command.
+    the rate-limited command: the observation the next step's, the reward and ``info`` the one
+    the step ran with.
 
     **Arguments** (all keyword, all pass through ``gymnasium.make``): see ``__init__``.
 
@@ -314,8 +315,7 @@ class BonnieEnv(gym.Env):
         self._command_fixed = bool(options and "command" in options)
         if self._command_fixed:
             # A command given at reset holds for the whole episode (no resampling).
-            self._command = np.asarray(options["command"], dtype=float).reshape(3)
-            self._command_target = self._command
+            self.set_command(options["command"], ramp=False)
         return self._observation(), self._info(0.0, {}, False, False)
 
     def set_command(self, command: Any, ramp: bool = True) -> None:
@@ -379,9 +379,11 @@ class BonnieEnv(gym.Env):
             terms = {"fall": self.reward_weights["fall"]}
             observation = np.zeros(self.observation_space.shape, np.float32)
         elif self._compiled_loop is not None:
-            observation, terms = self._observe_compiled(action, previous, power_w, residual, fall)
+            observation, terms = self._observe_compiled(action, previous, power_w, residual, fall,
+                                                        command.velocity_command)
         else:
-            terms = self._reward_terms(action, previous, power_w, residual, fall)
+            terms = self._reward_terms(action, previous, power_w, residual, fall,
+                                       command.velocity_command)
             observation = self._observation()
         reward = float(sum(terms.values()))
         terminated = unstable or fall
@@ -389,7 +391,7 @@ class BonnieEnv(gym.Env):
             self._needs_reset = True
         if self.render_mode == "human":
             self.render()
-        info = self._info(reward, terms, fall, unstable)
+        info = self._info(reward, terms, fall, unstable, command.velocity_command)
         info["unstable_reason"] = reason
         return observation, reward, terminated, False, info
 
@@ -464,6 +466,8 @@ class BonnieEnv(gym.Env):
             self._ticks += ran
             self._time_s = self._ticks * dt
             done += ran
+            if code != 1:
+                self._fallbacks += int(totals[2])
             if code == kernels.INVALID_INPUT:
                 return totals[0], totals[1], True, (
                     "InvalidInput: state: the measured state is not finite")
@@ -543,7 +547,10 @@ class BonnieEnv(gym.Env):
         return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
     def _reward_terms(self, action: NDArray[np.float64], previous: NDArray[np.float64],
-                      power_w: float, residual: float, fall: bool) -> dict[str, float]:
+                      power_w: float, residual: float, fall: bool,
+                      step_command: NDArray[np.float64]) -> dict[str, float]:
+        """Raw terms times their weights. Tracking is scored against ``step_command``, the
+        command the step ran with (the observation already shows the next one)."""
         robot = self.robot
         rotation = robot.base_rotation()
         heading = self._heading()
@@ -554,8 +561,8 @@ class BonnieEnv(gym.Env):
             robot.foot_jacobian(side)
             feet_v[side] = robot.foot_linear_velocity()[:2]
         raw = {
-            "tracking_lin_vel": rewards.tracking_lin_vel(self._command[:2], v_heading[:2]),
-            "tracking_ang_vel": rewards.tracking_ang_vel(self._command[2], omega[2]),
+            "tracking_lin_vel": rewards.tracking_lin_vel(step_command[:2], v_heading[:2]),
+            "tracking_ang_vel": rewards.tracking_ang_vel(step_command[2], omega[2]),
             "alive": 1.0,
             "upright": rewards.upright(-rotation[2, :]),
             "height": rewards.height(robot.com_position()[2],
@@ -569,14 +576,16 @@ class BonnieEnv(gym.Env):
         return {name: self.reward_weights[name] * value for name, value in raw.items()}
 
     def _observe_compiled(self, action: NDArray[np.float64], previous: NDArray[np.float64],
-                          power_w: float, residual: float,
-                          fall: bool) -> tuple[NDArray[np.float32], dict[str, float]]:
+                          power_w: float, residual: float, fall: bool,
+                          step_command: NDArray[np.float64],
+                          ) -> tuple[NDArray[np.float32], dict[str, float]]:
         """:meth:`_observation` and :meth:`_reward_terms` in one compiled call."""
         scalars = self._observe_scalars
         scalars[:] = (power_w, residual, self.controller.gains.com_height_m, float(fall))
         memory = self.controller.memory
         observe.observe(*self._observe_views, self._stand_joints, float(memory[tick.HEADING]),
-                        float(memory[tick.PHASE]), self._command, action, previous, scalars,
+                        float(memory[tick.PHASE]), self._command, step_command, action,
+                        previous, scalars,
                         self._observation_buffer, self._terms_buffer, self._velocity_heading)
         weights = self.reward_weights
         terms = {name: weights[name] * value
@@ -610,15 +619,17 @@ class BonnieEnv(gym.Env):
         ]
         return self._noisy(np.concatenate(parts))
 
-    def _info(self, reward: float, terms: dict[str, float], fall: bool,
-              unstable: bool) -> dict[str, Any]:
+    def _info(self, reward: float, terms: dict[str, float], fall: bool, unstable: bool,
+              step_command: NDArray[np.float64] | None = None) -> dict[str, Any]:
+        """``command`` is the one the step ran with (the one tracking was scored against)."""
         info: dict[str, Any] = {f"reward_{name}": value for name, value in terms.items()}
         controller = self.controller
         ticked = controller._ticks > 0
         heading = self._heading()
         velocity = heading.T @ self.robot.com_velocity()
         info.update(
-            fall=fall, unstable=unstable, command=self._command.copy(),
+            fall=fall, unstable=unstable,
+            command=(self._command if step_command is None else step_command).copy(),
             command_target=self._command_target.copy(),
             velocity_heading=np.array([velocity[0], velocity[1], self.robot.omega_world()[2]]),
             energy_j=self._step_energy_j,

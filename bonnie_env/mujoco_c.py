@@ -8,6 +8,13 @@ the ``mjModel*`` and ``mjData*`` behind ``MjModel._address`` and ``MjData._addre
 pointers are passed as 64-bit integers, which the C ABI passes exactly as pointers on the 64-bit
 platforms MuJoCo supports.
 
+One difference from the Python calls: the bindings turn a MuJoCo *error* (``mju_error``: a
+model that cannot be simulated, an exhausted memory arena) into ``mujoco.FatalError``; called
+from compiled code, MuJoCo's default handler prints it and ends the process. Errors are not
+reachable with the shipped model (bad states raise MuJoCo *warnings*, which the environment
+checks after every step and reports as unstable), but a user model with a too small
+``<size memory>`` would hit it; ``BonnieEnv._compiled_loop = None`` selects the Python loop.
+
 :data:`AVAILABLE` is False when numba is disabled, or the library or the addresses cannot be
 found (another ``mujoco`` build); the environment then steps from Python, with the same result.
 """

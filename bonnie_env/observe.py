@@ -49,6 +49,7 @@ def observe(
     heading_rad: float,
     phase: float,
     command: NDArray[np.float64],
+    step_command: NDArray[np.float64],
     action: NDArray[np.float64],
     previous_action: NDArray[np.float64],
     scalars: NDArray[np.float64],
@@ -59,7 +60,9 @@ def observe(
     """Fill ``observation`` (54,), the raw reward ``terms`` (10,, order :data:`TERMS`) and
     ``velocity_heading`` (forward and lateral CoM speed in m/s, yaw rate in rad/s).
 
-    ``action`` is the step's (clipped) action, also the observation's last action;
+    ``command`` is the observation's (the next step's) velocity command, ``step_command`` the
+    one the step ran with, which tracking is scored against. ``action`` is the step's
+    (clipped) action, also the observation's last action;
     ``previous_action`` is the one before it. ``scalars`` is ``[power (W), WBC residual
     (relative), height target (m), fall (0 or 1)]``. The state arrays are views of ``MjData``
     after ``mj_forward``, as in :func:`bonnie_env.tick.control_tick`.
@@ -107,9 +110,9 @@ def observe(
     vy = -s * v_com[0] + c * v_com[1]
     wz = rotation[2, 0] * qvel[3] + rotation[2, 1] * qvel[4] + rotation[2, 2] * qvel[5]
     velocity_heading[0], velocity_heading[1], velocity_heading[2] = vx, vy, wz
-    ex, ey = command[0] - vx, command[1] - vy
+    ex, ey = step_command[0] - vx, step_command[1] - vy
     terms[0] = math.exp(-(ex * ex + ey * ey) / _LIN_SIGMA_SQ)
-    terms[1] = math.exp(-((command[2] - wz) ** 2) / _ANG_SIGMA_SQ)
+    terms[1] = math.exp(-((step_command[2] - wz) ** 2) / _ANG_SIGMA_SQ)
     terms[2] = 1.0
     terms[3] = rotation[2, 0] ** 2 + rotation[2, 1] ** 2
     terms[4] = (p_com[2] - scalars[2]) ** 2

@@ -256,11 +256,9 @@ def _site_jacobian(point: NDArray[np.float64], base_position: NDArray[np.float64
 def _clip(value: float, low: float, high: float) -> float:
     """``value`` clipped to ``[low, high]``, NaN kept: ``min(high, max(low, nan))`` would give
     ``low``, a finite torque made of garbage, where the caller must see the NaN."""
-    if value > high:
-        return high
-    if value < low:
-        return low
-    return value
+    if value != value:
+        return value
+    return min(high, max(low, value))
 
 
 @njit

@@ -766,7 +766,8 @@ def test_drawn_commands_are_rate_limited(make_env: MakeEnv) -> None:
     for _ in range(150):
         obs, _, terminated, _, info = env.step(policy.predict(obs)[0])
         assert (np.abs(info["command"] - previous) <= limit + 1e-12).all()
-        assert obs[obs_slices(env)["command"]] == pytest.approx(info["command"], abs=1e-6)
+        # The observation shows the next step's command, info the one this step ran with.
+        assert obs[obs_slices(env)["command"]] == pytest.approx(raw._command, abs=1e-6)
         reached += bool(np.array_equal(info["command"], raw._command_target))
         targets.add(tuple(raw._command_target))
         previous = info["command"]
@@ -795,7 +796,8 @@ def test_set_command_holds_and_ramps(make_env: MakeEnv) -> None:
         obs, _, _, _, info = env.step(policy.predict(obs)[0])
         commands.append(info["command"][0])
     step = raw.command_rate_limit[0] * raw.policy_dt
-    np.testing.assert_allclose(commands[:10], step * np.arange(1, 11), atol=1e-12)
+    # info["command"] is the one each step ran with: 0 first, then one ramp step more each.
+    np.testing.assert_allclose(commands[:10], step * np.arange(10), atol=1e-12)
     assert commands[-1] == 0.3
     raw.set_command([0.0, 0.0, 0.5], ramp=False)
     _, _, _, _, info = env.step(policy.predict(obs)[0])

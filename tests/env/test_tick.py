@@ -159,10 +159,12 @@ def test_compiled_observation_and_rewards_match_the_python_ones(make_env: MakeEn
             break
         previous = raw._last_action + 0.1  # any previous action: the rate term must follow it
         power, residual = 37.0, 0.25
-        expected_terms = raw._reward_terms(action, previous, power, residual, False)
+        step_command = raw._command + np.array([0.05, -0.02, 0.1])
+        expected_terms = raw._reward_terms(action, previous, power, residual, False,
+                                           step_command)
         expected_obs = raw._observation()
         compiled_obs, compiled_terms = raw._observe_compiled(action, previous, power, residual,
-                                                             False)
+                                                             False, step_command)
         np.testing.assert_allclose(compiled_obs, expected_obs, rtol=1e-6, atol=1e-6)  # float32
         assert compiled_terms.keys() == expected_terms.keys()
         for name, value in expected_terms.items():

@@ -196,3 +196,47 @@ def test_kernel_rejects_non_finite_state_and_falls_back_on_solver_failure() -> N
                                          state.p_foot_world_m, config.mass_times_gravity_n,
                                          config.fz_min_n, config.fz_max_n)
     np.testing.assert_allclose(u, expected, atol=1e-12)
+
+
+def test_solver_equality_written_as_two_rows() -> None:
+    """``u >= c`` with ``-u >= -c``: once one is active the other misses its bound by round-off
+    only and depends on the working set; it must count as satisfied, not infeasible."""
+    rng = np.random.default_rng(21)
+    for _ in range(3000):
+        n = 8
+        hessian, linear, rows, bounds = _random_qp(rng, n, 12, active=0.5)
+        pair = rng.normal(size=n)
+        value = float(pair @ rng.normal(size=n))
+        rows = np.vstack([rows, pair, -pair])
+        x_feasible = np.linalg.lstsq(rows[-2:-1], [value], rcond=None)[0]
+        bounds = np.concatenate([np.minimum(bounds, rows[:-2] @ x_feasible), [value, -value]])
+        code, x, lam = _solve(hessian, linear, rows, bounds)
+        assert code == das.SOLVED
+        assert abs(pair @ x - value) <= 1e-9 * (1 + abs(value) + np.abs(x).max())
+        np.testing.assert_allclose(hessian @ x + linear, rows.T @ lam,
+                                   atol=1e-8 * (1 + np.abs(x).max()))
+
+
+def test_kernel_with_zero_yaw_moment_bounds_never_falls_back() -> None:
+    """``tau_z`` pinned to 0 in stance (an equality per stance foot): same answers as DAQP."""
+    rng = np.random.default_rng(4)
+    config = wbc.WBCConfig(tau_z_min_nm=0.0, tau_z_max_nm=0.0, solver="daqp")
+    controller = wbc.SingleRigidBodyWBC(config)
+    native = wbc.SingleRigidBodyWBC(wbc.WBCConfig(tau_z_min_nm=0.0, tau_z_max_nm=0.0,
+                                                  solver="native"))
+    for k in range(3000):
+        # Large feed-forwards fill the working set, where the round-off case arises.
+        state, reference = random_state(rng), random_reference(rng, large=True)
+        contact = CONTACTS[k % 3]
+        u_prev = controller.u_prev
+        expected = controller.solve(state, reference, contact)
+        code, u, *_ = _kernel(config, state, reference, contact, u_prev)
+        assert code == das.SOLVED, k
+        np.testing.assert_allclose(u, expected.u, atol=1e-7)
+        native.reset(u_prev)
+        assert native.solve(state, reference, contact).solved
+
+
+def test_solver_nan_bound_is_not_finite() -> None:
+    rows = np.eye(2)
+    assert _solve(np.eye(2), np.zeros(2), rows, np.array([np.nan, 0.0]))[0] == das.NOT_FINITE

@@ -24,9 +24,11 @@ multiplier by ``t`` keeps ``P x + q = N_W^T lam_W + n_p lam_p`` and ``N_W x = b_
 and the largest dual-feasible step ``min lam_j / r_j`` over ``r_j > 0``, which drops that row
 ``j`` from ``W`` (then the step for ``p`` is recomputed). ``n_p^T z = 0`` means ``n_p`` depends
 linearly on ``W``: only the dual step is taken. Neither step possible means the rows are
-infeasible. Instead of the paper's QR updates, each step solves its small systems afresh with
-``Y = L^{-1} N^T`` (``P = L L^T``): ``N_W P^{-1} N_W^T = Y_W^T Y_W``, at most 8 x 8, which for
-these sizes is cheaper than bookkeeping and has no accumulated round-off.
+infeasible, unless ``p`` misses its bound by round-off only (the second row of an equality
+written as two rows): it is then satisfied. Instead of the paper's QR updates, each step
+solves its small systems afresh with ``Y = L^{-1} N^T`` (``P = L L^T``):
+``N_W P^{-1} N_W^T = Y_W^T Y_W``, at most 8 x 8, which for these sizes is cheaper than
+bookkeeping and has no accumulated round-off.
 """
 
 from __future__ import annotations
@@ -138,6 +140,8 @@ def solve_dense_qp(
         for k in range(n):
             y[k, i] = column[k]
         scale[i] = norm
+        if bounds[i] != bounds[i]:
+            return NOT_FINITE
         if not np.isfinite(bounds[i]) and bounds[i] > 0.0:
             return INFEASIBLE  # N_i x >= +inf
     for i in range(m):
@@ -146,6 +150,10 @@ def solve_dense_qp(
     working = np.empty(n, dtype=np.int64)
     lam_w = np.empty(n)
     in_working = np.zeros(m, dtype=np.bool_)
+    # Rows that depend on the working set and miss their bound by round-off only (the second
+    # row of an equality written as two, u >= c and -u >= -c): satisfied, not infeasible. The
+    # flags are cleared whenever a row leaves the working set, since x can then move.
+    settled = np.zeros(m, dtype=np.bool_)
     size = 0
     schur = np.empty((n, n))
     schur_factor = np.empty((n, n))
@@ -161,7 +169,7 @@ def solve_dense_qp(
         worst = 0.0
         p = -1
         for i in range(m):
-            if in_working[i] or not np.isfinite(bounds[i]):
+            if in_working[i] or settled[i] or not np.isfinite(bounds[i]):
                 continue
             slack = -bounds[i]
             for k in range(n):
@@ -224,8 +232,16 @@ def solve_dense_qp(
                     slack += rows[p, k] * x[k]
                 t_primal = -slack / along
             if t_primal == np.inf and t_dual == np.inf:
+                slack = -bounds[p]
+                for k in range(n):
+                    slack += rows[p, k] * x[k]
+                if lam_p == 0.0 and slack >= -1e-9 * (1.0 + abs(bounds[p]) + scale[p] * x_size):
+                    settled[p] = True
+                    break
                 return INFEASIBLE
             step = min(t_primal, t_dual)
+            if not np.isfinite(step):
+                return NOT_FINITE
             if t_primal < np.inf:
                 for k in range(n):
                     x[k] += step * z[k]
@@ -240,6 +256,7 @@ def solve_dense_qp(
                 break
             # Drop the row whose multiplier reached zero and retry the same p.
             in_working[working[drop]] = False
+            settled[:] = False
             for a in range(drop, size - 1):
                 working[a] = working[a + 1]
                 lam_w[a] = lam_w[a + 1]
