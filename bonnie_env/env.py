@@ -421,7 +421,7 @@ class BonnieEnv(gym.Env):
             except (FloatingPointError, InvalidInput) as error:
                 unstable, reason = True, f"{type(error).__name__}: {error}"
                 break
-            self._fallbacks += memory[STATUS] != 1.0
+            self._fallbacks += int(memory[STATUS] != 1.0)
             residual_sum += memory[RESIDUAL]
             if self._push_active or self._time_s >= self._next_push_s:
                 self._apply_push()
