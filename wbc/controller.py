@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from wbc import kernels
 from wbc._checks import as_array
 from wbc._linalg3 import sub
 from wbc.config import WBCConfig
@@ -25,7 +26,7 @@ from wbc.exceptions import InvalidInput, SolverFailure
 from wbc.fallback import static_support_wrench
 from wbc.qp import _qp_matrices
 from wbc.result import WBCResult, WBCStatus
-from wbc.solvers import make_backend
+from wbc.solvers import dual_active_set, make_backend
 from wbc.state import Reference, RigidBodyState
 
 _CONTACTS = ((True, True), (True, False), (False, True), (False, False))
@@ -104,6 +105,9 @@ class SingleRigidBodyWBC:
         self._tolerance = 1e-6 * max(1.0, c.fz_max_n, c.mass_times_gravity_n)
         self._weight_n = c.mass_times_gravity_n
         self._u_prev = np.zeros(8)
+        # ``native``: the whole tick in one compiled call (wbc.kernels), same equations and
+        # checks; the Python assembly below is for the other backends.
+        self._kernel_arrays = kernels.pack_config(c) if c.solver == "native" else None
 
     @property
     def u_prev(self) -> NDArray[np.float64]:
@@ -148,6 +152,8 @@ class SingleRigidBodyWBC:
             mode = self._modes[contact]
         except (KeyError, TypeError):
             mode = self._modes[as_contact(contact)]
+        if self._kernel_arrays is not None:
+            return self._solve_kernel(state, reference, mode.contact, start)
         k_xp, k_xd, k_wp, k_wd = self._gains
         x, r = state._floats, reference._floats  # the fields' entries as Python floats
         rotation = x["R_body_to_world"]
@@ -189,6 +195,32 @@ class SingleRigidBodyWBC:
             u, status, time.perf_counter() - start, b_d, augmented[:, :8] @ u - b_d,
             np.array(a_desired), np.array(omegadot_desired), message,
         )
+
+    def _solve_kernel(self, state: RigidBodyState, reference: Reference,
+                      contact: tuple[bool, bool], start: float) -> WBCResult:
+        """:meth:`solve` through :func:`wbc.kernels.wbc_solve` (``solver="native"``)."""
+        r = reference
+        ref = np.empty((6, 3))
+        ref[0], ref[1], ref[5] = r.p_com_world_m, r.v_com_world_mps, r.omega_world_radps
+        ref[2:5] = r.R_body_to_world
+        desired = np.zeros((4, 3))
+        desired[0] = r.a_com_feedforward_world_mps2
+        desired[1] = r.omegadot_feedforward_world_radps2
+        u, b_d, residual = np.empty(8), np.empty(6), np.empty(6)
+        code = kernels.wbc_solve(
+            *self._kernel_arrays, state.p_com_world_m, state.v_com_world_mps,
+            state.R_body_to_world, state.omega_world_radps, state.p_foot_world_m, ref,
+            contact[0], contact[1], self._u_prev, u, b_d, residual, desired)
+        if code == kernels.INVALID_INPUT:  # unreachable after validation; never send it
+            raise InvalidInput("state, reference: not finite")
+        status, message = WBCStatus.SOLVED, ""
+        if code != dual_active_set.SOLVED:
+            status = WBCStatus.FALLBACK
+            message = f"native: {dual_active_set.REASONS.get(code, f'code {code}')}"
+        u.setflags(write=False)
+        self._u_prev = u
+        return WBCResult(u, status, time.perf_counter() - start, b_d, residual,
+                         desired[2].copy(), desired[3].copy(), message)
 
     def _accept(self, x: Any, mode: _ContactMode) -> NDArray[np.float64]:
         """Check a backend's answer against the seed's constraints, or raise SolverFailure.

@@ -653,10 +653,23 @@ def test_backend_solver_failure_falls_back(backend_name: str, contact: tuple[boo
                                           monkeypatch: pytest.MonkeyPatch) -> None:
     config = wbc.WBCConfig(solver=backend_name)
     controller = wbc.SingleRigidBodyWBC(config)
-    monkeypatch.setattr(controller._backend, "solve", _Raises(wbc.SolverFailure("boom")))
+    expected = "boom"
+    if backend_name == "native":
+        # The whole tick is one compiled call: make its QP fail from the inside, with a
+        # regulariser that leaves P indefinite (the config itself refuses one).
+        arrays = list(controller._kernel_arrays)
+        arrays[5] = -1e6 * np.eye(8)
+        monkeypatch.setattr(controller, "_kernel_arrays", tuple(arrays))
+        expected = "positive definite"
+    else:
+        monkeypatch.setattr(controller._backend, "solve", _Raises(wbc.SolverFailure("boom")))
     result = controller.solve(quarter_state, wbc.Reference(NOMINAL_COM_M), contact)
+    if backend_name == "native" and contact == (False, False):
+        assert result.solved  # no QP at all in flight: u = 0 exactly
+        assert (result.u == 0.0).all()
+        return
     _assert_safe_fallback(result, contact, config, quarter_state)
-    assert "boom" in result.message
+    assert expected in result.message
     _lever_rule_check(np.array(result.u), contact, weight_n(config))
     np.testing.assert_array_equal(controller.u_prev, result.u)  # the sent wrench is u_prev
 

@@ -19,12 +19,7 @@ from wbc.exceptions import InvalidInput, SolverFailure
 from wbc.solvers import dual_active_set as das
 from wbc.solvers.backend import QPBackend
 
-_REASONS = {
-    das.NOT_POSITIVE_DEFINITE: "P is not positive definite",
-    das.INFEASIBLE: "the constraints are infeasible",
-    das.ITERATION_LIMIT: "iteration limit",
-    das.NOT_FINITE: "non-finite input or result",
-}
+_REASONS = das.REASONS
 
 
 class NativeBackend(QPBackend):
