@@ -6,9 +6,9 @@ with the ``native`` solver (:mod:`wbc.solvers.dual_active_set`). A leg in the ai
 from the QP instead of being pinned by zero bounds: its four entries of ``u`` are exactly zero
 either way, and the smaller problem has no linearly dependent active rows.
 
-It is what a compiled control loop (``bonnie_env``'s action layer, a robot's 1 kHz loop) calls
-directly (:class:`wbc.SingleRigidBodyWBC` with ``solver="native"`` runs the same QP solver
-after assembling the problem in Python):
+It is what :class:`wbc.SingleRigidBodyWBC` runs (after validating its inputs) when
+``config.solver == "native"``, and what a compiled control loop (``bonnie_env``'s action layer,
+a robot's 1 kHz loop) calls directly:
 numba inlines one kernel into another, so the tick costs no Python call at all. The inputs are
 not validated here beyond finiteness; :class:`wbc.RigidBodyState` and :class:`wbc.Reference`
 are the validated interface. The tests hold this kernel to the Python path of
