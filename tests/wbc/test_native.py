@@ -240,3 +240,17 @@ def test_kernel_with_zero_yaw_moment_bounds_never_falls_back() -> None:
 def test_solver_nan_bound_is_not_finite() -> None:
     rows = np.eye(2)
     assert _solve(np.eye(2), np.zeros(2), rows, np.array([np.nan, 0.0]))[0] == das.NOT_FINITE
+
+
+def test_solver_tolerances_do_not_depend_on_row_scale() -> None:
+    """A row of tiny coefficients is held like any other (rows are scaled to unit norm)."""
+    rows = np.array([[1.0, 0.0], [1e-15, 1e-15]])
+    bounds = np.array([1.0, 3e-15])
+    code, x, lam = _solve(np.eye(2), np.zeros(2), rows, bounds)
+    assert code == das.SOLVED
+    np.testing.assert_allclose(x, [1.5, 1.5], atol=1e-12)
+    np.testing.assert_allclose(np.eye(2) @ x, rows.T @ lam, atol=1e-12)  # multipliers unscaled
+    # The same problem with the second row scaled up by 1e30 has the same answer.
+    code, x_big, _ = _solve(np.eye(2), np.zeros(2), rows * [[1.0], [1e30]], bounds * [1.0, 1e30])
+    assert code == das.SOLVED
+    np.testing.assert_allclose(x_big, x, atol=1e-12)

@@ -135,23 +135,36 @@ def solve_dense_qp(
         x[i] = -linear[i]
     _forward(factor, x, n)
     _backward(factor, x, n)
-    # Y = L^{-1} N^T, one column per row of N; and each row's scale for the tolerances.
+    # Each row scaled to unit 1-norm (with its bound), so that one tolerance fits every row:
+    # a row of tiny coefficients is otherwise "satisfied" by its absolute tolerance alone.
+    # Y = L^{-1} N^T of the scaled rows, one column per row.
+    unit = np.zeros((m, n))
+    level = np.empty(m)
+    norms = np.empty(m)
     y = np.empty((n, m))
-    scale = np.empty(m)
     column = np.empty(n)
     for i in range(m):
         norm = 0.0
         for k in range(n):
-            column[k] = rows[i, k]
             norm += abs(rows[i, k])
+        if bounds[i] != bounds[i] or not np.isfinite(norm):
+            return NOT_FINITE
+        norms[i] = norm
+        if norm > 0.0:
+            for k in range(n):
+                unit[i, k] = rows[i, k] / norm
+            level[i] = bounds[i] / norm
+        elif bounds[i] > 0.0:
+            return INFEASIBLE  # 0 >= b > 0
+        else:
+            level[i] = -np.inf  # 0 >= b <= 0 always holds
+        if not np.isfinite(level[i]) and level[i] > 0.0:
+            return INFEASIBLE  # N_i x >= +inf
+        for k in range(n):
+            column[k] = unit[i, k]
         _forward(factor, column, n)
         for k in range(n):
             y[k, i] = column[k]
-        scale[i] = norm
-        if bounds[i] != bounds[i]:
-            return NOT_FINITE
-        if not np.isfinite(bounds[i]) and bounds[i] > 0.0:
-            return INFEASIBLE  # N_i x >= +inf
     for i in range(m):
         multipliers[i] = 0.0
 
@@ -177,14 +190,14 @@ def solve_dense_qp(
         worst = 0.0
         p = -1
         for i in range(m):
-            if in_working[i] or settled[i] or not np.isfinite(bounds[i]):
+            if in_working[i] or settled[i] or not np.isfinite(level[i]):
                 continue
-            slack = -bounds[i]
+            slack = -level[i]
             for k in range(n):
-                slack += rows[i, k] * x[k]
-            tolerance = 1e-12 * (1.0 + abs(bounds[i]) + scale[i] * x_size)
-            if slack < -tolerance and slack / (1.0 + scale[i]) < worst:
-                worst = slack / (1.0 + scale[i])
+                slack += unit[i, k] * x[k]
+            tolerance = 1e-12 * (1.0 + abs(level[i]) + x_size)
+            if slack < -tolerance and slack < worst:
+                worst = slack
                 p = i
             elif not np.isfinite(slack):
                 return NOT_FINITE
@@ -235,15 +248,15 @@ def solve_dense_qp(
                         t_dual, drop = ratio, a
             t_primal = np.inf
             if size < n and along > 1e-13 * norm_p:
-                slack = -bounds[p]
+                slack = -level[p]
                 for k in range(n):
-                    slack += rows[p, k] * x[k]
+                    slack += unit[p, k] * x[k]
                 t_primal = -slack / along
             if t_primal == np.inf and t_dual == np.inf:
-                slack = -bounds[p]
+                slack = -level[p]
                 for k in range(n):
-                    slack += rows[p, k] * x[k]
-                if lam_p == 0.0 and slack >= -1e-9 * (1.0 + abs(bounds[p]) + scale[p] * x_size):
+                    slack += unit[p, k] * x[k]
+                if lam_p == 0.0 and slack >= -1e-9 * (1.0 + abs(level[p]) + x_size):
                     settled[p] = True
                     break
                 return INFEASIBLE
@@ -270,7 +283,7 @@ def solve_dense_qp(
                 lam_w[a] = lam_w[a + 1]
             size -= 1
     for a in range(size):
-        multipliers[working[a]] = max(lam_w[a], 0.0)
+        multipliers[working[a]] = max(lam_w[a], 0.0) / norms[working[a]]
     for k in range(n):
         if not np.isfinite(x[k]):
             return NOT_FINITE
