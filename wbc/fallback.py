@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from wbc._jit import njit
+
 
 def static_support_wrench(
     contact: tuple[bool, bool],
@@ -26,21 +28,32 @@ def static_support_wrench(
     foot segment in the horizontal plane, clamped to [0, 1].
     """
     u = np.zeros(8)
-    right, left = contact
+    _static_support(bool(contact[0]), bool(contact[1]), np.asarray(p_com_world_m, dtype=float),
+                    np.asarray(p_foot_world_m, dtype=float), float(weight_n), float(fz_min_n),
+                    float(fz_max_n), u)
+    return u
+
+
+@njit
+def _static_support(right: bool, left: bool, p_com: NDArray[np.float64],
+                    feet: NDArray[np.float64], weight: float, fz_min: float, fz_max: float,
+                    u: NDArray[np.float64]) -> None:
+    """:func:`static_support_wrench` into ``u``; compiled, so ``wbc.kernels`` calls it too."""
+    u[:] = 0.0
     if right and left:
-        delta = p_foot_world_m[1, :2] - p_foot_world_m[0, :2]
-        length_sq = float(delta @ delta)
+        dx, dy = feet[1, 0] - feet[0, 0], feet[1, 1] - feet[0, 1]
+        length_sq = dx * dx + dy * dy
         share_left = 0.5
         if length_sq > 1e-12:
-            share_left = float((p_com_world_m[:2] - p_foot_world_m[0, :2]) @ delta) / length_sq
+            share_left = ((p_com[0] - feet[0, 0]) * dx + (p_com[1] - feet[0, 1]) * dy) / length_sq
             share_left = min(1.0, max(0.0, share_left))
-        u[2] = (1.0 - share_left) * weight_n
-        u[6] = share_left * weight_n
+        u[2] = (1.0 - share_left) * weight
+        u[6] = share_left * weight
     elif right:
-        u[2] = weight_n
+        u[2] = weight
     elif left:
-        u[6] = weight_n
-    for index, in_stance in ((2, right), (6, left)):
-        if in_stance:
-            u[index] = min(fz_max_n, max(fz_min_n, u[index]))
-    return u
+        u[6] = weight
+    if right:
+        u[2] = min(fz_max, max(fz_min, u[2]))
+    if left:
+        u[6] = min(fz_max, max(fz_min, u[6]))

@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from wbc._jit import njit
 from wbc.config import WBCConfig
+from wbc.fallback import _static_support
 from wbc.solvers.dual_active_set import SOLVED, solve_dense_qp
 
 #: :func:`wbc_solve` return codes besides the solver's own (``SOLVED`` and the negative ones).
@@ -116,32 +117,6 @@ def _all_finite(values: NDArray[np.float64]) -> bool:
         if not np.isfinite(value):
             return False
     return True
-
-
-@njit
-def _static_support(scalars: NDArray[np.float64], p_com: NDArray[np.float64],
-                    feet: NDArray[np.float64], right: bool, left: bool,
-                    u: NDArray[np.float64]) -> None:
-    """:func:`wbc.fallback.static_support_wrench` into ``u``."""
-    weight, fz_min, fz_max = scalars[7], scalars[2], scalars[3]
-    u[:] = 0.0
-    if right and left:
-        dx, dy = feet[1, 0] - feet[0, 0], feet[1, 1] - feet[0, 1]
-        length_sq = dx * dx + dy * dy
-        share_left = 0.5
-        if length_sq > 1e-12:
-            share_left = ((p_com[0] - feet[0, 0]) * dx + (p_com[1] - feet[0, 1]) * dy) / length_sq
-            share_left = min(1.0, max(0.0, share_left))
-        u[2] = (1.0 - share_left) * weight
-        u[6] = share_left * weight
-    elif right:
-        u[2] = weight
-    elif left:
-        u[6] = weight
-    if right:
-        u[2] = min(fz_max, max(fz_min, u[2]))
-    if left:
-        u[6] = min(fz_max, max(fz_min, u[6]))
 
 
 @njit
@@ -315,7 +290,7 @@ def wbc_solve(
                 if stance and not _acceptable(scalars, u, foot):
                     status = REJECTED
         if status != SOLVED:
-            _static_support(scalars, p_com, feet, right, left, u)
+            _static_support(right, left, p_com, feet, scalars[7], scalars[2], scalars[3], u)
     else:
         status = SOLVED
     for i in range(6):
