@@ -26,7 +26,7 @@ from wbc.exceptions import InvalidInput, SolverFailure
 from wbc.fallback import static_support_wrench
 from wbc.qp import _qp_matrices
 from wbc.result import WBCResult, WBCStatus
-from wbc.solvers import dual_active_set, make_backend
+from wbc.solvers import NATIVE, dual_active_set, make_backend
 from wbc.state import Reference, RigidBodyState
 
 _CONTACTS = ((True, True), (True, False), (False, True), (False, False))
@@ -35,12 +35,13 @@ _CONTACTS = ((True, True), (True, False), (False, True), (False, False))
 class _ContactMode:
     """Everything about one contact state that is fixed for the controller's lifetime."""
 
-    def __init__(self, contact: tuple[bool, bool], config: WBCConfig, backend: Any) -> None:
+    def __init__(self, contact: tuple[bool, bool], config: WBCConfig, backend: Any | None) -> None:
         self.contact = contact
         self.lower, self.upper = _constraint_bounds(
             contact, config.fz_min_n, config.fz_max_n, config.tau_z_min_nm, config.tau_z_max_nm
         )
-        self.backend_bounds = backend.prepare_bounds(self.lower, self.upper)
+        self.backend_bounds = (None if backend is None
+                               else backend.prepare_bounds(self.lower, self.upper))
         # Per foot: (first index in u, f_z low, f_z high, tau_z low, tau_z high), for the check.
         self.feet = tuple(
             (4 * foot,
@@ -90,7 +91,13 @@ class SingleRigidBodyWBC:
         self.config = config
         c = config
         self._constraint_matrix = constraint_matrix(c.mu)
-        self._backend = make_backend(c.solver, self._constraint_matrix, c.solver_options)
+        # ``native`` runs inside the compiled tick (wbc.kernels) and has no backend object.
+        native = c.solver == NATIVE
+        if native and c.solver_options:
+            raise InvalidInput(
+                f"solver_options: native takes no options, got {sorted(c.solver_options)}")
+        self._backend = (None if native
+                         else make_backend(c.solver, self._constraint_matrix, c.solver_options))
         self._modes = {contact: _ContactMode(contact, c, self._backend) for contact in _CONTACTS}
         # [A | b_d]: A in columns 0-7, b_d in column 8 (see wbc.qp._qp_matrices).
         self._augmented = empty_dynamics_matrix(columns=9)
@@ -106,8 +113,8 @@ class SingleRigidBodyWBC:
         self._weight_n = c.mass_times_gravity_n
         self._u_prev = np.zeros(8)
         # ``native``: the whole tick in one compiled call (wbc.kernels), same equations and
-        # checks; the Python assembly below is for the other backends.
-        self._kernel_arrays = kernels.pack_config(c) if c.solver == "native" else None
+        # checks; the Python assembly in solve() is for the other backends.
+        self._kernel_arrays = kernels.pack_config(c) if native else None
 
     @property
     def u_prev(self) -> NDArray[np.float64]:
@@ -117,12 +124,13 @@ class SingleRigidBodyWBC:
     @property
     def solver_name(self) -> str:
         """Name of the QP backend in use."""
-        return self._backend.name
+        return NATIVE if self._backend is None else self._backend.name
 
     def reset(self, u_prev: ArrayLike | None = None) -> None:
         """Forget the previous solution (or set it) and the backend's warm start."""
         self._u_prev = np.zeros(8) if u_prev is None else as_array("u_prev", u_prev, (8,)).copy()
-        self._backend.reset()
+        if self._backend is not None:
+            self._backend.reset()
 
     def solve(
         self, state: RigidBodyState, reference: Reference, contact: tuple[bool, bool]
@@ -216,7 +224,7 @@ class SingleRigidBodyWBC:
         status, message = WBCStatus.SOLVED, ""
         if code != dual_active_set.SOLVED:
             status = WBCStatus.FALLBACK
-            message = f"native: {dual_active_set.REASONS.get(code, f'code {code}')}"
+            message = f"native: {kernels.REASONS.get(code, f'code {code}')}"
         u.setflags(write=False)
         self._u_prev = u
         return WBCResult(u, status, time.perf_counter() - start, b_d, residual,

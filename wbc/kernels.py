@@ -26,12 +26,15 @@ from numpy.typing import NDArray
 from wbc._jit import njit
 from wbc.config import WBCConfig
 from wbc.fallback import _static_support
+from wbc.solvers import dual_active_set
 from wbc.solvers.dual_active_set import SOLVED, solve_dense_qp
 
 #: :func:`wbc_solve` return codes besides the solver's own (``SOLVED`` and the negative ones).
 INVALID_INPUT = -10
 #: The solver's answer failed the acceptance test (the fallback was sent).
 REJECTED = -5
+#: What each negative return code of :func:`wbc_solve` means.
+REASONS = {**dual_active_set.REASONS, REJECTED: "the answer failed the acceptance check"}
 
 _SMALL_ANGLE_RAD = 1e-6
 _SYMMETRIC_AXIS_ABOVE_RAD = 0.5 * np.pi

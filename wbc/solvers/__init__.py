@@ -4,7 +4,10 @@ Each backend lives in its own module (trailing underscore, so ``osqp_`` does not
 and is imported lazily: a missing solver package only removes its name from
 :data:`available_solvers`.
 
-- ``native``: the project's own compiled dual active-set solver, always available.
+- ``native``: the project's own compiled dual active-set solver
+  (:mod:`wbc.solvers.dual_active_set`), always available. It is not a :class:`QPBackend`: the
+  controller runs it inside the compiled tick (:func:`wbc.kernels.wbc_solve`), so
+  :func:`make_backend` refuses it.
 - ``daqp``, ``osqp``, ``quadprog``, ``proxqp``: direct interfaces, set up once and warm-started.
 - every other name in ``qpsolvers.available_solvers``: through ``qpsolvers.solve_qp``.
 - ``qpsolvers:NAME``: force the ``qpsolvers.solve_qp`` path for any installed ``NAME``.
@@ -25,7 +28,6 @@ from wbc.solvers.backend import QPBackend
 
 #: Direct backends: registry name -> (module of the solver package, backend module, class).
 _DIRECT = {
-    "native": ("numpy", "wbc.solvers.native_", "NativeBackend"),
     "daqp": ("daqp", "wbc.solvers.daqp_", "DAQPBackend"),
     "osqp": ("osqp", "wbc.solvers.osqp_", "OSQPBackend"),
     "quadprog": ("quadprog", "wbc.solvers.quadprog_", "QuadprogBackend"),
@@ -33,8 +35,12 @@ _DIRECT = {
 }
 
 
+#: The solver that runs inside ``wbc.kernels`` rather than behind the backend interface.
+NATIVE = "native"
+
+
 def _find_available() -> tuple[str, ...]:
-    names = [name for name, (package, _, _) in _DIRECT.items()
+    names = [NATIVE] + [name for name, (package, _, _) in _DIRECT.items()
              if importlib.util.find_spec(package) is not None]
     try:
         import qpsolvers
@@ -64,6 +70,9 @@ def make_backend(
         raise SolverNotAvailable(
             f"solver: {name!r} is not an installed backend; available: {sorted(available_solvers)}"
         )
+    if name == NATIVE:
+        raise SolverNotAvailable(
+            "solver: 'native' has no QPBackend; SingleRigidBodyWBC runs it through wbc.kernels")
     if name in _DIRECT:
         _, module, cls = _DIRECT[name]
         return getattr(importlib.import_module(module), cls)(constraint_matrix, options)

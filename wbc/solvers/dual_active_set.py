@@ -40,13 +40,12 @@ from wbc._jit import njit
 
 #: Return codes of :func:`solve_dense_qp`.
 SOLVED, NOT_POSITIVE_DEFINITE, INFEASIBLE, ITERATION_LIMIT, NOT_FINITE = 1, -1, -2, -3, -4
-#: What each failure code means (``wbc.kernels`` adds -5, an answer that failed the check).
+#: What each failure code means.
 REASONS = {
     NOT_POSITIVE_DEFINITE: "P is not positive definite",
     INFEASIBLE: "the constraints are infeasible",
     ITERATION_LIMIT: "iteration limit",
     NOT_FINITE: "non-finite input or result",
-    -5: "the answer failed the acceptance check",
 }
 
 
