@@ -250,13 +250,12 @@ class BonnieEnv(gym.Env):
         self.action_space = gym.spaces.Box(-1.0, 1.0, (ACTION_SIZE,), np.float32)
         # The compiled observation and reward terms (bonnie_env.observe): views and buffers.
         robot = self.robot
+        v = self.controller.views
         self._observe_views = (
-            self.data.qpos, self.data.qvel, self.data.xmat[robot.base_body].reshape(3, 3),
-            robot.com_position(), robot.com_velocity(), self.controller._tail[5],
-            self.data.xpos[robot.base_body], self.data.xanchor, self.data.xaxis,
-            self.controller._tail[9], robot.leg_dof_start.astype(np.int64), np.zeros_like(
-                self.controller._jacobians), self.data.sensordata, robot._touch.astype(np.int64),
-            robot.joint_qpos.astype(np.int64), robot.joint_qvel.astype(np.int64))
+            v.qpos, v.qvel, v.rotation, v.p_com, v.v_com, v.feet, v.base_position,
+            v.joint_anchor, v.joint_axis, v.leg_joints, v.leg_dof_start,
+            np.zeros_like(v.jacobians), self.data.sensordata, robot._touch.astype(np.int64),
+            v.joint_qpos, robot.joint_qvel.astype(np.int64))
         self._observation_buffer = np.zeros(sum(self.observation_structure.values()))
         self._terms_buffer = np.zeros(len(observe.TERMS))
         self._velocity_heading = np.zeros(3)
@@ -391,7 +390,9 @@ class BonnieEnv(gym.Env):
             self._needs_reset = True
         if self.render_mode == "human":
             self.render()
-        info = self._info(reward, terms, fall, unstable, command.velocity_command)
+        compiled_observation = not unstable and self._compiled_loop is not None
+        info = self._info(reward, terms, fall, unstable, command.velocity_command,
+                          self._velocity_heading.copy() if compiled_observation else None)
         info["unstable_reason"] = reason
         return observation, reward, terminated, False, info
 
@@ -459,8 +460,8 @@ class BonnieEnv(gym.Env):
             push[0], push[1] = self._push_steps_left, float(self._push_active)
             code, ran = self._compiled_loop(
                 self._model_address, self._data_address, count, self.n_substeps, push,
-                self._push_force, self.data.qfrc_actuator, self._joint_dofs, totals, *head,
-                *tail, dt, *controller._outputs, self.data.ctrl, self._xfrc_base)
+                self._push_force, self.data.qfrc_actuator, self._joint_dofs, totals, head, tail,
+                dt, controller._outputs, self.data.ctrl, self._xfrc_base)
             self._push_steps_left, self._push_active = int(push[0]), bool(push[1])
             controller._ticks += ran + (code != 1)
             self._ticks += ran
@@ -620,18 +621,21 @@ class BonnieEnv(gym.Env):
         return self._noisy(np.concatenate(parts))
 
     def _info(self, reward: float, terms: dict[str, float], fall: bool, unstable: bool,
-              step_command: NDArray[np.float64] | None = None) -> dict[str, Any]:
-        """``command`` is the one the step ran with (the one tracking was scored against)."""
+              step_command: NDArray[np.float64] | None = None,
+              velocity_heading: NDArray[np.float64] | None = None) -> dict[str, Any]:
+        """``command`` is the one the step ran with (the one tracking was scored against);
+        ``velocity_heading`` is computed here unless the compiled observation already did."""
         info: dict[str, Any] = {f"reward_{name}": value for name, value in terms.items()}
         controller = self.controller
         ticked = controller._ticks > 0
-        heading = self._heading()
-        velocity = heading.T @ self.robot.com_velocity()
+        if velocity_heading is None:
+            velocity = self._heading().T @ self.robot.com_velocity()
+            velocity_heading = np.array([velocity[0], velocity[1], self.robot.omega_world()[2]])
         info.update(
             fall=fall, unstable=unstable,
             command=(self._command if step_command is None else step_command).copy(),
             command_target=self._command_target.copy(),
-            velocity_heading=np.array([velocity[0], velocity[1], self.robot.omega_world()[2]]),
+            velocity_heading=velocity_heading,
             energy_j=self._step_energy_j,
             com_velocity=self.robot.com_velocity().copy(), time_s=self._time_s,
             contact_schedule=self.controller.contact, wbc_fallbacks=self._fallbacks,

@@ -193,11 +193,9 @@ class LowLevelController:
         leg_joints = np.array([[m.joint(f"{side}_{joint}").id for joint in LEG_JOINTS]
                                for side in SIDES], dtype=np.int64)
         self._jacobians = np.zeros((2, 6, m.nv))
-        # Views of MjData, taken once (MjData's arrays keep their memory for its lifetime),
-        # and the constant arrays: the kernel's arguments around the command and dt.
-        self._head = (self._command_array, self._gains_array, self.memory, self._wbc_arrays,
-                      HIP_OFFSETS_BASE_M, self._foot_geometry)
-        self._tail = (
+        #: Views of MjData, taken once (its arrays keep their memory for its lifetime), and the
+        #: model's index arrays beside them: the kernels' state inputs.
+        self.views = tick.TickViews(
             d.qpos, d.qvel, d.xmat[robot.base_body].reshape(3, 3),
             d.subtree_com[robot.base_body], d.sensordata[robot._com_vel],
             d.site_xpos[sites[0]:sites[1] + 1:stride],
@@ -205,6 +203,10 @@ class LowLevelController:
             robot.joint_qpos.astype(np.int64), robot.leg_dof_start.astype(np.int64),
             robot.torque_limit,
         )
+        # control_tick's arguments before dt_s: the command and constants, then the views.
+        self._head = (self._command_array, self._gains_array, self.memory, self._wbc_arrays,
+                      HIP_OFFSETS_BASE_M, self._foot_geometry)
+        self._tail = tuple(self.views)
         self._result: wbc.WBCResult | None = None
         self._result_tick = -1
         self._ticks = 0
@@ -276,8 +278,9 @@ class LowLevelController:
         self.torque[:] = 0.0
 
     def kernel_arguments(self, command: Command) -> tuple[tuple, tuple]:
-        """The arguments of :func:`bonnie_env.tick.control_tick` before and after ``dt_s``,
-        less the outputs, for ``command``: for loops that call the kernel themselves."""
+        """The arguments of :func:`bonnie_env.tick.control_tick` before ``dt_s``, as the two
+        tuples ``(command and constants, views)``, for ``command``: for loops that call the
+        kernel themselves."""
         if command is not self._command_key:
             self._pack(command)
         return self._head, self._tail

@@ -21,6 +21,7 @@ Packed inputs (built by ``LowLevelController``):
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,6 +34,26 @@ from wbc.kernels import INVALID_INPUT, wbc_solve
 HEADING, PHASE, WAS_STANCE, LIFTOFF, U_PREV = 0, 1, 2, 4, 10
 CONTACT, PROGRESS, STATUS, RESIDUAL = 18, 20, 22, 23
 MEMORY_SIZE = 24
+class TickViews(NamedTuple):
+    """:func:`control_tick`'s state inputs, from ``qpos`` to ``torque_limit``, by name (see its
+    docstring); also read by :func:`bonnie_env.observe.observe`."""
+
+    qpos: NDArray[np.float64]
+    qvel: NDArray[np.float64]
+    rotation: NDArray[np.float64]
+    p_com: NDArray[np.float64]
+    v_com: NDArray[np.float64]
+    feet: NDArray[np.float64]
+    base_position: NDArray[np.float64]
+    joint_anchor: NDArray[np.float64]
+    joint_axis: NDArray[np.float64]
+    leg_joints: NDArray[np.int64]
+    jacobians: NDArray[np.float64]
+    joint_qpos: NDArray[np.int64]
+    leg_dof_start: NDArray[np.int64]
+    torque_limit: NDArray[np.float64]
+
+
 #: Return codes of :func:`control_tick` besides the WBC status.
 NON_FINITE_TORQUE = -20
 
@@ -120,7 +141,7 @@ def control_tick(
     ax, ay, az = command[0], command[1], command[2]
     desired[0, 0], desired[0, 1], desired[0, 2] = ch * ax - sh * ay, sh * ax + ch * ay, az
     desired[1, :] = 0.0
-    u_prev = memory[U_PREV:U_PREV + 8].copy()
+    u_prev = memory[U_PREV:U_PREV + 8]  # read by wbc_solve before u is copied back below
     omega = _omega_world(rotation, qvel)
     status = wbc_solve(scalars, gravity, inertia, wbc_gains, weight_s, regulariser, beta_w_p,
                        p_com, v_com, rotation, omega, feet, reference, stance[0], stance[1],
@@ -294,37 +315,18 @@ if mujoco_c.AVAILABLE:
         qfrc_actuator: NDArray[np.float64],
         joint_dofs: NDArray[np.int64],
         totals: NDArray[np.float64],
-        command: NDArray[np.float64],
-        gains: NDArray[np.float64],
-        memory: NDArray[np.float64],
-        wbc_arrays: tuple,
-        hip_offsets: NDArray[np.float64],
-        foot_geometry: NDArray[np.float64],
-        qpos: NDArray[np.float64],
-        qvel: NDArray[np.float64],
-        rotation: NDArray[np.float64],
-        p_com: NDArray[np.float64],
-        v_com: NDArray[np.float64],
-        feet: NDArray[np.float64],
-        base_position: NDArray[np.float64],
-        joint_anchor: NDArray[np.float64],
-        joint_axis: NDArray[np.float64],
-        leg_joints: NDArray[np.int64],
-        jacobians: NDArray[np.float64],
-        joint_qpos: NDArray[np.int64],
-        leg_dof_start: NDArray[np.int64],
-        torque_limit: NDArray[np.float64],
+        head: tuple,
+        tail: tuple,
         dt_s: float,
-        u: NDArray[np.float64],
-        b_d: NDArray[np.float64],
-        residual: NDArray[np.float64],
-        desired: NDArray[np.float64],
+        outputs: tuple,
         ctrl: NDArray[np.float64],
         xfrc_base: NDArray[np.float64],
     ) -> tuple[int, int]:
         """``ticks`` control ticks of ``substeps`` physics steps each, as the environment's
         Python loop runs them: ``mj_step1``, :func:`control_tick` into ``ctrl``, ``mj_step2``,
-        then ``substeps - 1`` times ``mj_step``.
+        then ``substeps - 1`` times ``mj_step``. ``head`` (command and constants) and ``tail``
+        (a :class:`TickViews`) are :func:`control_tick`'s arguments before ``dt_s``, ``outputs``
+        those after it less the torque (``LowLevelController.kernel_arguments``).
 
         ``push`` is ``[steps_left, active]``: while steps are left, each physics step applies
         ``push_force`` (N, world) to the base (``xfrc_base``, its ``xfrc_applied[:3]``) and
@@ -333,13 +335,10 @@ if mujoco_c.AVAILABLE:
         Returns ``(code, ticks done)``: ``code`` is 1, or :func:`control_tick`'s error code for
         the tick that stopped the loop (its physics step not taken, not counted).
         """
+        memory, qvel = head[2], tail[1]
         for k in range(ticks):
             _step1(model_address, data_address)
-            code = control_tick(command, gains, memory, wbc_arrays, hip_offsets, foot_geometry,
-                                qpos, qvel, rotation, p_com, v_com, feet, base_position,
-                                joint_anchor, joint_axis, leg_joints, jacobians, joint_qpos,
-                                leg_dof_start, torque_limit, dt_s, u, b_d, residual, desired,
-                                ctrl)
+            code = control_tick(*head, *tail, dt_s, *outputs, ctrl)
             if code == INVALID_INPUT or code == NON_FINITE_TORQUE:
                 return code, k
             totals[1] += memory[RESIDUAL]
