@@ -10,7 +10,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from wbc import kernels
 from wbc._checks import as_array
-from wbc._linalg3 import sub
 from wbc.config import WBCConfig
 from wbc.constraints import (
     FZ_ROW,
@@ -20,11 +19,8 @@ from wbc.constraints import (
     as_contact,
     constraint_matrix,
 )
-from wbc.desired import _pd_law, orientation_error9
-from wbc.dynamics import _dynamics_target, _fill_dynamics_matrix, empty_dynamics_matrix
 from wbc.exceptions import InvalidInput, SolverFailure
 from wbc.fallback import static_support_wrench
-from wbc.qp import _qp_matrices
 from wbc.result import WBCResult, WBCStatus
 from wbc.solvers import NATIVE, dual_active_set, make_backend
 from wbc.state import Reference, RigidBodyState
@@ -78,9 +74,11 @@ class SingleRigidBodyWBC:
     :class:`RigidBodyState` and :class:`Reference` are built), since no wrench is safe to send for
     a state that is not known.
 
-    The hot path works on Python floats for everything 3-dimensional (see ``wbc._linalg3``) and
-    on numpy only for the 6x8 and 8x8 matrices; the public functions of ``wbc.desired``,
-    ``wbc.dynamics`` and ``wbc.qp`` share its kernels, and the tests hold the two to each other.
+    The equations up to the QP (PD laws, log map, ``A``, ``b_d``, ``P``, ``q``) are one compiled
+    call, :func:`wbc.kernels.assemble`, for every backend; with ``solver="native"`` the QP, the
+    check and the fallback run in the same call (:func:`wbc.kernels.wbc_solve`). The public
+    functions of ``wbc.desired``, ``wbc.dynamics`` and ``wbc.qp`` are the readable reference,
+    and the tests hold the controller to them.
     """
 
     def __init__(self, config: WBCConfig | None = None) -> None:
@@ -99,22 +97,16 @@ class SingleRigidBodyWBC:
         self._backend = (None if native
                          else make_backend(c.solver, self._constraint_matrix, c.solver_options))
         self._modes = {contact: _ContactMode(contact, c, self._backend) for contact in _CONTACTS}
-        # [A | b_d]: A in columns 0-7, b_d in column 8 (see wbc.qp._qp_matrices).
-        self._augmented = empty_dynamics_matrix(columns=9)
-        self._beta_w_p = c.beta * c.weight_p
-        self._regulariser = c.alpha * c.weight_c + self._beta_w_p
-        self._gains = tuple(g.ravel().tolist() for g in (c.k_xp, c.k_xd, c.k_wp, c.k_wd))
-        self._inertia = c.inertia_body_kgm2.ravel().tolist()
-        self._gravity = c.gravity_mps2.tolist()
         self._mu = c.mu
         # Slack on the acceptance test of a solution: backends that stop at a tolerance (OSQP)
         # land a hair outside the bounds; 1e-6 of the force scale is far below motor resolution.
         self._tolerance = 1e-6 * max(1.0, c.fz_max_n, c.mass_times_gravity_n)
         self._weight_n = c.mass_times_gravity_n
         self._u_prev = np.zeros(8)
-        # ``native``: the whole tick in one compiled call (wbc.kernels), same equations and
-        # checks; the Python assembly in solve() is for the other backends.
-        self._kernel_arrays = kernels.pack_config(c) if native else None
+        # The constants of the compiled kernels: every backend's P and q come from
+        # wbc.kernels.assemble; ``native`` runs the whole tick there (wbc.kernels.wbc_solve).
+        self._kernel_arrays = kernels.pack_config(c)
+        self._native = native
 
     @property
     def u_prev(self) -> NDArray[np.float64]:
@@ -160,53 +152,6 @@ class SingleRigidBodyWBC:
             mode = self._modes[contact]
         except (KeyError, TypeError):
             mode = self._modes[as_contact(contact)]
-        if self._kernel_arrays is not None:
-            return self._solve_kernel(state, reference, mode.contact, start)
-        k_xp, k_xd, k_wp, k_wd = self._gains
-        x, r = state._floats, reference._floats  # the fields' entries as Python floats
-        rotation = x["R_body_to_world"]
-        a_desired = _pd_law(
-            k_xp, k_xd,
-            sub(r["p_com_world_m"], x["p_com_world_m"]),
-            sub(r["v_com_world_mps"], x["v_com_world_mps"]),
-            r["a_com_feedforward_world_mps2"],
-        )
-        omegadot_desired = _pd_law(
-            k_wp, k_wd,
-            orientation_error9(r["R_body_to_world"], rotation),
-            sub(r["omega_world_radps"], x["omega_world_radps"]),
-            r["omegadot_feedforward_world_radps2"],
-        )
-        augmented = self._augmented
-        feet = x["p_foot_world_m"]
-        _fill_dynamics_matrix(augmented, x["p_com_world_m"], [feet[0:3], feet[3:6]])
-        augmented[:, 8] = _dynamics_target(
-            self.config.mass_kg, self._inertia, self._gravity, rotation, a_desired,
-            omegadot_desired,
-        )
-        hessian, linear = _qp_matrices(
-            augmented, self._u_prev, self.config.weight_s, self._regulariser, self._beta_w_p
-        )
-        status, message = WBCStatus.SOLVED, ""
-        try:
-            u = self._accept(self._backend.solve(hessian, linear, mode.backend_bounds), mode)
-        except SolverFailure as failure:
-            status, message = WBCStatus.FALLBACK, str(failure)
-            u = static_support_wrench(
-                mode.contact, state.p_com_world_m, state.p_foot_world_m, self._weight_n,
-                self.config.fz_min_n, self.config.fz_max_n,
-            )
-        u.setflags(write=False)
-        self._u_prev = u
-        b_d = augmented[:, 8].copy()
-        return WBCResult(
-            u, status, time.perf_counter() - start, b_d, augmented[:, :8] @ u - b_d,
-            np.array(a_desired), np.array(omegadot_desired), message,
-        )
-
-    def _solve_kernel(self, state: RigidBodyState, reference: Reference,
-                      contact: tuple[bool, bool], start: float) -> WBCResult:
-        """:meth:`solve` through :func:`wbc.kernels.wbc_solve` (``solver="native"``)."""
         r = reference
         ref = np.empty((6, 3))
         ref[0], ref[1], ref[5] = r.p_com_world_m, r.v_com_world_mps, r.omega_world_radps
@@ -214,17 +159,34 @@ class SingleRigidBodyWBC:
         desired = np.zeros((4, 3))
         desired[0] = r.a_com_feedforward_world_mps2
         desired[1] = r.omegadot_feedforward_world_radps2
-        u, b_d, residual = np.empty(8), np.empty(6), np.empty(6)
-        code = kernels.wbc_solve(
-            *self._kernel_arrays, state.p_com_world_m, state.v_com_world_mps,
-            state.R_body_to_world, state.omega_world_radps, state.p_foot_world_m, ref,
-            contact[0], contact[1], self._u_prev, u, b_d, residual, desired)
-        if code == kernels.INVALID_INPUT:  # unreachable after validation; never send it
-            raise InvalidInput("state, reference: not finite")
-        status, message = WBCStatus.SOLVED, ""
-        if code != dual_active_set.SOLVED:
-            status = WBCStatus.FALLBACK
-            message = f"native: {kernels.REASONS.get(code, f'code {code}')}"
+        b_d = np.empty(6)
+        states = (state.p_com_world_m, state.v_com_world_mps, state.R_body_to_world,
+                  state.omega_world_radps, state.p_foot_world_m, ref)
+        if self._native:
+            u, residual = np.empty(8), np.empty(6)
+            code = kernels.wbc_solve(*self._kernel_arrays, *states, mode.contact[0],
+                                     mode.contact[1], self._u_prev, u, b_d, residual, desired)
+            if code == kernels.INVALID_INPUT:  # unreachable after validation; never send it
+                raise InvalidInput("state, reference: not finite")
+            status, message = WBCStatus.SOLVED, ""
+            if code != dual_active_set.SOLVED:
+                status = WBCStatus.FALLBACK
+                message = f"native: {kernels.REASONS.get(code, f'code {code}')}"
+        else:
+            a, hessian, linear = np.empty((6, 8)), np.empty((8, 8)), np.empty(8)
+            if not kernels.assemble(*self._kernel_arrays, *states, self._u_prev, a, b_d,
+                                    hessian, linear, desired):
+                raise InvalidInput("state, reference: not finite")  # unreachable, as above
+            status, message = WBCStatus.SOLVED, ""
+            try:
+                u = self._accept(self._backend.solve(hessian, linear, mode.backend_bounds), mode)
+            except SolverFailure as failure:
+                status, message = WBCStatus.FALLBACK, str(failure)
+                u = static_support_wrench(
+                    mode.contact, state.p_com_world_m, state.p_foot_world_m, self._weight_n,
+                    self.config.fz_min_n, self.config.fz_max_n,
+                )
+            residual = a @ u - b_d
         u.setflags(write=False)
         self._u_prev = u
         return WBCResult(u, status, time.perf_counter() - start, b_d, residual,

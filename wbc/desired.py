@@ -70,8 +70,9 @@ def desired_angular_acceleration(
 
 
 def orientation_error9(r_desired: Mat3, r_current: Mat3) -> Vec3:
-    """``(ln(R_d R_cur^T))^vee`` (rad, world) from row-major entries: the hot-path form."""
-    return so3._log9(mat_mat_t(r_desired, r_current))
+    """``(ln(R_d R_cur^T))^vee`` (rad, world) from row-major entries."""
+    product = np.array(mat_mat_t(r_desired, r_current)).reshape(3, 3)
+    return so3._log(product).tolist()
 
 
 def _pd_law(k_p: Mat3, k_d: Mat3, error: Vec3, error_rate: Vec3, feedforward: Vec3) -> Vec3:

@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from wbc._jit import njit
 from wbc.config import WBCConfig
 from wbc.fallback import _static_support
+from wbc.so3 import log_so3
 from wbc.solvers import dual_active_set
 from wbc.solvers.dual_active_set import SOLVED, solve_dense_qp
 
@@ -36,8 +37,6 @@ REJECTED = -5
 #: What each negative return code of :func:`wbc_solve` means.
 REASONS = {**dual_active_set.REASONS, REJECTED: "the answer failed the acceptance check"}
 
-_SMALL_ANGLE_RAD = 1e-6
-_SYMMETRIC_AXIS_ABOVE_RAD = 0.5 * np.pi
 
 
 def pack_config(config: WBCConfig) -> tuple[NDArray[np.float64], ...]:
@@ -59,47 +58,6 @@ def pack_config(config: WBCConfig) -> tuple[NDArray[np.float64], ...]:
     return (scalars, np.array(c.gravity_mps2, dtype=float),
             np.array(c.inertia_body_kgm2, dtype=float), np.ascontiguousarray(gains),
             np.array(c.weight_s, dtype=float), np.array(regulariser), np.array(beta_w_p))
-
-
-@njit
-def log_so3(r: NDArray[np.float64], out: NDArray[np.float64]) -> None:
-    """``(ln R)^vee`` (rad) into ``out``: the branches of :func:`wbc.so3.log`, compiled."""
-    lx, ly, lz = r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]
-    norm_l = np.sqrt(lx * lx + ly * ly + lz * lz)
-    two_cos = r[0, 0] + r[1, 1] + r[2, 2] - 1.0
-    theta = np.arctan2(norm_l, two_cos)
-    if theta < _SMALL_ANGLE_RAD:
-        factor = 0.5 + theta * theta / 12.0
-        out[0], out[1], out[2] = factor * lx, factor * ly, factor * lz
-        return
-    if theta < _SYMMETRIC_AXIS_ABOVE_RAD:
-        factor = theta / norm_l
-        out[0], out[1], out[2] = factor * lx, factor * ly, factor * lz
-        return
-    # Near pi the antisymmetric part vanishes: the axis from the symmetric part's largest
-    # diagonal column, with the sign of the antisymmetric part.
-    cos_theta = max(-1.0, min(1.0, 0.5 * two_cos))
-    k = 0
-    if r[1, 1] > r[k, k]:
-        k = 1
-    if r[2, 2] > r[k, k]:
-        k = 2
-    c0 = 0.5 * (r[0, k] + r[k, 0])
-    c1 = 0.5 * (r[1, k] + r[k, 1])
-    c2 = 0.5 * (r[2, k] + r[k, 2])
-    if k == 0:
-        c0 -= cos_theta
-    elif k == 1:
-        c1 -= cos_theta
-    else:
-        c2 -= cos_theta
-    norm = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-    sign = 1.0
-    if c0 * lx + c1 * ly + c2 * lz < 0.0:
-        sign = -1.0
-    out[0] = theta * sign * c0 / norm
-    out[1] = theta * sign * c1 / norm
-    out[2] = theta * sign * c2 / norm
 
 
 @njit
@@ -130,6 +88,111 @@ def _acceptable(scalars: NDArray[np.float64], u: NDArray[np.float64], foot: int)
     return bool(mu * fz - abs(fx) >= -tol and mu * fz - abs(fy) >= -tol
                 and scalars[2] - tol <= fz <= scalars[3] + tol
                 and scalars[4] - tol <= tau <= scalars[5] + tol)
+
+
+@njit
+def assemble(
+    scalars: NDArray[np.float64],
+    gravity: NDArray[np.float64],
+    inertia: NDArray[np.float64],
+    gains: NDArray[np.float64],
+    weight_s: NDArray[np.float64],
+    regulariser: NDArray[np.float64],
+    beta_w_p: NDArray[np.float64],
+    p_com: NDArray[np.float64],
+    v_com: NDArray[np.float64],
+    rotation: NDArray[np.float64],
+    omega: NDArray[np.float64],
+    feet: NDArray[np.float64],
+    reference: NDArray[np.float64],
+    u_prev: NDArray[np.float64],
+    a: NDArray[np.float64],
+    b_d: NDArray[np.float64],
+    hessian: NDArray[np.float64],
+    linear: NDArray[np.float64],
+    desired: NDArray[np.float64],
+) -> bool:
+    """The seed's equations up to the QP: the PD laws (into ``desired`` rows 2-3), ``A`` (6, 8),
+    ``b_d`` (6,), and ``P`` (8, 8), ``q`` (8,) of ``min 1/2 u^T P u + q^T u``.
+
+    Arguments as in :func:`wbc_solve`. Returns False, writing nothing useful, if an input is not
+    finite. :class:`wbc.SingleRigidBodyWBC` calls this for every backend; :func:`wbc_solve`
+    adds the native QP, the check and the fallback.
+    """
+    if not (_all_finite(p_com) and _all_finite(v_com) and _all_finite(rotation)
+            and _all_finite(omega) and _all_finite(feet) and _all_finite(reference)
+            and _all_finite(desired[0:2]) and _all_finite(u_prev)):
+        return False
+    error = np.empty(3)
+    rate = np.empty(3)
+    for i in range(3):
+        error[i] = reference[0, i] - p_com[i]
+        rate[i] = reference[1, i] - v_com[i]
+    a_desired = desired[2]
+    _pd(gains[0], gains[1], error, rate, desired[0], a_desired)
+    # Orientation error (ln(R_d R^T))^vee, world frame.
+    r_error = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            r_error[i, j] = (reference[2 + i, 0] * rotation[j, 0]
+                             + reference[2 + i, 1] * rotation[j, 1]
+                             + reference[2 + i, 2] * rotation[j, 2])
+    log_so3(r_error, error)
+    for i in range(3):
+        rate[i] = reference[5, i] - omega[i]
+    omegadot_desired = desired[3]
+    _pd(gains[2], gains[3], error, rate, desired[1], omegadot_desired)
+
+    # A (6, 8) and b_d.
+    a[:, :] = 0.0
+    for foot in range(2):
+        c = 4 * foot
+        a[0, c] = a[1, c + 1] = a[2, c + 2] = 1.0
+        a[5, c + 3] = 1.0
+        rx, ry, rz = feet[foot, 0] - p_com[0], feet[foot, 1] - p_com[1], feet[foot, 2] - p_com[2]
+        a[3, c + 1], a[3, c + 2] = -rz, ry
+        a[4, c], a[4, c + 2] = rz, -rx
+        a[5, c], a[5, c + 1] = -ry, rx
+    mass = scalars[0]
+    for i in range(3):
+        b_d[i] = mass * (a_desired[i] - gravity[i])
+    # R I_b R^T omegadot_d, right to left as in wbc.dynamics.
+    body = np.empty(3)
+    for i in range(3):
+        body[i] = (rotation[0, i] * omegadot_desired[0] + rotation[1, i] * omegadot_desired[1]
+                   + rotation[2, i] * omegadot_desired[2])
+    scaled = np.empty(3)
+    for i in range(3):
+        scaled[i] = inertia[i, 0] * body[0] + inertia[i, 1] * body[1] + inertia[i, 2] * body[2]
+    for i in range(3):
+        b_d[3 + i] = (rotation[i, 0] * scaled[0] + rotation[i, 1] * scaled[1]
+                      + rotation[i, 2] * scaled[2])
+
+
+    # P = A^T S A + alpha W_c + beta W_p and q = -(A^T S b_d + beta W_p u_prev); S A and S b_d
+    # by loops: BLAS calls cost more than the arithmetic at this size.
+    sa = np.zeros((6, 8))
+    sb = np.zeros(6)
+    for i in range(6):
+        for k in range(6):
+            s_ik = weight_s[i, k]
+            if s_ik != 0.0:
+                for j in range(8):
+                    sa[i, j] += s_ik * a[k, j]
+                sb[i] += s_ik * b_d[k]
+    for i in range(8):
+        for j in range(8):
+            total = regulariser[i, j]
+            for k in range(6):
+                total += a[k, i] * sa[k, j]
+            hessian[i, j] = total
+        total = 0.0
+        for k in range(6):
+            total += a[k, i] * sb[k]
+        for j in range(8):
+            total += beta_w_p[i, j] * u_prev[j]
+        linear[i] = -total
+    return True
 
 
 @njit
@@ -185,56 +248,14 @@ def wbc_solve(
         solver's negative code, in which case ``u`` is the static support wrench (fallback).
     """
     u[:] = 0.0
-    if not (_all_finite(p_com) and _all_finite(v_com) and _all_finite(rotation)
-            and _all_finite(omega) and _all_finite(feet) and _all_finite(reference)
-            and _all_finite(desired[0:2]) and _all_finite(u_prev)):
+    a = np.empty((6, 8))
+    p_full = np.empty((8, 8))
+    q_full = np.empty(8)
+    if not assemble(scalars, gravity, inertia, gains, weight_s, regulariser, beta_w_p, p_com,
+                    v_com, rotation, omega, feet, reference, u_prev, a, b_d, p_full, q_full,
+                    desired):
         return INVALID_INPUT
-    error = np.empty(3)
-    rate = np.empty(3)
-    for i in range(3):
-        error[i] = reference[0, i] - p_com[i]
-        rate[i] = reference[1, i] - v_com[i]
-    a_desired = desired[2]
-    _pd(gains[0], gains[1], error, rate, desired[0], a_desired)
-    # Orientation error (ln(R_d R^T))^vee, world frame.
-    r_error = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            r_error[i, j] = (reference[2 + i, 0] * rotation[j, 0]
-                             + reference[2 + i, 1] * rotation[j, 1]
-                             + reference[2 + i, 2] * rotation[j, 2])
-    log_so3(r_error, error)
-    for i in range(3):
-        rate[i] = reference[5, i] - omega[i]
-    omegadot_desired = desired[3]
-    _pd(gains[2], gains[3], error, rate, desired[1], omegadot_desired)
-
-    # A (6, 8) and b_d.
-    a = np.zeros((6, 8))
-    for foot in range(2):
-        c = 4 * foot
-        a[0, c] = a[1, c + 1] = a[2, c + 2] = 1.0
-        a[5, c + 3] = 1.0
-        rx, ry, rz = feet[foot, 0] - p_com[0], feet[foot, 1] - p_com[1], feet[foot, 2] - p_com[2]
-        a[3, c + 1], a[3, c + 2] = -rz, ry
-        a[4, c], a[4, c + 2] = rz, -rx
-        a[5, c], a[5, c + 1] = -ry, rx
-    mass = scalars[0]
-    for i in range(3):
-        b_d[i] = mass * (a_desired[i] - gravity[i])
-    # R I_b R^T omegadot_d, right to left as in wbc.dynamics.
-    body = np.empty(3)
-    for i in range(3):
-        body[i] = (rotation[0, i] * omegadot_desired[0] + rotation[1, i] * omegadot_desired[1]
-                   + rotation[2, i] * omegadot_desired[2])
-    scaled = np.empty(3)
-    for i in range(3):
-        scaled[i] = inertia[i, 0] * body[0] + inertia[i, 1] * body[1] + inertia[i, 2] * body[2]
-    for i in range(3):
-        b_d[3 + i] = (rotation[i, 0] * scaled[0] + rotation[i, 1] * scaled[1]
-                      + rotation[i, 2] * scaled[2])
-
-    # The QP over the stance feet's entries: P = A^T S A + reg, q = -A^T S b_d - beta W_p u_prev.
+    # The QP over the stance feet's entries.
     free = np.empty(8, dtype=np.int64)
     n = 0
     for foot, stance in ((0, right), (1, left)):
@@ -243,32 +264,12 @@ def wbc_solve(
                 free[n] = 4 * foot + k
                 n += 1
     if n > 0:
-        # S A and S b_d by loops: BLAS calls cost more than the arithmetic at this size.
-        sa = np.zeros((6, 8))
-        sb = np.zeros(6)
-        for i in range(6):
-            for k in range(6):
-                s_ik = weight_s[i, k]
-                if s_ik != 0.0:
-                    for j in range(8):
-                        sa[i, j] += s_ik * a[k, j]
-                    sb[i] += s_ik * b_d[k]
         hessian = np.empty((n, n))
         linear = np.empty(n)
         for i in range(n):
-            fi = free[i]
             for j in range(n):
-                fj = free[j]
-                total = regulariser[fi, fj]
-                for k in range(6):
-                    total += a[k, fi] * sa[k, fj]
-                hessian[i, j] = total
-            total = 0.0
-            for k in range(6):
-                total += a[k, fi] * sb[k]
-            for j in range(8):
-                total += beta_w_p[fi, j] * u_prev[j]
-            linear[i] = -total
+                hessian[i, j] = p_full[free[i], free[j]]
+            linear[i] = q_full[free[i]]
         # Per stance foot: four friction faces, f_z low and high, tau_z low and high.
         rows = np.zeros((2 * n, n))
         bounds = np.zeros(2 * n)

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from wbc._checks import as_array, as_rotation
+from wbc._jit import njit
 from wbc.exceptions import InvalidInput
 
 #: Below this angle (rad) the series expansions replace ``sin(theta) / theta`` and friends, whose
@@ -146,38 +147,51 @@ def _exp(w: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def _log(rotation: NDArray[np.float64]) -> NDArray[np.float64]:
-    return np.array(_log9(rotation.ravel().tolist()))
+    out = np.empty(3)
+    log_so3(np.ascontiguousarray(rotation, dtype=float), out)
+    return out
 
 
-def _log9(r: list[float]) -> list[float]:
-    """:func:`log` on the nine entries of ``R`` (row-major), as Python floats: the hot-path form."""
-    r11, r12, r13, r21, r22, r23, r31, r32, r33 = r
-    lx, ly, lz = r32 - r23, r13 - r31, r21 - r12
-    norm_l = math.sqrt(lx * lx + ly * ly + lz * lz)
-    two_cos = r11 + r22 + r33 - 1.0
-    theta = math.atan2(norm_l, two_cos)
+@njit
+def log_so3(r: NDArray[np.float64], out: NDArray[np.float64]) -> None:
+    """``(ln R)^vee`` (rad) of a rotation ``r`` (3, 3) into ``out`` (3,): :func:`log` without
+    the checks, compiled, so that ``wbc.kernels`` calls it inside the tick."""
+    lx, ly, lz = r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]
+    norm_l = np.sqrt(lx * lx + ly * ly + lz * lz)
+    two_cos = r[0, 0] + r[1, 1] + r[2, 2] - 1.0
+    theta = np.arctan2(norm_l, two_cos)
     if theta < _SMALL_ANGLE_RAD:
-        # theta / |l| = theta / (2 sin theta) = (1 + theta^2 / 6) / 2 + O(theta^4)
         factor = 0.5 + theta * theta / 12.0
-        return [factor * lx, factor * ly, factor * lz]
+        out[0], out[1], out[2] = factor * lx, factor * ly, factor * lz
+        return
     if theta < _SYMMETRIC_AXIS_ABOVE_RAD:
         factor = theta / norm_l
-        return [factor * lx, factor * ly, factor * lz]
+        out[0], out[1], out[2] = factor * lx, factor * ly, factor * lz
+        return
+    # Near pi the antisymmetric part vanishes: the axis from the symmetric part's largest
+    # diagonal column, with the sign of the antisymmetric part.
     cos_theta = max(-1.0, min(1.0, 0.5 * two_cos))
-    diagonal = (r11, r22, r33)
-    k = max(range(3), key=diagonal.__getitem__)
-    # Column k of (R + R^T)/2 - cos(theta) I, which is (1 - cos theta) a_k * axis.
-    column = [0.5 * (r11 + r11), 0.5 * (r21 + r12), 0.5 * (r31 + r13)]
-    if k == 1:
-        column = [0.5 * (r12 + r21), 0.5 * (r22 + r22), 0.5 * (r32 + r23)]
-    elif k == 2:
-        column = [0.5 * (r13 + r31), 0.5 * (r23 + r32), 0.5 * (r33 + r33)]
-    column[k] -= cos_theta
-    norm = math.sqrt(column[0] ** 2 + column[1] ** 2 + column[2] ** 2)
-    axis = [c / norm for c in column]
-    if axis[0] * lx + axis[1] * ly + axis[2] * lz < 0.0:
-        axis = [-c for c in axis]
-    return [theta * axis[0], theta * axis[1], theta * axis[2]]
+    k = 0
+    if r[1, 1] > r[k, k]:
+        k = 1
+    if r[2, 2] > r[k, k]:
+        k = 2
+    c0 = 0.5 * (r[0, k] + r[k, 0])
+    c1 = 0.5 * (r[1, k] + r[k, 1])
+    c2 = 0.5 * (r[2, k] + r[k, 2])
+    if k == 0:
+        c0 -= cos_theta
+    elif k == 1:
+        c1 -= cos_theta
+    else:
+        c2 -= cos_theta
+    norm = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    sign = 1.0
+    if c0 * lx + c1 * ly + c2 * lz < 0.0:
+        sign = -1.0
+    out[0] = theta * sign * c0 / norm
+    out[1] = theta * sign * c1 / norm
+    out[2] = theta * sign * c2 / norm
 
 
 def _quat_to_matrix(q: NDArray[np.float64]) -> NDArray[np.float64]:
