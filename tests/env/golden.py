@@ -1,0 +1,145 @@
+"""Golden trajectories of the default (compiled, ``native``) path: the scenarios and a recorder.
+
+The action layer is being rewritten (one source, in ``wbc.locomotion``). These recordings pin what
+the environment did before: ``python tests/env/golden.py`` writes ``tests/env/golden.npz``
+(commit it only when a change of behaviour is intended), and ``tests/env/test_golden.py`` holds
+the code of the day to it:
+
+- per policy step: observation, reward and ``qpos``;
+- per control tick (the first :data:`TICKS_RECORDED`): the controller's inputs (``qpos``,
+  ``qvel``, its memory by name, the command by name) and the torque it sent, so a tick can be
+  replayed from the same state whatever the code's internal layout.
+
+Scenarios are built from :class:`bonnie_env.BonnieEnv` and explicit keyword arguments (not
+registered ids), so a renamed or re-versioned id does not change them.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+GOLDEN = Path(__file__).with_name("golden.npz")
+#: Ticks (of 2 ms) of each scenario whose inputs and torques are recorded.
+TICKS_RECORDED = 600
+#: Memory fields of the action layer recorded before each tick (the tick's inputs), by name.
+MEMORY_FIELDS = ("heading", "phase", "was_stance", "liftoff", "u_prev")
+#: The command fields, by name, in the order they are stored.
+COMMAND_FIELDS = ("a_com_feedforward_mps2", "roll_rad", "pitch_rad", "yaw_offset_rad",
+                  "period_s", "duty", "foothold_offset_m", "swing_height_m", "velocity_command")
+
+_WALK = {"push_interval_s": (4.0, 8.0), "push_impulse_ns": 2.0, "friction_range": (0.7, 1.2),
+         "mass_scale_range": (0.9, 1.1), "motor_strength_range": (0.9, 1.1),
+         "observation_noise": 1.0}
+
+#: name -> (env keyword arguments, policy, seed, policy steps).
+SCENARIOS: dict[str, tuple[dict[str, Any], str, int, int]] = {
+    "stand": ({"stand_only": True}, "stand", 0, 150),
+    "step": ({"stand_only": True}, "step", 1, 150),
+    "policy_walk": (_WALK, "shipped", 2, 200),
+    "pushed_walk": ({**_WALK, "push_interval_s": (0.5, 1.0)}, "walk", 3, 150),
+}
+
+
+def make_policy(name: str) -> Callable[[np.ndarray], np.ndarray]:
+    """``observation -> action`` for a scenario's policy: a scripted gait or the shipped one."""
+    if name == "shipped":
+        from bonnie_env.robot import model_dir
+        from train.deploy import OnnxPolicy
+
+        onnx = OnnxPolicy(str(model_dir() / "policies" / "walk" / "policy.onnx"))
+        return lambda observation: onnx.predict(observation)[0]
+    from bonnie_env.scripted import ScriptedController
+
+    scripted = ScriptedController(name)  # type: ignore[arg-type]
+    return lambda observation: scripted.predict(observation)[0]
+
+
+def make_env(kwargs: dict[str, Any]) -> Any:
+    """The scenario's environment (unwrapped: no time limit is reached in a scenario)."""
+    from bonnie_env.env import BonnieEnv
+
+    return BonnieEnv(**kwargs)
+
+
+def run(name: str, tick_hook: Callable[[Any], None] | None = None) -> dict[str, np.ndarray]:
+    """Run scenario ``name``; ``tick_hook(env)`` is called before each recorded tick."""
+    kwargs, policy_name, seed, steps = SCENARIOS[name]
+    env = make_env(kwargs)
+    policy = make_policy(policy_name)
+    observation, _ = env.reset(seed=seed)
+    observations, rewards, qpos = [observation], [], [env.data.qpos.copy()]
+    for _ in range(steps):
+        observation, reward, terminated, _, _ = env.step(policy(observation))
+        observations.append(observation)
+        rewards.append(reward)
+        qpos.append(env.data.qpos.copy())
+        if terminated:
+            raise RuntimeError(f"golden scenario {name} fell")
+    env.close()
+    return {"observation": np.array(observations), "reward": np.array(rewards),
+            "qpos": np.array(qpos)}
+
+
+def record() -> dict[str, np.ndarray]:
+    """Every scenario on today's code, with the first ticks' inputs and torques."""
+    from bonnie_env import tick
+
+    out: dict[str, np.ndarray] = {}
+    original = tick.control_loop
+    for name in SCENARIOS:
+        ticks: list[dict[str, np.ndarray]] = []
+
+        def one_at_a_time(model, data, count, substeps, push, push_force, qfrc, dofs, totals,
+                          head, tail, dt, outputs, ctrl, xfrc, _ticks=ticks):
+            # The same loop, one tick per call: identical arithmetic, and the state before each
+            # tick (after mj_step1, which leaves qpos and qvel as they are) is observable.
+            done = 0
+            for _ in range(count):
+                memory, command, qpos_, qvel_ = head[2], head[0], tail[0], tail[1]
+                record_tick = len(_ticks) < TICKS_RECORDED
+                if record_tick:
+                    entry = {"qpos": qpos_.copy(), "qvel": qvel_.copy(),
+                             "memory": memory.copy(), "command": command.copy()}
+                code, ran = original(model, data, 1, substeps, push, push_force, qfrc, dofs,
+                                     totals, head, tail, dt, outputs, ctrl, xfrc)
+                if record_tick:
+                    entry["torque"] = ctrl.copy()
+                    _ticks.append(entry)
+                done += ran
+                if code != 1:
+                    return code, done
+            return 1, done
+
+        tick.control_loop = one_at_a_time
+        try:
+            result = run(name)
+        finally:
+            tick.control_loop = original
+        for key, value in result.items():
+            out[f"{name}/{key}"] = value
+        memory = np.array([t["memory"] for t in ticks])
+        out[f"{name}/tick_qpos"] = np.array([t["qpos"] for t in ticks])
+        out[f"{name}/tick_qvel"] = np.array([t["qvel"] for t in ticks])
+        out[f"{name}/tick_command"] = np.array([t["command"] for t in ticks])
+        out[f"{name}/tick_torque"] = np.array([t["torque"] for t in ticks])
+        # Memory by name (the slots of the action layer of the day, bonnie_env.tick).
+        out[f"{name}/tick_heading"] = memory[:, tick.HEADING]
+        out[f"{name}/tick_phase"] = memory[:, tick.PHASE]
+        out[f"{name}/tick_was_stance"] = memory[:, tick.WAS_STANCE:tick.WAS_STANCE + 2]
+        out[f"{name}/tick_liftoff"] = memory[:, tick.LIFTOFF:tick.LIFTOFF + 6].reshape(-1, 2, 3)
+        out[f"{name}/tick_u_prev"] = memory[:, tick.U_PREV:tick.U_PREV + 8]
+    return out
+
+
+if __name__ == "__main__":
+    data = record()
+    np.savez_compressed(GOLDEN, **data)
+    print(f"wrote {GOLDEN} ({GOLDEN.stat().st_size / 1e6:.2f} MB, {len(data)} arrays)")

@@ -1,0 +1,74 @@
+"""The default path against its golden recordings (``tests/env/golden.py``).
+
+Two checks of different strength:
+
+- every recorded tick, replayed from the recorded state (``qpos``, ``qvel``, the action layer's
+  memory and command), sends the recorded torques to within 1e-9 N m: this holds whatever the
+  code's layout, and whatever round-off a rewrite changes, because no trajectory is integrated;
+- whole scenarios (stand, stepping in place, the shipped policy walking, a walk with frequent
+  pushes) reproduce the recorded observations, rewards and ``qpos``.
+"""
+
+from __future__ import annotations
+
+import golden
+import mujoco
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.skipif(not golden.GOLDEN.is_file(), reason="no golden recording")
+
+
+@pytest.fixture(scope="module")
+def recorded() -> dict[str, np.ndarray]:
+    with np.load(golden.GOLDEN) as data:
+        return {key: data[key] for key in data.files}
+
+
+def _load_tick(env, recorded: dict[str, np.ndarray], name: str, i: int):
+    """Put the environment's simulator and action layer into recorded tick ``i``'s state and
+    return the command to run it with."""
+    from bonnie_env import tick
+    from bonnie_env.low_level import Command
+
+    d = env.data
+    d.qpos[:] = recorded[f"{name}/tick_qpos"][i]
+    d.qvel[:] = recorded[f"{name}/tick_qvel"][i]
+    mujoco.mj_forward(env.model, d)
+    memory = env.controller.memory
+    memory[tick.HEADING] = recorded[f"{name}/tick_heading"][i]
+    memory[tick.PHASE] = recorded[f"{name}/tick_phase"][i]
+    memory[tick.WAS_STANCE:tick.WAS_STANCE + 2] = recorded[f"{name}/tick_was_stance"][i]
+    memory[tick.LIFTOFF:tick.LIFTOFF + 6] = recorded[f"{name}/tick_liftoff"][i].ravel()
+    memory[tick.U_PREV:tick.U_PREV + 8] = recorded[f"{name}/tick_u_prev"][i]
+    c = recorded[f"{name}/tick_command"][i]
+    return Command(a_com_feedforward_mps2=c[0:3].copy(), roll_rad=c[3], pitch_rad=c[4],
+                   yaw_offset_rad=c[5], period_s=c[6], duty=c[7],
+                   foothold_offset_m=c[8:10].copy(), swing_height_m=c[10],
+                   velocity_command=c[11:14].copy())
+
+
+@pytest.mark.parametrize("name", list(golden.SCENARIOS))
+def test_every_recorded_tick_replays_to_its_torques(recorded, name: str) -> None:
+    kwargs, _, seed, _ = golden.SCENARIOS[name]
+    env = golden.make_env(kwargs)
+    env.reset(seed=seed)  # the episode's randomized model (mass, friction, motors)
+    expected = recorded[f"{name}/tick_torque"]
+    worst = 0.0
+    swing_ticks = 0
+    for i in range(expected.shape[0]):
+        command = _load_tick(env, recorded, name, i)
+        torque = env.controller.step(command, env.control_dt)
+        worst = max(worst, float(np.abs(torque - expected[i]).max()))
+        swing_ticks += not all(env.controller.contact)
+    env.close()
+    assert worst <= 1e-9, f"{name}: largest torque difference {worst:.3g} N m"
+    if name != "stand":
+        assert swing_ticks > 100  # the replay covers swing phases, not only double support
+
+
+@pytest.mark.parametrize("name", list(golden.SCENARIOS))
+def test_scenarios_reproduce_their_recorded_trajectories(recorded, name: str) -> None:
+    result = golden.run(name)
+    for key in ("qpos", "observation", "reward"):
+        np.testing.assert_array_equal(result[key], recorded[f"{name}/{key}"], err_msg=key)
