@@ -1,80 +1,177 @@
-"""Reward terms: each a small function of the step's quantities; signs live in the weights.
+"""The reward: one small function per term, its weight beside it, all in this file.
 
-The environment multiplies each raw term by its weight (a keyword argument ``reward_weights``),
-reports every weighted term in ``info`` as ``reward_<name>``, and returns their sum.
+After each policy step :func:`reward_inputs` (compiled) measures what the terms need from the
+simulation into a :class:`RewardInputs`; each term is then a plain function of it, and
+:data:`TERMS` maps its name to its default weight and function. The environment multiplies each
+raw term by its weight (override with the ``reward_weights`` keyword), reports every weighted term
+in ``info`` as ``reward_<name>``, and returns their sum. Adding a term is one function and one
+line of :data:`TERMS` (and a field of :class:`RewardInputs` if it needs a new quantity).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-#: Default weights. Positive terms are rewards, negative weights make penalties.
-DEFAULT_WEIGHTS: dict[str, float] = {
-    "tracking_lin_vel": 1.0,
-    "tracking_ang_vel": 0.5,
-    "alive": 0.5,
-    "upright": -1.0,
-    "height": -10.0,
-    "energy": -2e-4,
-    "action_rate": -0.02,
-    "foot_slip": -0.2,
-    "wbc_residual": -0.2,
-    "fall": -10.0,
-}
-
+from wbc._jit import njit
+from wbc.locomotion.records import State
+from wbc.locomotion.swing import foot_velocity
+from wbc.locomotion.tick import omega_world
 
 #: Widths of the tracking kernels: speed error (m/s) and yaw-rate error (rad/s) at which the
 #: reward has fallen to 1/e.
 LIN_VEL_SIGMA_MPS = 0.25
 ANG_VEL_SIGMA_RADPS = 0.5
+#: A foot whose touch sensor reads more than this (N) is on the ground.
+CONTACT_THRESHOLD_N = 5.0
 
 
-def tracking_lin_vel(command_xy: NDArray[np.float64], velocity_xy: NDArray[np.float64],
-                     sigma_mps: float = LIN_VEL_SIGMA_MPS) -> float:
-    """``exp(-|v_cmd - v|^2 / sigma^2)`` on the heading-frame horizontal velocity, in (0, 1]."""
-    error = command_xy - velocity_xy
-    return math.exp(-float(error @ error) / sigma_mps**2)
+class RewardInputs(NamedTuple):
+    """What the terms are computed from, after a policy step.
 
-
-def tracking_ang_vel(command_wz: float, wz: float,
-                     sigma_radps: float = ANG_VEL_SIGMA_RADPS) -> float:
-    """``exp(-(w_cmd - w)^2 / sigma^2)`` on the yaw rate, in (0, 1]."""
-    return math.exp(-((command_wz - wz) ** 2) / sigma_radps**2)
-
-
-def upright(gravity_body: NDArray[np.float64]) -> float:
-    """``|g_xy|^2`` of the unit gravity direction in the base frame: 0 when level."""
-    return float(gravity_body[0] ** 2 + gravity_body[1] ** 2)
-
-
-def height(com_z_m: float, target_m: float) -> float:
-    """Squared CoM height error (m^2)."""
-    return (com_z_m - target_m) ** 2
-
-
-def energy(torque_nm: NDArray[np.float64], joint_velocity_radps: NDArray[np.float64]) -> float:
-    """Mechanical power drawn, ``sum |tau qdot|`` (W)."""
-    return float(np.abs(torque_nm * joint_velocity_radps).sum())
-
-
-def action_rate(action: NDArray[np.float64], previous: NDArray[np.float64]) -> float:
-    """``|a - a_prev|^2`` of the normalised action."""
-    delta = action - previous
-    return float(delta @ delta)
-
-
-def foot_slip(foot_velocity_xy: NDArray[np.float64], in_contact: NDArray[np.bool_]) -> float:
-    """Squared horizontal speed of the feet that touch the ground ((m/s)^2)."""
-    return float((foot_velocity_xy[in_contact] ** 2).sum())
-
-
-def wbc_residual(residual: NDArray[np.float64], weight_n: float) -> float:
-    """``|A u - b_d|`` relative to the robot's weight: how far the QP fell short.
-
-    Called on every control tick: ``sqrt(r @ r)`` is several times cheaper than
-    ``np.linalg.norm`` on a 6-vector.
+    Attributes
+    ----------
+    command
+        (3,) the velocity command the step ran with: vx, vy (m/s, heading frame), wz (rad/s).
+    velocity_heading
+        (3,) the CoM's forward and lateral speed (m/s, heading frame) and the yaw rate (rad/s).
+    gravity_body
+        (3,) unit gravity direction in the base frame.
+    com_height_m, height_target_m
+        CoM height and its target (m).
+    power_w
+        Mechanical power of the joints over the step, ``sum |tau qdot|`` averaged (W).
+    action_rate
+        ``|a - a_prev|^2`` of the normalised action.
+    foot_slip_sq_mps2
+        Squared horizontal speed of the feet on the ground ((m/s)^2).
+    wbc_residual
+        ``|A u - b_d|`` over the step's ticks, relative to the robot's weight.
+    fall
+        1.0 if the step ended in a fall.
     """
-    return math.sqrt(float(residual @ residual)) / weight_n
+
+    command: NDArray[np.float64]
+    velocity_heading: NDArray[np.float64]
+    gravity_body: NDArray[np.float64]
+    com_height_m: float
+    height_target_m: float
+    power_w: float
+    action_rate: float
+    foot_slip_sq_mps2: float
+    wbc_residual: float
+    fall: float
+
+
+def tracking_lin_vel(x: RewardInputs) -> float:
+    """``exp(-|v_cmd - v|^2 / sigma^2)`` on the heading-frame horizontal velocity, in (0, 1]."""
+    ex = x.command[0] - x.velocity_heading[0]
+    ey = x.command[1] - x.velocity_heading[1]
+    return math.exp(-(ex * ex + ey * ey) / LIN_VEL_SIGMA_MPS ** 2)
+
+
+def tracking_ang_vel(x: RewardInputs) -> float:
+    """``exp(-(w_cmd - w)^2 / sigma^2)`` on the yaw rate, in (0, 1]."""
+    return math.exp(-((x.command[2] - x.velocity_heading[2]) ** 2) / ANG_VEL_SIGMA_RADPS ** 2)
+
+
+def alive(x: RewardInputs) -> float:
+    """1 for every step survived."""
+    del x
+    return 1.0
+
+
+def upright(x: RewardInputs) -> float:
+    """``|g_xy|^2`` of the unit gravity direction in the base frame: 0 when level."""
+    return float(x.gravity_body[0] ** 2 + x.gravity_body[1] ** 2)
+
+
+def height(x: RewardInputs) -> float:
+    """Squared CoM height error (m^2)."""
+    return (x.com_height_m - x.height_target_m) ** 2
+
+
+def energy(x: RewardInputs) -> float:
+    """Mechanical power drawn (W)."""
+    return x.power_w
+
+
+def action_rate(x: RewardInputs) -> float:
+    """``|a - a_prev|^2`` of the normalised action."""
+    return x.action_rate
+
+
+def foot_slip(x: RewardInputs) -> float:
+    """Squared horizontal speed of the feet that touch the ground ((m/s)^2)."""
+    return x.foot_slip_sq_mps2
+
+
+def wbc_residual(x: RewardInputs) -> float:
+    """How far the QP fell short of the desired motion, relative to the weight."""
+    return x.wbc_residual
+
+
+def fall(x: RewardInputs) -> float:
+    """1 on the step that falls."""
+    return x.fall
+
+
+class Term(NamedTuple):
+    """A reward term: its default weight (the sign makes it a reward or a penalty) and its
+    function."""
+
+    weight: float
+    function: Callable[[RewardInputs], float]
+
+
+#: The reward's terms, by name.
+TERMS: dict[str, Term] = {
+    "tracking_lin_vel": Term(1.0, tracking_lin_vel),
+    "tracking_ang_vel": Term(0.5, tracking_ang_vel),
+    "alive": Term(0.5, alive),
+    "upright": Term(-1.0, upright),
+    "height": Term(-10.0, height),
+    "energy": Term(-2e-4, energy),
+    "action_rate": Term(-0.02, action_rate),
+    "foot_slip": Term(-0.2, foot_slip),
+    "wbc_residual": Term(-0.2, wbc_residual),
+    "fall": Term(-10.0, fall),
+}
+#: Default weights, by name.
+DEFAULT_WEIGHTS: dict[str, float] = {name: term.weight for name, term in TERMS.items()}
+
+
+def weighted_terms(x: RewardInputs, weights: dict[str, float]) -> dict[str, float]:
+    """Every term times its weight."""
+    return {name: weights[name] * term.function(x) for name, term in TERMS.items()}
+
+
+@njit
+def measure(state: State, heading_rad: float, foot_contact: NDArray[np.float64],
+            p_foot_world_m: NDArray[np.float64], jacobian_world: NDArray[np.float64],
+            velocity_heading: NDArray[np.float64], gravity_body: NDArray[np.float64]) -> float:
+    """The simulation's side of :class:`RewardInputs`: the heading-frame CoM velocity and yaw
+    rate into ``velocity_heading``, gravity in the base frame into ``gravity_body``; returns the
+    squared horizontal speed of the feet on the ground. ``p_foot_world_m`` and
+    ``jacobian_world`` are the legs' kinematics at ``state``
+    (:func:`wbc.locomotion.tick.legs_in_world`)."""
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    R, v = state.R_body_to_world, state.v_com_world_mps
+    omega = np.empty(3)
+    omega_world(state, omega)
+    velocity_heading[0] = c * v[0] + s * v[1]
+    velocity_heading[1] = -s * v[0] + c * v[1]
+    velocity_heading[2] = omega[2]
+    for i in range(3):
+        gravity_body[i] = -R[2, i]
+    slip = 0.0
+    v_foot = np.empty(3)
+    for side in range(2):
+        if foot_contact[side] != 0.0:
+            foot_velocity(side, state, omega, p_foot_world_m[side], jacobian_world[side], v_foot)
+            slip += v_foot[0] * v_foot[0] + v_foot[1] * v_foot[1]
+    return slip

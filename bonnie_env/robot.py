@@ -12,13 +12,17 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-SIDES = ("right", "left")
-LEG_JOINTS = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle")
-JOINT_NAMES = tuple(f"{side}_{joint}" for side in SIDES for joint in LEG_JOINTS)
+from wbc.kinematics import LEG_JOINT_NAMES as LEG_JOINTS
+from wbc.kinematics import LegGeometry
+from wbc.locomotion import JOINT_NAMES, SIDES, RobotDescription, State
+
 FOOT_SITES = ("right_foot", "left_foot")
 FOOT_GEOMS = ("right_foot_collision", "left_foot_collision")
-#: Ankle axis to toe and to heel (m), as in bonnie.xml (HECTOR's figures).
-TOE_M, HEEL_M = 0.09, 0.06
+#: Bodies of one leg's chain below the base, ``{side}_{name}``, each moved by the joint of the
+#: same position in :data:`LEG_JOINTS`.
+LEG_BODIES = ("hip_yaw_link", "hip_roll_link", "thigh", "shank", "foot")
+#: Each joint's axis in its body's frame (the chain that ``wbc.kinematics`` implements).
+LEG_AXES = ((0.0, 0.0, 1.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 1.0, 0.0), (0.0, 1.0, 0.0))
 
 
 def model_dir() -> Path:
@@ -75,6 +79,60 @@ class BonnieModel:
         self._com_vel = self._sensor_slice("com_vel")
         self._touch = np.array([m.sensor(n).adr[0] for n in ("right_foot_touch",
                                                               "left_foot_touch")])
+        if not (np.array_equal(self.joint_qpos, np.arange(7, 17))
+                and np.array_equal(self.joint_qvel, np.arange(6, 16))):
+            raise ValueError("model: the base's free joint must come first, then the ten leg "
+                             "joints in JOINT_NAMES order")
+
+    def description(self) -> RobotDescription:
+        """The robot as the action layer knows it, read from the compiled model.
+
+        Leg offsets from the chain's body positions (each body must be unrotated, and each
+        joint on its body's origin with the axis of :data:`LEG_AXES`), toe and heel from the
+        ends of the foot's collision capsule, torque limits from the actuators' ``ctrlrange``,
+        the standing pose from the ``stand`` keyframe, the mass from the bodies.
+
+        Raises
+        ------
+        ValueError
+            If the model does not have the topology ``wbc.kinematics`` implements.
+        """
+        m = self.model
+        legs = []
+        for side in SIDES:
+            offsets = []
+            for body_name, joint_name, axis in zip(LEG_BODIES, LEG_JOINTS, LEG_AXES, strict=True):
+                body = m.body(f"{side}_{body_name}")
+                joint = m.joint(f"{side}_{joint_name}")
+                if not (np.allclose(body.quat, [1.0, 0.0, 0.0, 0.0], atol=1e-12)
+                        and np.allclose(joint.pos, 0.0, atol=1e-12)
+                        and np.allclose(joint.axis, axis, atol=1e-12)):
+                    raise ValueError(f"model: {side}_{body_name} must be unrotated, its joint on "
+                                     f"its origin with axis {axis} (wbc.kinematics' chain)")
+                offsets.append(body.pos.copy())
+            offsets.append(m.site(f"{side}_foot").pos.copy())
+            legs.append(LegGeometry(*offsets))
+        geom = m.geom(FOOT_GEOMS[0])
+        if geom.type[0] != mujoco.mjtGeom.mjGEOM_CAPSULE:
+            raise ValueError("model: the foot's collision geom must be a capsule (a line foot)")
+        rotation = np.empty(9)
+        mujoco.mju_quat2Mat(rotation, geom.quat)
+        half = rotation.reshape(3, 3)[:, 2] * geom.size[1]
+        ends_x = (geom.pos + half)[0], (geom.pos - half)[0]
+        sole_x = m.site(FOOT_SITES[0]).pos[0]
+        stand = m.key("stand").qpos[self.joint_qpos]
+        return RobotDescription(
+            legs=(legs[0], legs[1]), toe_m=max(ends_x) - sole_x, heel_m=sole_x - min(ends_x),
+            torque_limit_nm=self.torque_limit, q_stand_rad=stand, mass_kg=self.mass_kg)
+
+    def state_views(self) -> State:
+        """The action layer's input as views of ``MjData`` (no copies: each reads the current
+        simulation): base rotation, the free joint's body-frame angular velocity (a gyro), the
+        joints, the base origin and its velocity, the whole-robot CoM (``subtree_com``) and its
+        velocity (the ``com_vel`` sensor)."""
+        d, base = self.data, self.base_body
+        return State(d.xmat[base].reshape(3, 3), d.qvel[3:6], d.qpos[7:17], d.qvel[6:16],
+                     d.qpos[0:3], d.qvel[0:3], d.subtree_com[base], d.sensordata[self._com_vel])
 
     def _sensor_slice(self, name: str) -> slice:
         sensor = self.model.sensor(name)

@@ -177,20 +177,39 @@ class SingleRigidBodyWBC:
             if not kernels.assemble(*self._kernel_arrays, *states, self._u_prev, a, b_d,
                                     hessian, linear, desired):
                 raise InvalidInput("state, reference: not finite")  # unreachable, as above
-            status, message = WBCStatus.SOLVED, ""
-            try:
-                u = self._accept(self._backend.solve(hessian, linear, mode.backend_bounds), mode)
-            except SolverFailure as failure:
-                status, message = WBCStatus.FALLBACK, str(failure)
-                u = static_support_wrench(
-                    mode.contact, state.p_com_world_m, state.p_foot_world_m, self._weight_n,
-                    self.config.fz_min_n, self.config.fz_max_n,
-                )
+            u, status, message = self.solve_assembled(hessian, linear, mode.contact,
+                                                      state.p_com_world_m, state.p_foot_world_m)
             residual = a @ u - b_d
         u.setflags(write=False)
         self._u_prev = u
         return WBCResult(u, status, time.perf_counter() - start, b_d, residual,
                          desired[2].copy(), desired[3].copy(), message)
+
+    def solve_assembled(
+        self, hessian: NDArray[np.float64], linear: NDArray[np.float64],
+        contact: tuple[bool, bool], p_com_world_m: NDArray[np.float64],
+        p_foot_world_m: NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], WBCStatus, str]:
+        """The QP step of :meth:`solve` alone, for a loop that assembled ``P`` (8, 8) and ``q``
+        (8,) itself (:func:`wbc.kernels.assemble`, as :mod:`wbc.locomotion` does): the backend,
+        the acceptance check and the static-support fallback. Inputs are not validated here.
+
+        Returns
+        -------
+        u, status, message
+            The wrenches (8,), SOLVED or FALLBACK, and why it fell back.
+        """
+        if self._backend is None:
+            raise InvalidInput("solver: native solves inside wbc.kernels.wbc_solve; "
+                               "solve_assembled serves the other backends")
+        mode = self._modes[contact]
+        try:
+            return (self._accept(self._backend.solve(hessian, linear, mode.backend_bounds), mode),
+                    WBCStatus.SOLVED, "")
+        except SolverFailure as failure:
+            u = static_support_wrench(mode.contact, p_com_world_m, p_foot_world_m, self._weight_n,
+                                      self.config.fz_min_n, self.config.fz_max_n)
+            return u, WBCStatus.FALLBACK, str(failure)
 
     def _accept(self, x: Any, mode: _ContactMode) -> NDArray[np.float64]:
         """Check a backend's answer against the seed's constraints, or raise SolverFailure.

@@ -22,10 +22,10 @@ To world frame: a vector in the base frame maps to the world by ``R_base_to_worl
 Jacobian maps the same way, ``J_world = blockdiag(R_base_to_world, R_base_to_world) @ J_base``
 (this is what ``mujoco.mj_jacSite`` returns for the leg's columns).
 
-The public functions check their inputs once; the underscore kernel behind them assumes a finite
-``(5,)`` array. Rotations are written out on Python floats rather than composed from generic
-helpers: at 0.5-1 kHz in Python the call overhead of ``np.cross`` and friends on 3-vectors
-dominates the arithmetic.
+The public functions check their inputs once and call the compiled kernel
+:func:`leg_kinematics`, which the action layer's tick calls directly (numba; its ``py_func`` is
+the same source run as Python). Rotations are written out element by element rather than composed
+from generic helpers, which compiles to a few dozen flops.
 """
 
 from __future__ import annotations
@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from wbc._checks import as_array, as_scalar
+from wbc._jit import njit
 from wbc.exceptions import InvalidInput
 
 #: Joint order of ``q_leg_rad`` (MJCF joint names are ``{side}_{name}``).
@@ -96,18 +97,18 @@ class LegGeometry:
     p_ankle_shank_m: NDArray[np.float64]
     p_site_foot_m: NDArray[np.float64]
 
-    _offsets: tuple[tuple[float, float, float], ...] = dataclasses.field(init=False, repr=False)
+    #: The six offsets stacked in chain order (6, 3), read-only: what :func:`leg_kinematics`
+    #: takes.
+    offsets: NDArray[np.float64] = dataclasses.field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        offsets = []
         for name in _OFFSET_FIELDS:
             vector = as_array(name, getattr(self, name), (3,)).copy()
             vector.setflags(write=False)
             object.__setattr__(self, name, vector)
-            offsets.append(tuple(vector.tolist()))
-        # The same offsets as Python floats, for the kinematics kernel: indexing a numpy array
-        # element by element costs more than the arithmetic it feeds.
-        object.__setattr__(self, "_offsets", tuple(offsets))
+        offsets = np.array([getattr(self, name) for name in _OFFSET_FIELDS])
+        offsets.setflags(write=False)
+        object.__setattr__(self, "offsets", offsets)
 
     @classmethod
     def bonnie(
@@ -274,7 +275,26 @@ def foot_pose_and_jacobian(
 def _leg_kinematics(
     geometry: LegGeometry, q: NDArray[np.float64], *, jacobian: bool
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64] | None]:
-    """Walk the chain once: foot position, orientation and (optionally) Jacobian, base frame.
+    """:func:`leg_kinematics` into new arrays, for the public functions."""
+    p_foot, R_foot, J = np.empty(3), np.empty((3, 3)), np.empty((6, 5))
+    leg_kinematics(geometry.offsets, q, p_foot, R_foot, J)
+    return p_foot, R_foot, (J if jacobian else None)
+
+
+@njit
+def leg_kinematics(
+    offsets: NDArray[np.float64],
+    q: NDArray[np.float64],
+    p_foot: NDArray[np.float64],
+    R_foot: NDArray[np.float64],
+    J: NDArray[np.float64],
+) -> None:
+    """Walk the chain once: foot position, orientation and Jacobian in the base frame.
+
+    The kernel behind :func:`foot_pose` and :func:`foot_jacobian`, and what the compiled action
+    layer (:mod:`wbc.locomotion`) calls at every tick. ``offsets`` is
+    :attr:`LegGeometry.offsets` (6, 3), ``q`` the leg's five angles (rad); the results go to
+    ``p_foot`` (3,), ``R_foot`` (3, 3) and ``J`` (6, 5). No input is checked here.
 
     The three pitch joints share the hip roll link's y axis, so everything below the hip pitch
     joint is a planar chain in the roll link's x-z plane: a rotation by ``theta`` about y maps
@@ -282,23 +302,22 @@ def _leg_kinematics(
     coordinates and rotated into the base frame once, by ``R_roll = Rz(q_yaw) Rx(q_roll)``, whose
     columns are the roll link's axes ``e_x, e_y, e_z`` in the base frame.
     """
-    q_yaw, q_roll, q_pitch, q_knee, q_ankle = q.tolist()
-    hip, roll_in_yaw, pitch_in_roll, knee_in_thigh, ankle_in_shank, site_in_foot = geometry._offsets
-    c0, s0 = math.cos(q_yaw), math.sin(q_yaw)
-    c1, s1 = math.cos(q_roll), math.sin(q_roll)
+    hip, roll_in_yaw, pitch_in_roll = offsets[0], offsets[1], offsets[2]
+    c0, s0 = math.cos(q[0]), math.sin(q[0])
+    c1, s1 = math.cos(q[1]), math.sin(q[1])
     # R_roll = [e_x e_y e_z]; e_x is also the yaw link's x axis, the hip roll axis.
     exx, exy, exz = c0, s0, 0.0
     eyx, eyy, eyz = -s0 * c1, c0 * c1, s1
     ezx, ezy, ezz = s0 * s1, -c0 * s1, c1
 
     # Planar chain in roll-link coordinates, origin at the hip pitch joint.
-    theta_thigh = q_pitch
-    theta_shank = theta_thigh + q_knee
-    theta_foot = theta_shank + q_ankle
-    knee_x, knee_y, knee_z = _rotate_about_y(theta_thigh, knee_in_thigh)
-    dx, dy, dz = _rotate_about_y(theta_shank, ankle_in_shank)
+    theta_thigh = q[2]
+    theta_shank = theta_thigh + q[3]
+    theta_foot = theta_shank + q[4]
+    knee_x, knee_y, knee_z = _rotate_about_y(theta_thigh, offsets[3])
+    dx, dy, dz = _rotate_about_y(theta_shank, offsets[4])
     ankle_x, ankle_y, ankle_z = knee_x + dx, knee_y + dy, knee_z + dz
-    dx, dy, dz = _rotate_about_y(theta_foot, site_in_foot)
+    dx, dy, dz = _rotate_about_y(theta_foot, offsets[5])
     foot_x, foot_y, foot_z = ankle_x + dx, ankle_y + dy, ankle_z + dz
     # Foot site relative to the hip roll joint, still in roll-link coordinates.
     fr_x = pitch_in_roll[0] + foot_x
@@ -312,52 +331,39 @@ def _leg_kinematics(
     p_x = roll_x + exx * fr_x + eyx * fr_y + ezx * fr_z
     p_y = roll_y + exy * fr_x + eyy * fr_y + ezy * fr_z
     p_z = roll_z + exz * fr_x + eyz * fr_y + ezz * fr_z
-    p_foot = np.array([p_x, p_y, p_z])
+    p_foot[0], p_foot[1], p_foot[2] = p_x, p_y, p_z
 
     # R_foot = R_roll Ry(theta_foot) = [e_x c - e_z s, e_y, e_x s + e_z c].
     c4, s4 = math.cos(theta_foot), math.sin(theta_foot)
-    R_foot = np.array(
-        [
-            [exx * c4 - ezx * s4, eyx, exx * s4 + ezx * c4],
-            [exy * c4 - ezy * s4, eyy, exy * s4 + ezy * c4],
-            [exz * c4 - ezz * s4, eyz, exz * s4 + ezz * c4],
-        ]
-    )
-    if not jacobian:
-        return p_foot, R_foot, None
+    R_foot[0, 0], R_foot[0, 1], R_foot[0, 2] = exx * c4 - ezx * s4, eyx, exx * s4 + ezx * c4
+    R_foot[1, 0], R_foot[1, 1], R_foot[1, 2] = exy * c4 - ezy * s4, eyy, exy * s4 + ezy * c4
+    R_foot[2, 0], R_foot[2, 1], R_foot[2, 2] = exz * c4 - ezz * s4, eyz, exz * s4 + ezz * c4
 
     # Linear columns a_i x (p_foot - o_i). Yaw: a = base z, lever taken in the base frame.
-    # The others in roll-link coordinates, then rotated by R_roll:
+    # The others in roll-link coordinates (u, v, w), then rotated by R_roll:
     #   roll, a = e_x: (1, 0, 0) x r = (0, -r_z, r_y), r = foot relative to the roll joint;
     #   pitch joints, a = e_y: (0, 1, 0) x r = (r_z, 0, -r_x), r = foot relative to the joint.
-    yaw_lin_x = -(p_y - hip[1])
-    yaw_lin_y = p_x - hip[0]
-    local = (
-        (0.0, -fr_z, fr_y),
-        (foot_z, 0.0, -foot_x),
-        (foot_z - knee_z, 0.0, knee_x - foot_x),
-        (foot_z - ankle_z, 0.0, ankle_x - foot_x),
-    )
-    lin_x = [yaw_lin_x, *(exx * u + eyx * v + ezx * w for u, v, w in local)]
-    lin_y = [yaw_lin_y, *(exy * u + eyy * v + ezy * w for u, v, w in local)]
-    lin_z = [0.0, *(exz * u + eyz * v + ezz * w for u, v, w in local)]
-    J = np.array(
-        [
-            lin_x,
-            lin_y,
-            lin_z,
-            [0.0, exx, eyx, eyx, eyx],
-            [0.0, exy, eyy, eyy, eyy],
-            [1.0, exz, eyz, eyz, eyz],
-        ]
-    )
-    return p_foot, R_foot, J
+    J[0, 0], J[1, 0], J[2, 0] = -(p_y - hip[1]), p_x - hip[0], 0.0
+    J[3, 0], J[4, 0], J[5, 0] = 0.0, 0.0, 1.0
+    for k in range(1, 5):
+        if k == 1:
+            u, v, w = 0.0, -fr_z, fr_y
+        elif k == 2:
+            u, v, w = foot_z, 0.0, -foot_x
+        elif k == 3:
+            u, v, w = foot_z - knee_z, 0.0, knee_x - foot_x
+        else:
+            u, v, w = foot_z - ankle_z, 0.0, ankle_x - foot_x
+        J[0, k] = exx * u + eyx * v + ezx * w
+        J[1, k] = exy * u + eyy * v + ezy * w
+        J[2, k] = exz * u + eyz * v + ezz * w
+        # Angular columns: the roll axis e_x, then the shared pitch axis e_y.
+        J[3, k], J[4, k], J[5, k] = (exx, exy, exz) if k == 1 else (eyx, eyy, eyz)
 
 
-def _rotate_about_y(
-    angle_rad: float, vector: tuple[float, float, float]
-) -> tuple[float, float, float]:
-    """``Ry(angle_rad) @ vector`` on Python floats."""
+@njit
+def _rotate_about_y(angle_rad: float, vector: NDArray[np.float64]) -> tuple[float, float, float]:
+    """``Ry(angle_rad) @ vector``."""
     c, s = math.cos(angle_rad), math.sin(angle_rad)
-    x, y, z = vector
+    x, y, z = vector[0], vector[1], vector[2]
     return x * c + z * s, y, z * c - x * s

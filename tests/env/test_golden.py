@@ -6,7 +6,8 @@ Two checks of different strength:
   memory and command), sends the recorded torques to within 1e-9 N m: this holds whatever the
   code's layout, and whatever round-off a rewrite changes, because no trajectory is integrated;
 - whole scenarios (stand, stepping in place, the shipped policy walking, a walk with frequent
-  pushes) reproduce the recorded observations, rewards and ``qpos``.
+  pushes) reproduce the recorded observations, rewards and ``qpos`` to round-off
+  (:data:`TOLERANCE`).
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ import golden
 import mujoco
 import numpy as np
 import pytest
+
+from wbc.locomotion import Command
 
 pytestmark = pytest.mark.skipif(not golden.GOLDEN.is_file(), reason="no golden recording")
 
@@ -25,22 +28,19 @@ def recorded() -> dict[str, np.ndarray]:
         return {key: data[key] for key in data.files}
 
 
-def _load_tick(env, recorded: dict[str, np.ndarray], name: str, i: int):
+def _load_tick(env, recorded: dict[str, np.ndarray], name: str, i: int) -> Command:
     """Put the environment's simulator and action layer into recorded tick ``i``'s state and
     return the command to run it with."""
-    from bonnie_env import tick
-    from bonnie_env.low_level import Command
-
     d = env.data
     d.qpos[:] = recorded[f"{name}/tick_qpos"][i]
     d.qvel[:] = recorded[f"{name}/tick_qvel"][i]
     mujoco.mj_forward(env.model, d)
     memory = env.controller.memory
-    memory[tick.HEADING] = recorded[f"{name}/tick_heading"][i]
-    memory[tick.PHASE] = recorded[f"{name}/tick_phase"][i]
-    memory[tick.WAS_STANCE:tick.WAS_STANCE + 2] = recorded[f"{name}/tick_was_stance"][i]
-    memory[tick.LIFTOFF:tick.LIFTOFF + 6] = recorded[f"{name}/tick_liftoff"][i].ravel()
-    memory[tick.U_PREV:tick.U_PREV + 8] = recorded[f"{name}/tick_u_prev"][i]
+    memory.heading_rad[0] = recorded[f"{name}/tick_heading"][i]
+    memory.phase[0] = recorded[f"{name}/tick_phase"][i]
+    memory.was_stance[:] = recorded[f"{name}/tick_was_stance"][i]
+    memory.liftoff_world_m[:] = recorded[f"{name}/tick_liftoff"][i]
+    memory.u_prev[:] = recorded[f"{name}/tick_u_prev"][i]
     c = recorded[f"{name}/tick_command"][i]
     return Command(a_com_feedforward_mps2=c[0:3].copy(), roll_rad=c[3], pitch_rad=c[4],
                    yaw_offset_rad=c[5], period_s=c[6], duty=c[7],
@@ -58,7 +58,7 @@ def test_every_recorded_tick_replays_to_its_torques(recorded, name: str) -> None
     swing_ticks = 0
     for i in range(expected.shape[0]):
         command = _load_tick(env, recorded, name, i)
-        torque = env.controller.step(command, env.control_dt)
+        torque = env.controller.step(env.state, command, env.control_dt)
         worst = max(worst, float(np.abs(torque - expected[i]).max()))
         swing_ticks += not all(env.controller.contact)
     env.close()
@@ -67,8 +67,17 @@ def test_every_recorded_tick_replays_to_its_torques(recorded, name: str) -> None
         assert swing_ticks > 100  # the replay covers swing phases, not only double support
 
 
+#: How far a scenario may drift from its recording. The recordings were made with the soles'
+#: positions and Jacobians from MuJoCo (``site_xpos``, ``xanchor``, ``xaxis``); the action layer
+#: now computes them from the encoders with ``wbc.kinematics``, which changes their round-off
+#: (1e-16 m), and a walk integrates it: measured 6e-14 to 1e-13 in ``qpos`` and rewards after
+#: 3-4 s. A change of behaviour moves them by orders of magnitude more.
+TOLERANCE = {"qpos": 1e-10, "observation": 1e-6, "reward": 1e-10}
+
+
 @pytest.mark.parametrize("name", list(golden.SCENARIOS))
 def test_scenarios_reproduce_their_recorded_trajectories(recorded, name: str) -> None:
     result = golden.run(name)
-    for key in ("qpos", "observation", "reward"):
-        np.testing.assert_array_equal(result[key], recorded[f"{name}/{key}"], err_msg=key)
+    for key, tolerance in TOLERANCE.items():
+        np.testing.assert_allclose(result[key], recorded[f"{name}/{key}"], rtol=0.0,
+                                   atol=tolerance, err_msg=key)

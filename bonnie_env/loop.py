@@ -1,0 +1,87 @@
+"""A whole policy step of control ticks and physics steps, compiled: the environment's hot loop.
+
+The action layer is :mod:`wbc.locomotion` (the code a robot runs); this module only puts it
+between MuJoCo's physics steps. :func:`control_loop` calls ``mj_step1``, the tick (which reads
+the simulation through :meth:`bonnie_env.robot.BonnieModel.state_views` and writes the torques
+straight into ``ctrl``), ``mj_step2``, then ``mj_step`` for the remaining physics steps of the
+tick, with MuJoCo's C functions called from numba (:mod:`bonnie_env.mujoco_c`): at 500 ticks per
+simulated second, a Python loop around them cost more than the physics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bonnie_env import mujoco_c
+from wbc._jit import njit
+from wbc.kernels import INVALID_INPUT
+from wbc.locomotion.tick import NON_FINITE_TORQUE, control_tick
+
+
+@njit
+def joint_power(qfrc_actuator: NDArray[np.float64], qvel: NDArray[np.float64],
+                dofs: NDArray[np.int64]) -> float:
+    """``sum |tau qdot|`` (W) over the joint dofs ``dofs``."""
+    total = 0.0
+    for k in dofs:
+        total += abs(qfrc_actuator[k] * qvel[k])
+    return total
+
+
+@njit
+def apply_push(push: NDArray[np.float64], push_force: NDArray[np.float64],
+               xfrc_base: NDArray[np.float64]) -> None:
+    """Before a physics step: while ``push[0]`` steps are left, apply ``push_force`` (N, world)
+    to the base and count one down (``push[1] = 1`` while active); the step after the last one
+    writes zeros."""
+    if push[0] > 0.0:
+        xfrc_base[0], xfrc_base[1], xfrc_base[2] = push_force[0], push_force[1], push_force[2]
+        push[0] -= 1.0
+        push[1] = 1.0
+    elif push[1] != 0.0:
+        xfrc_base[0] = xfrc_base[1] = xfrc_base[2] = 0.0
+        push[1] = 0.0
+
+
+if mujoco_c.AVAILABLE:
+    _step, _step1, _step2 = mujoco_c.mj_step, mujoco_c.mj_step1, mujoco_c.mj_step2
+
+    @njit
+    def control_loop(model_address: int, data_address: int, ticks: int, substeps: int,
+                     push: NDArray[np.float64], push_force: NDArray[np.float64],
+                     qfrc_actuator: NDArray[np.float64], qvel: NDArray[np.float64],
+                     joint_dofs: NDArray[np.int64], totals: NDArray[np.float64],
+                     tick_arguments: tuple, dt_s: float, outputs: tuple,
+                     ctrl: NDArray[np.float64], xfrc_base: NDArray[np.float64],
+                     ) -> tuple[int, int]:
+        """``ticks`` control ticks of ``substeps`` physics steps each.
+
+        ``tick_arguments`` is ``(robot, gains, wbc_arrays, command, memory, state)`` of
+        :func:`wbc.locomotion.tick.control_tick` (``state`` views of ``MjData``), ``outputs``
+        its outputs record; the torques go to ``ctrl``. ``push`` and ``push_force`` are as in
+        :func:`apply_push`. ``totals`` accumulates the joint energy (J), the WBC residual (N,
+        summed over ticks) and the fallback count. Returns ``(code, ticks done)``: ``code`` is
+        1, or the tick's error code for the tick that stopped the loop (its physics step not
+        taken, not counted).
+        """
+        robot, gains, wbc_arrays, command, memory, state = tick_arguments
+        for k in range(ticks):
+            _step1(model_address, data_address)
+            code = control_tick(robot, gains, wbc_arrays, command, memory, state, dt_s, outputs,
+                                ctrl)
+            if code == INVALID_INPUT or code == NON_FINITE_TORQUE:
+                return code, k
+            totals[1] += outputs.residual_n[0]
+            if code != 1:
+                totals[2] += 1.0
+            for s in range(substeps):
+                apply_push(push, push_force, xfrc_base)
+                if s == 0:
+                    _step2(model_address, data_address)
+                else:
+                    _step(model_address, data_address)
+            totals[0] += joint_power(qfrc_actuator, qvel, joint_dofs) * dt_s
+        return 1, ticks
+else:
+    control_loop = None

@@ -1,0 +1,100 @@
+"""The robot as the action layer knows it: one description, read from the model once.
+
+The simulator builds it from the MJCF (``bonnie_env.robot.BonnieModel.description``); a robot
+loads the same numbers from the JSON saved beside a policy (:meth:`RobotDescription.to_dict`).
+Nothing else in the action layer holds a dimension of the robot.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wbc._checks import as_array, as_scalar
+from wbc.exceptions import InvalidInput
+from wbc.kinematics import _OFFSET_FIELDS, LEG_JOINT_NAMES, LegGeometry
+from wbc.locomotion.records import RobotRecord
+
+#: Leg order of every per-leg array: right, then left.
+SIDES: tuple[str, str] = ("right", "left")
+#: Joint order of the action layer's ``q``, ``qd`` and torques: ``{side}_{joint}``.
+JOINT_NAMES: tuple[str, ...] = tuple(f"{side}_{joint}" for side in SIDES
+                                     for joint in LEG_JOINT_NAMES)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class RobotDescription:
+    """A two-legged robot of Bonnie's topology (five joints per leg, line feet).
+
+    Attributes
+    ----------
+    legs
+        ``(right, left)`` link offsets of each leg (:class:`wbc.kinematics.LegGeometry`).
+    toe_m, heel_m
+        Sole point (below the ankle axis) to the toe and to the heel, along the foot (m).
+    torque_limit_nm
+        (10,) each joint's torque limit (N m), :data:`JOINT_NAMES` order.
+    q_stand_rad
+        (10,) joint angles of the standing pose (rad): the observation's zero.
+    mass_kg
+        Total mass (kg).
+    """
+
+    legs: tuple[LegGeometry, LegGeometry]
+    toe_m: float
+    heel_m: float
+    torque_limit_nm: NDArray[np.float64]
+    q_stand_rad: NDArray[np.float64]
+    mass_kg: float
+
+    def __post_init__(self) -> None:
+        if (len(self.legs) != 2
+                or not all(isinstance(leg, LegGeometry) for leg in self.legs)):
+            raise InvalidInput("legs: expected (right, left) LegGeometry")
+        for name in ("toe_m", "heel_m", "mass_kg"):
+            object.__setattr__(self, name, as_scalar(name, getattr(self, name), minimum=0.0,
+                                                     strict=True))
+        for name in ("torque_limit_nm", "q_stand_rad"):
+            array = as_array(name, getattr(self, name), (len(JOINT_NAMES),)).copy()
+            array.setflags(write=False)
+            object.__setattr__(self, name, array)
+        if not (self.torque_limit_nm > 0.0).all():
+            raise InvalidInput(f"torque_limit_nm: must be positive, got "
+                               f"{self.torque_limit_nm.tolist()}")
+
+    @property
+    def hip_offsets_base_m(self) -> NDArray[np.float64]:
+        """(2, 3) each hip yaw joint in the base frame (m)."""
+        return np.array([leg.p_hip_yaw_base_m for leg in self.legs])
+
+    def record(self) -> RobotRecord:
+        """The constants as the compiled tick reads them."""
+        return RobotRecord(np.array([leg.offsets for leg in self.legs]), float(self.toe_m),
+                           float(self.heel_m), np.array(self.torque_limit_nm))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data (lists and floats) for JSON; :meth:`from_dict` reads it back."""
+        return {
+            "legs": [{name: getattr(leg, name).tolist() for name in _OFFSET_FIELDS}
+                     for leg in self.legs],
+            "toe_m": self.toe_m, "heel_m": self.heel_m,
+            "torque_limit_nm": self.torque_limit_nm.tolist(),
+            "q_stand_rad": self.q_stand_rad.tolist(), "mass_kg": self.mass_kg,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> RobotDescription:
+        """The description :meth:`to_dict` wrote; raises :class:`wbc.InvalidInput` on a bad
+        field."""
+        try:
+            legs = tuple(LegGeometry(**{name: leg[name] for name in _OFFSET_FIELDS})
+                         for leg in data["legs"])
+            return cls(legs=legs, toe_m=data["toe_m"], heel_m=data["heel_m"],  # type: ignore[arg-type]
+                       torque_limit_nm=data["torque_limit_nm"], q_stand_rad=data["q_stand_rad"],
+                       mass_kg=data["mass_kg"])
+        except (KeyError, TypeError) as error:
+            raise InvalidInput(f"robot description: missing or malformed field ({error})") from None
+

@@ -1,0 +1,122 @@
+"""A swing leg: where the foot lands (Raibert's heuristic), the path it takes, and the torques.
+
+The sole follows a path from its lift-off point to a Raibert foothold under task-space PD
+(``tau = J_v^T F`` on hip roll, hip pitch and knee); hip yaw holds its angle relative to the
+trunk, and the ankle keeps the foot level.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wbc._jit import njit
+from wbc.locomotion.records import Command, LocomotionGains, State
+
+#: Shortest swing duration used in the path's time scaling (s): guards ``1 - duty -> 0``.
+MIN_SWING_S = 1e-3
+
+
+@njit
+def raibert_foothold(p_hip_world_m: NDArray[np.float64], v_com_world_mps: NDArray[np.float64],
+                     v_command_world: NDArray[np.float64], stance_time_s: float, gain_s: float,
+                     offset_world_m: NDArray[np.float64], out: NDArray[np.float64]) -> None:
+    """Touch-down point (m, world, on the ground plane z = 0) for a swing foot.
+
+    ``p = p_hip + v T_stance / 2 + k (v - v_cmd) + offset`` in the horizontal plane: the neutral
+    point half a stance ahead, plus a step into the direction of a velocity error (Raibert,
+    *Legged Robots That Balance*, 1986). ``gain_s`` is ``k`` (s).
+    """
+    for i in range(2):
+        out[i] = (p_hip_world_m[i] + 0.5 * stance_time_s * v_com_world_mps[i]
+                  + gain_s * (v_com_world_mps[i] - v_command_world[i]) + offset_world_m[i])
+    out[2] = 0.0
+
+
+@njit
+def swing_path(p_liftoff_world_m: NDArray[np.float64], p_touchdown_world_m: NDArray[np.float64],
+               progress: float, height_m: float, duration_s: float,
+               position: NDArray[np.float64], velocity: NDArray[np.float64]) -> None:
+    """Position (m) and velocity (m/s) of the foot along its swing, world frame.
+
+    Horizontal: a smoothstep ``s = 3 x^2 - 2 x^3`` from lift-off to touch-down (zero velocity at
+    both ends). Vertical: ``height sin(pi x)`` above the straight line between the two points.
+    """
+    x = min(max(progress, 0.0), 1.0)
+    s = x * x * (3.0 - 2.0 * x)
+    ds = 6.0 * x * (1.0 - x) / duration_s
+    for i in range(3):
+        delta = p_touchdown_world_m[i] - p_liftoff_world_m[i]
+        position[i] = p_liftoff_world_m[i] + s * delta
+        velocity[i] = ds * delta
+    position[2] += height_m * math.sin(math.pi * x)
+    velocity[2] += height_m * math.pi * math.cos(math.pi * x) / duration_s
+
+
+@njit
+def foot_velocity(side: int, state: State, omega_world: NDArray[np.float64],
+                  p_foot_world_m: NDArray[np.float64], jacobian_world: NDArray[np.float64],
+                  out: NDArray[np.float64]) -> None:
+    """World velocity (m/s) of sole point ``side``: the base's, plus ``omega x (p_foot -
+    p_base)``, plus the leg's ``J_v qd`` (``jacobian_world`` its (6, 5) world Jacobian)."""
+    p_base = state.p_base_world_m
+    rx = p_foot_world_m[0] - p_base[0]
+    ry = p_foot_world_m[1] - p_base[1]
+    rz = p_foot_world_m[2] - p_base[2]
+    out[0] = state.v_base_world_mps[0] + (omega_world[1] * rz - omega_world[2] * ry)
+    out[1] = state.v_base_world_mps[1] + (omega_world[2] * rx - omega_world[0] * rz)
+    out[2] = state.v_base_world_mps[2] + (omega_world[0] * ry - omega_world[1] * rx)
+    qd = state.qd_radps
+    for i in range(3):
+        for j in range(5):
+            out[i] += jacobian_world[i, j] * qd[5 * side + j]
+
+
+@njit
+def swing_torques(side: int, gains: LocomotionGains, command: Command, state: State,
+                  heading_rad: float, progress: float, pitch_rad: float,
+                  p_hip_offset_base_m: NDArray[np.float64], p_liftoff_world_m: NDArray[np.float64],
+                  p_foot_world_m: NDArray[np.float64], jacobian_world: NDArray[np.float64],
+                  omega_world: NDArray[np.float64], v_command_world: NDArray[np.float64],
+                  torque: NDArray[np.float64]) -> None:
+    """Torques of swing leg ``side`` (0 right, 1 left) into ``torque[5 side : 5 side + 5]``.
+
+    ``pitch_rad`` is the trunk's pitch in the heading frame; the ankle holds the foot level by
+    cancelling it with hip pitch and knee. The sole's velocity is the base's plus
+    ``omega x (p_foot - p_base)`` plus the leg's ``J qd``.
+    """
+    ch, sh = math.cos(heading_rad), math.sin(heading_rad)
+    R, p_base = state.R_body_to_world, state.p_base_world_m
+    j0 = 5 * side
+    p_hip = np.empty(3)
+    for i in range(3):
+        p_hip[i] = p_base[i] + (R[i, 0] * p_hip_offset_base_m[0] + R[i, 1] * p_hip_offset_base_m[1]
+                                + R[i, 2] * p_hip_offset_base_m[2])
+    ox = command.foothold_offset_m[0]
+    oy = command.foothold_offset_m[1] * (1.0 if side else -1.0)
+    offset = np.array([ch * ox - sh * oy, sh * ox + ch * oy])
+    stance_time = command.duty * command.period_s
+    swing_time = max((1.0 - command.duty) * command.period_s, MIN_SWING_S)
+    target = np.empty(3)
+    raibert_foothold(p_hip, state.v_com_world_mps, v_command_world, stance_time,
+                     gains.raibert_gain_s, offset, target)
+    p_ref, v_ref = np.empty(3), np.empty(3)
+    swing_path(p_liftoff_world_m, target, progress, command.swing_height_m, swing_time, p_ref,
+               v_ref)
+    v_foot = np.empty(3)
+    foot_velocity(side, state, omega_world, p_foot_world_m, jacobian_world, v_foot)
+    force = np.empty(3)
+    for i in range(3):
+        force[i] = (gains.swing_kp_n_per_m * (p_ref[i] - p_foot_world_m[i])
+                    + gains.swing_kd_ns_per_m * (v_ref[i] - v_foot[i]))
+    force[2] += gains.swing_gravity_n
+    for j in range(1, 4):
+        torque[j0 + j] = (force[0] * jacobian_world[0, j] + force[1] * jacobian_world[1, j]
+                          + force[2] * jacobian_world[2, j])
+    q, qd = state.q_rad, state.qd_radps
+    torque[j0] = -gains.hip_yaw_kp * q[j0] - gains.hip_yaw_kd * qd[j0]
+    ankle_level = -(pitch_rad + q[j0 + 2] + q[j0 + 3])
+    torque[j0 + 4] = gains.swing_ankle_kp * (ankle_level - q[j0 + 4]) \
+        - gains.swing_ankle_kd * qd[j0 + 4]

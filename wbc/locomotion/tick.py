@@ -1,0 +1,196 @@
+"""One control tick of the action layer, compiled: from what the robot measures to joint torques.
+
+:func:`control_tick` runs, in this order:
+
+1. the gait clock and the contact schedule (:mod:`wbc.locomotion.gait`);
+2. the legs' kinematics from the encoders (:func:`wbc.kinematics.leg_kinematics`): sole points
+   and their world Jacobians;
+3. the WBC reference from the command (:mod:`wbc.locomotion.reference`);
+4. the seed's QP for the stance feet's wrenches (:func:`wbc.kernels.wbc_solve`, with the
+   project's ``native`` solver, its acceptance check and the static-support fallback);
+5. stance legs (``tau = -J^T w`` and the ankle strategy, :mod:`wbc.locomotion.stance`) and swing
+   legs (:mod:`wbc.locomotion.swing`);
+6. the torque limits, and the non-finite guard: a non-finite state or torque sends zeros and
+   says so in the return code.
+
+For a QP backend other than ``native`` the same tick runs in two compiled halves around the
+backend's call: :func:`prepare` (steps 1-3 and the QP's ``P`` and ``q``) and :func:`finish`
+(step 5-6), so the action layer is the same code whatever the solver.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wbc._jit import njit
+from wbc.kernels import INVALID_INPUT, _all_finite, assemble, wbc_solve
+from wbc.kinematics import leg_kinematics
+from wbc.locomotion.gait import advance_clock, contact_schedule
+from wbc.locomotion.records import Command, LocomotionGains, Memory, Outputs, RobotRecord, State
+from wbc.locomotion.reference import wbc_reference
+from wbc.locomotion.stance import ankle_centre_of_pressure, clip_keep_nan, stance_torques
+from wbc.locomotion.swing import swing_torques
+
+#: Return code of a tick whose torques came out non-finite (zeros were sent instead).
+NON_FINITE_TORQUE = -20
+
+
+@njit
+def state_is_finite(state: State) -> bool:
+    """Whether every measured quantity is finite (the tick refuses anything else)."""
+    return (_all_finite(state.R_body_to_world) and _all_finite(state.gyro_body_radps)
+            and _all_finite(state.q_rad) and _all_finite(state.qd_radps)
+            and _all_finite(state.p_base_world_m) and _all_finite(state.v_base_world_mps)
+            and _all_finite(state.p_com_world_m) and _all_finite(state.v_com_world_mps))
+
+
+@njit
+def omega_world(state: State, out: NDArray[np.float64]) -> None:
+    """Base angular velocity in the world frame (rad/s): ``R gyro``."""
+    R, w = state.R_body_to_world, state.gyro_body_radps
+    for i in range(3):
+        out[i] = R[i, 0] * w[0] + R[i, 1] * w[1] + R[i, 2] * w[2]
+
+
+@njit
+def legs_in_world(robot: RobotRecord, state: State, p_foot_world_m: NDArray[np.float64],
+                  jacobian_world: NDArray[np.float64]) -> None:
+    """Sole points (2, 3) (m, world) and their world Jacobians (2, 6, 5) over each leg's joints.
+
+    ``p = p_base + R p_base_frame``, and each 3-row block of the base-frame Jacobian rotated by
+    ``R``: what ``mj_jacSite`` gives for the leg's columns.
+    """
+    R, p_base = state.R_body_to_world, state.p_base_world_m
+    p_local, R_foot, J = np.empty(3), np.empty((3, 3)), np.empty((6, 5))
+    for side in range(2):
+        leg_kinematics(robot.leg_offsets[side], state.q_rad[5 * side:5 * side + 5], p_local,
+                       R_foot, J)
+        for i in range(3):
+            p_foot_world_m[side, i] = p_base[i] + (R[i, 0] * p_local[0] + R[i, 1] * p_local[1]
+                                                   + R[i, 2] * p_local[2])
+        for block in range(2):
+            for i in range(3):
+                for j in range(5):
+                    jacobian_world[side, 3 * block + i, j] = (
+                        R[i, 0] * J[3 * block, j] + R[i, 1] * J[3 * block + 1, j]
+                        + R[i, 2] * J[3 * block + 2, j])
+
+
+@njit
+def plan(robot: RobotRecord, gains: LocomotionGains, command: Command, memory: Memory,
+         state: State, dt_s: float, outputs: Outputs, v_command_world: NDArray[np.float64]) -> bool:
+    """Steps 1-3: clock, schedule, leg kinematics and the WBC reference (into ``outputs``).
+
+    Returns False, leaving the clock untouched, if the state is not finite.
+    """
+    if not state_is_finite(state):
+        return False
+    advance_clock(memory, command.period_s, command.velocity_command[2], dt_s)
+    contact_schedule(memory.phase[0], command.duty, outputs.contact, outputs.progress)
+    legs_in_world(robot, state, outputs.p_foot_world_m, outputs.jacobian_world)
+    wbc_reference(command, memory.heading_rad[0], gains.com_height_m, state.p_com_world_m,
+                  outputs.p_foot_world_m, outputs.reference, outputs.desired, v_command_world)
+    return True
+
+
+@njit
+def prepare(robot: RobotRecord, gains: LocomotionGains, wbc_arrays: tuple, command: Command,
+            memory: Memory, state: State, dt_s: float, outputs: Outputs,
+            a: NDArray[np.float64], hessian: NDArray[np.float64],
+            linear: NDArray[np.float64]) -> int:
+    """The tick up to the QP, for a backend outside the compiled code: :func:`plan`, then the
+    seed's ``A`` (6, 8), ``b_d`` (into ``outputs``), ``P`` (8, 8) and ``q`` (8,)
+    (:func:`wbc.kernels.assemble`). Returns 1, or :data:`wbc.kernels.INVALID_INPUT`."""
+    v_command = np.empty(3)
+    if not plan(robot, gains, command, memory, state, dt_s, outputs, v_command):
+        return INVALID_INPUT
+    omega = np.empty(3)
+    omega_world(state, omega)
+    scalars, gravity, inertia, wbc_gains, weight_s, regulariser, beta_w_p = wbc_arrays
+    if not assemble(scalars, gravity, inertia, wbc_gains, weight_s, regulariser, beta_w_p,
+                    state.p_com_world_m, state.v_com_world_mps, state.R_body_to_world, omega,
+                    outputs.p_foot_world_m, outputs.reference, memory.u_prev, a, outputs.b_d,
+                    hessian, linear, outputs.desired):
+        return INVALID_INPUT
+    return 1
+
+
+@njit
+def finish(robot: RobotRecord, gains: LocomotionGains, command: Command, memory: Memory,
+           state: State, outputs: Outputs, status: int, torque: NDArray[np.float64]) -> int:
+    """Steps 5-6 from the wrenches in ``outputs.u``: stance and swing legs, torque limits, the
+    non-finite guard. Records ``status`` and ``|A u - b_d|`` (from ``outputs.residual``) and
+    moves ``u`` into ``memory.u_prev``. Returns ``status``, or :data:`NON_FINITE_TORQUE`."""
+    outputs.status[0] = status
+    memory.u_prev[:] = outputs.u
+    r = outputs.residual
+    outputs.residual_n[0] = math.sqrt(r[0] ** 2 + r[1] ** 2 + r[2] ** 2 + r[3] ** 2 + r[4] ** 2
+                                      + r[5] ** 2)
+    heading = memory.heading_rad[0]
+    ch, sh = math.cos(heading), math.sin(heading)
+    R = state.R_body_to_world
+    omega = np.empty(3)
+    omega_world(state, omega)
+    v_command = outputs.reference[1]
+    # Trunk pitch in the heading frame (forward lean positive) and its rate.
+    pitch = math.atan2(-R[2, 0], R[0, 0] * ch + R[1, 0] * sh)
+    pitch_rate = -sh * omega[0] + ch * omega[1]
+    ankle_pitch = (gains.ankle_kp_nm_per_rad * (pitch - command.pitch_rad)
+                   + gains.ankle_kd_nms_per_rad * pitch_rate)
+    cop = ankle_centre_of_pressure(gains, heading, outputs.contact, state.p_com_world_m,
+                                   state.v_com_world_mps, outputs.p_foot_world_m, v_command)
+    for side in range(2):
+        jacobian = outputs.jacobian_world[side]
+        if outputs.contact[side] != 0.0:
+            stance_torques(side, gains, robot, outputs.u, jacobian, cop, ankle_pitch, torque)
+            memory.was_stance[side] = 1.0
+            continue
+        liftoff = memory.liftoff_world_m[side]
+        if memory.was_stance[side] != 0.0:
+            liftoff[:] = outputs.p_foot_world_m[side]
+            memory.was_stance[side] = 0.0
+        swing_torques(side, gains, command, state, heading, outputs.progress[side], pitch,
+                      robot.leg_offsets[side, 0], liftoff, outputs.p_foot_world_m[side],
+                      jacobian, omega, v_command, torque)
+    total = 0.0
+    for i in range(torque.shape[0]):
+        limit = robot.torque_limit_nm[i]
+        torque[i] = clip_keep_nan(torque[i], -limit, limit)
+        total += torque[i] * torque[i]
+    if not np.isfinite(total):
+        torque[:] = 0.0
+        return NON_FINITE_TORQUE
+    return status
+
+
+@njit
+def control_tick(robot: RobotRecord, gains: LocomotionGains, wbc_arrays: tuple,
+                 command: Command, memory: Memory, state: State, dt_s: float, outputs: Outputs,
+                 torque: NDArray[np.float64]) -> int:
+    """One tick with the ``native`` QP solver; the joint torques (N m) go to ``torque`` (10,).
+
+    ``wbc_arrays`` is :func:`wbc.kernels.pack_config` of the WBC's configuration. Returns the
+    WBC status (1 solved, negative: the static-support fallback was sent),
+    :data:`wbc.kernels.INVALID_INPUT` for a non-finite state, or :data:`NON_FINITE_TORQUE`;
+    ``torque`` is zero in those two cases.
+    """
+    torque[:] = 0.0
+    v_command = np.empty(3)
+    if not plan(robot, gains, command, memory, state, dt_s, outputs, v_command):
+        outputs.status[0] = INVALID_INPUT
+        return INVALID_INPUT
+    omega = np.empty(3)
+    omega_world(state, omega)
+    scalars, gravity, inertia, wbc_gains, weight_s, regulariser, beta_w_p = wbc_arrays
+    status = wbc_solve(scalars, gravity, inertia, wbc_gains, weight_s, regulariser, beta_w_p,
+                       state.p_com_world_m, state.v_com_world_mps, state.R_body_to_world, omega,
+                       outputs.p_foot_world_m, outputs.reference, outputs.contact[0] != 0.0,
+                       outputs.contact[1] != 0.0, memory.u_prev, outputs.u, outputs.b_d,
+                       outputs.residual, outputs.desired)
+    if status == INVALID_INPUT:
+        outputs.status[0] = INVALID_INPUT
+        return INVALID_INPUT
+    return finish(robot, gains, command, memory, state, outputs, status, torque)
