@@ -24,7 +24,6 @@ import mujoco
 import numpy as np
 
 import bonnie_env  # noqa: F401  (registers the environments)
-from bonnie_env.low_level import LowLevelController
 from bonnie_env.scripted import ScriptedController
 
 
@@ -34,11 +33,12 @@ def step_ratio(env_id: str, behaviour: str, steps: int,
     ``mj_step`` calls it contains, timed in alternating blocks of 20 policy steps from the
     same states, so that the machine's drift hits both alike."""
     env = gym.make(env_id)
-    raw = env.unwrapped
     if python_loop:
-        raw.controller = LowLevelController(raw.robot, dataclasses.replace(
-            raw.controller.config, solver="daqp"), raw.controller.gains)
-        raw._compiled_loop = None
+        # Any backend but native: the same action layer around DAQP, stepped from Python.
+        config = dataclasses.replace(env.unwrapped.controller.config, solver="daqp")
+        env.close()
+        env = gym.make(env_id, wbc_config=config)
+    raw = env.unwrapped
     obs, _ = env.reset(seed=0)
     policy = ScriptedController(behaviour)
     for _ in range(20):

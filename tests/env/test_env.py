@@ -767,9 +767,9 @@ def test_drawn_commands_are_rate_limited(make_env: MakeEnv) -> None:
         obs, _, terminated, _, info = env.step(policy.predict(obs)[0])
         assert (np.abs(info["command"] - previous) <= limit + 1e-12).all()
         # The observation shows the next step's command, info the one this step ran with.
-        assert obs[obs_slices(env)["command"]] == pytest.approx(raw._command, abs=1e-6)
-        reached += bool(np.array_equal(info["command"], raw._command_target))
-        targets.add(tuple(raw._command_target))
+        assert obs[obs_slices(env)["command"]] == pytest.approx(raw.commands.current, abs=1e-6)
+        reached += bool(np.array_equal(info["command"], raw.commands.target))
+        targets.add(tuple(raw.commands.target))
         previous = info["command"]
         if terminated:
             break
@@ -779,7 +779,7 @@ def test_drawn_commands_are_rate_limited(make_env: MakeEnv) -> None:
 def test_rate_limit_off_switches_in_one_step(make_env: MakeEnv) -> None:
     env = make_env("BonnieWalk-v0", command_rate_limit=None)
     _, info = env.reset(seed=3)
-    np.testing.assert_array_equal(info["command"], env.unwrapped._command_target)
+    np.testing.assert_array_equal(info["command"], env.unwrapped.commands.target)
     assert np.abs(info["command"]).max() > 0.0
     with pytest.raises(ValueError, match="command_rate_limit"):
         make_env("BonnieWalk-v0", command_rate_limit=(1.0, 0.0, 1.0))

@@ -1,72 +1,135 @@
-"""The compiled control tick (``bonnie_env.tick``) against the Python action layer.
+"""The action layer (``wbc.locomotion``) in the simulator, against independent references.
 
-The Python tick with DAQP is an independent implementation (another QP solver, the validated
-``wbc`` API, Python floats): the compiled tick must give the same torques at every tick of a
-real simulated walk, with pushes, swing phases and touch-downs.
+- MuJoCo's own kinematics: the soles' positions, world Jacobians and velocities the action layer
+  computes from the encoders (``wbc.kinematics``) are ``site_xpos``, ``mj_jacSite`` and
+  ``mj_objectVelocity``'s.
+- Another QP solver: the same action layer with DAQP between its compiled halves
+  (``prepare``/``finish``) sends the ``native`` tick's torques, and steps the same trajectory.
+- The uncompiled source: ``WBC_DISABLE_NUMBA=1`` replays recorded ticks to the same torques.
+- The safety net: a non-finite state or torque never reaches the motors.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
+import subprocess
+import sys
 from collections.abc import Callable
+from pathlib import Path
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
 
 import wbc
-from bonnie_env.low_level import LowLevelController
 from bonnie_env.scripted import ScriptedController
-from bonnie_env.tick import NON_FINITE_TORQUE, control_tick
+from wbc.locomotion import LocomotionController, LocomotionGains, command_from_action
+from wbc.locomotion.action import standing_action
+from wbc.locomotion.records import new_memory, new_outputs
+from wbc.locomotion.swing import foot_velocity
+from wbc.locomotion.tick import NON_FINITE_TORQUE, control_tick, legs_in_world, omega_world
 
 MakeEnv = Callable[..., gym.Env]
 
 
-@pytest.mark.parametrize("behaviour", ["walk", "step"])
-def test_compiled_tick_matches_the_python_tick(make_env: MakeEnv, behaviour: str) -> None:
+def _walk(env: gym.Env, seed: int, steps: int, behaviour: str = "walk"):
+    """Yield after each step of a scripted walk."""
+    obs, _ = env.reset(seed=seed)
+    policy = ScriptedController(behaviour)  # type: ignore[arg-type]
+    for _ in range(steps):
+        obs, _, terminated, _, info = env.step(policy.predict(obs)[0])
+        assert not terminated
+        yield info
+
+
+def test_leg_kinematics_match_mujoco(make_env: MakeEnv) -> None:
+    """Sole points, world Jacobians (leg columns) and sole velocities from the encoders against
+    MuJoCo's site_xpos, mj_jacSite and mj_objectVelocity, along a pushed walk."""
+    env = make_env("BonnieWalk-v0", push_interval_s=(0.5, 1.0), push_impulse_ns=2.0)
+    raw = env.unwrapped
+    record = raw.controller.robot_record
+    feet, jac = np.zeros((2, 3)), np.zeros((2, 6, 5))
+    jacp, jacr = np.zeros((3, raw.model.nv)), np.zeros((3, raw.model.nv))
+    omega, v_foot, velocity = np.zeros(3), np.zeros(3), np.zeros(6)
+    worst = np.zeros(3)
+    for _ in _walk(env, 2, 60):
+        legs_in_world(record, raw.state, feet, jac)
+        omega_world(raw.state, omega)
+        for side in (0, 1):
+            site = raw.robot.foot_site[side]
+            mujoco.mj_jacSite(raw.model, raw.data, jacp, jacr, site)
+            start = raw.robot.leg_dof_start[side]
+            expected = np.vstack([jacp, jacr])[:, start:start + 5]
+            foot_velocity(side, raw.state, omega, feet[side], jac[side], v_foot)
+            mujoco.mj_objectVelocity(raw.model, raw.data, mujoco.mjtObj.mjOBJ_SITE, site,
+                                     velocity, 0)
+            worst = np.maximum(worst, [np.abs(feet[side] - raw.data.site_xpos[site]).max(),
+                                       np.abs(jac[side] - expected).max(),
+                                       np.abs(v_foot - velocity[3:]).max()])
+    assert (worst < [1e-12, 1e-12, 1e-11]).all(), worst  # m, m/rad, m/s
+
+
+def test_daqp_between_the_compiled_halves_sends_the_native_torques(make_env: MakeEnv) -> None:
+    """At every tick of a pushed walk and of stepping in place (all three stance patterns), the
+    action layer with DAQP (prepare, DAQP, finish) gives the native tick's torques and
+    wrenches from the same state and memory."""
     env = make_env("BonnieWalk-v0", push_interval_s=(0.5, 1.0), push_impulse_ns=2.0)
     raw = env.unwrapped
     raw._compiled_loop = None  # the Python loop, which calls controller.step at each tick
-    obs, _ = env.reset(seed=4)
-    compiled = raw.controller
-    assert compiled.compiled and compiled.config.solver == "native"
-    python = LowLevelController(raw.robot, dataclasses.replace(compiled.config, solver="daqp"),
-                                compiled.gains)
-    assert not python.compiled
-    python.reset()
-    step = compiled.step
-    worst = {"torque": 0.0, "u": 0.0, "memory": 0.0}
-    stance_patterns: set[tuple[bool, bool]] = set()
+    native = raw.controller
+    daqp = LocomotionController(native.robot, dataclasses.replace(native.config, solver="daqp"),
+                                native.gains)
+    assert native.native and not daqp.native
+    worst = {"torque": 0.0, "u": 0.0}
+    patterns: set[tuple[bool, bool]] = set()
+    step = native.step
 
-    def both(command, dt_s):
-        expected = python.step(command, dt_s).copy()
-        torque = step(command, dt_s)
+    def both(state, command, dt_s):
+        for field, value in zip(daqp.memory, native.memory, strict=True):
+            field[...] = value  # the same memory going in
+        expected = daqp.step(state, command, dt_s).copy()
+        torque = step(state, command, dt_s)
         worst["torque"] = max(worst["torque"], float(np.abs(torque - expected).max()))
-        worst["u"] = max(worst["u"], float(np.abs(compiled.last_result.u
-                                                  - python.last_result.u).max()))
-        worst["memory"] = max(worst["memory"], float(np.abs(
-            compiled.memory[:10] - python.memory[:10]).max()))
-        assert compiled.contact == python.contact
-        stance_patterns.add(compiled.contact)
+        worst["u"] = max(worst["u"], float(np.abs(native.outputs.u - daqp.outputs.u).max()))
+        assert native.contact == daqp.contact
+        patterns.add(native.contact)
         return torque
 
-    compiled.step = both
-    policy = ScriptedController(behaviour)
-    for _ in range(150):  # 3 s, 1500 ticks
-        obs, _, terminated, _, info = env.step(policy.predict(obs)[0])
-        if terminated:
+    native.step = both
+    for behaviour in ("walk", "step"):
+        for info in _walk(env, 4, 100, behaviour):
+            pass
+        assert info["wbc_fallbacks"] == 0
+    assert {(True, True), (True, False), (False, True)} <= patterns
+    assert worst["torque"] < 1e-8 and worst["u"] < 1e-8, worst  # N m, N
+
+
+def test_daqp_env_steps_the_native_trajectory(make_env: MakeEnv) -> None:
+    """``gym.make(..., wbc_config=replace(cfg, solver="daqp"))`` walks the native trajectory to
+    round-off: the action layer is the same code, only the QP solver differs."""
+    native = make_env("BonnieWalk-v0")
+    config = dataclasses.replace(native.unwrapped.controller.config, solver="daqp")
+    daqp = make_env("BonnieWalk-v0", wbc_config=config)
+    assert daqp.unwrapped._compiled_loop is None
+    obs_n, _ = native.reset(seed=5)
+    obs_d, _ = daqp.reset(seed=5)
+    policy = ScriptedController("walk")
+    for steps in range(1, 101):
+        obs_n, r_n, term_n, *_ = native.step(policy.predict(obs_n)[0])
+        obs_d, r_d, term_d, *_ = daqp.step(policy.predict(obs_d)[0])
+        np.testing.assert_allclose(daqp.unwrapped.data.qpos, native.unwrapped.data.qpos,
+                                   atol=1e-7)
+        assert r_d == pytest.approx(r_n, abs=1e-6) and term_d == term_n
+        if term_n:
             break
-    assert info["wbc_fallbacks"] == 0
-    assert {(True, True), (True, False), (False, True)} <= stance_patterns
-    assert worst["torque"] < 1e-8, worst  # N m
-    assert worst["u"] < 1e-8, worst  # N, N m
-    assert worst["memory"] < 1e-12, worst  # heading, phase, lift-off points
+    assert steps >= 50
 
 
 def test_compiled_loop_steps_exactly_like_the_python_loop(make_env: MakeEnv) -> None:
     """Whole policy steps in one compiled call (MuJoCo called from numba) give the Python
-    loop's trajectory bit for bit: same kernel, same physics calls, same push draws. (The
-    Python loop also builds the observation and rewards in Python: equal to round-off.)"""
+    loop's trajectory bit for bit: same kernels, same physics calls, same push draws."""
     frequent_pushes = {"push_interval_s": (0.3, 0.6), "push_impulse_ns": 2.0}
     fast, slow = (make_env("BonnieWalk-v0", **frequent_pushes) for _ in range(2))
     assert fast.unwrapped._compiled_loop is not None
@@ -79,11 +142,10 @@ def test_compiled_loop_steps_exactly_like_the_python_loop(make_env: MakeEnv) -> 
         action = policy.predict(obs_fast)[0]
         obs_fast, r_fast, term_fast, _, info_fast = fast.step(action)
         obs_slow, r_slow, term_slow, _, info_slow = slow.step(action)
-        pushed += bool(fast.unwrapped._push_active)
+        pushed += bool(fast.unwrapped.pushes.state[1])
         np.testing.assert_array_equal(fast.unwrapped.data.qpos, slow.unwrapped.data.qpos)
         np.testing.assert_array_equal(obs_fast, obs_slow)
-        # The reward is summed from the compiled terms on one side, Python's on the other.
-        assert r_fast == pytest.approx(r_slow, rel=1e-12) and term_fast == term_slow
+        assert r_fast == r_slow and term_fast == term_slow
         assert info_fast["energy_j"] == info_slow["energy_j"]
         assert info_fast["wbc_fallbacks"] == info_slow["wbc_fallbacks"]
         if term_fast:
@@ -91,84 +153,62 @@ def test_compiled_loop_steps_exactly_like_the_python_loop(make_env: MakeEnv) -> 
     assert pushed > 0
 
 
-def test_kernel_jacobians_match_mj_jac_site(make_env: MakeEnv) -> None:
-    """The soles' Jacobians the kernel computes from xanchor and xaxis are mj_jacSite's."""
-    env = make_env("BonnieWalk-v0")
-    obs, _ = env.reset(seed=2)
-    raw = env.unwrapped
-    policy = ScriptedController("walk")
-    checked = 0
-    for _ in range(40):
-        obs, _, terminated, _, _ = env.step(policy.predict(obs)[0])
-        assert not terminated
-        import mujoco
+def test_the_uncompiled_source_replays_recorded_ticks() -> None:
+    """``WBC_DISABLE_NUMBA=1`` (the kernels' py_func, numba never imported) sends the golden
+    recording's torques: the readable source is the one that runs."""
+    script = (
+        "import sys, numpy as np; sys.path.insert(0, 'tests/env');"
+        "import golden, test_golden;"
+        "rec = dict(np.load(golden.GOLDEN)); name = 'policy_walk';"
+        "env = golden.make_env(golden.SCENARIOS[name][0]); env.reset(seed=golden.SCENARIOS[name][2]);"
+        "assert 'numba' not in sys.modules;"
+        "worst = max(float(np.abs(env.controller.step(env.state, test_golden._load_tick(env, rec,"
+        " name, i), env.control_dt) - rec[name + '/tick_torque'][i]).max()) for i in range(0, 600, 7));"
+        "print(worst)"
+    )
+    root = Path(__file__).resolve().parents[2]
+    run = subprocess.run([sys.executable, "-c", script], cwd=root, capture_output=True,
+                         text=True, timeout=300,
+                         env={**os.environ, "WBC_DISABLE_NUMBA": "1", "PYTHONPATH": str(root)})
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert float(run.stdout.split()[-1]) <= 1e-9
 
-        mujoco.mj_forward(raw.model, raw.data)
-        raw.controller.step(raw._command_from_action(raw._neutral_action()), raw.control_dt)
-        for side in (0, 1):
-            expected = raw.robot.full_foot_jacobian(side)
-            np.testing.assert_allclose(raw.controller._jacobians[side], expected, atol=1e-12)
-            checked += 1
-    assert checked == 80
 
-
-def test_compiled_tick_refuses_a_non_finite_state(make_env: MakeEnv) -> None:
+def test_a_non_finite_state_is_refused_with_zero_torques(make_env: MakeEnv) -> None:
     env = make_env("BonnieStand-v0")
     env.reset(seed=0)
     raw = env.unwrapped
+    raw.controller.torque[:] = 3.0
     raw.data.qvel[7] = np.nan
-    import mujoco
-
     mujoco.mj_forward(raw.model, raw.data)
-    command = raw._command_from_action(raw._neutral_action())
+    command = command_from_action(standing_action(), np.zeros(3))
+    phase = raw.controller.phase
     with pytest.raises(wbc.InvalidInput, match="not finite"):
-        raw.controller.step(command, raw.control_dt)
+        raw.controller.step(raw.state, command, raw.control_dt)
     assert (raw.controller.torque == 0.0).all()
+    assert raw.controller.phase == phase  # nothing advanced on a refused tick
 
 
-def test_compiled_tick_never_returns_a_non_finite_torque(make_env: MakeEnv) -> None:
-    """A NaN gain makes a torque NaN: the kernel zeroes them all and says so (clipping must
-    not turn the NaN into a torque limit)."""
+def test_a_non_finite_torque_is_never_sent(make_env: MakeEnv) -> None:
+    """A NaN gain makes a torque NaN: the tick zeroes them all and says so (clipping must not
+    turn the NaN into a torque limit)."""
     env = make_env("BonnieStand-v0")
     env.reset(seed=0)
     controller = env.unwrapped.controller
-    gains = controller._gains_array.copy()
-    gains[2] = np.nan  # cop_kp
-    command = env.unwrapped._command_from_action(env.unwrapped._neutral_action())
+    gains = LocomotionGains()._replace(cop_kp=np.nan)
     torque = np.full(10, 5.0)
-    controller._pack(command)
-    head = list(controller._head)
-    head[1], head[2] = gains, controller.memory.copy()
-    code = control_tick(*head, *controller._tail, 0.002, *controller._outputs, torque)
+    command = command_from_action(standing_action(), np.zeros(3))
+    code = control_tick(controller.robot_record, gains, controller.wbc_arrays, command,
+                        new_memory(), env.unwrapped.state, 0.002, new_outputs(), torque)
     assert code == NON_FINITE_TORQUE
     assert (torque == 0.0).all()
 
 
-def test_compiled_observation_and_rewards_match_the_python_ones(make_env: MakeEnv) -> None:
-    """bonnie_env.observe against BonnieEnv._observation and _reward_terms, on a pushed walk."""
-    env = make_env("BonnieWalk-v0", push_interval_s=(0.5, 1.0), push_impulse_ns=2.0,
-                   observation_noise=0.0)
-    raw = env.unwrapped
-    obs, _ = env.reset(seed=6)
-    policy = ScriptedController("walk")
-    slips = 0
-    for _ in range(120):
-        action = np.clip(policy.predict(obs)[0], -1.0, 1.0).astype(float)
-        obs, _, terminated, _, info = env.step(action)
-        if terminated:
-            break
-        previous = raw._last_action + 0.1  # any previous action: the rate term must follow it
-        power, residual = 37.0, 0.25
-        step_command = raw._command + np.array([0.05, -0.02, 0.1])
-        expected_terms = raw._reward_terms(action, previous, power, residual, False,
-                                           step_command)
-        expected_obs = raw._observation()
-        compiled_obs, compiled_terms = raw._observe_compiled(action, previous, power, residual,
-                                                             False, step_command)
-        np.testing.assert_allclose(compiled_obs, expected_obs, rtol=1e-6, atol=1e-6)  # float32
-        assert compiled_terms.keys() == expected_terms.keys()
-        for name, value in expected_terms.items():
-            assert compiled_terms[name] == pytest.approx(value, rel=1e-10, abs=1e-12), name
-        slips += expected_terms["foot_slip"] != 0.0
-        np.testing.assert_allclose(raw._velocity_heading, info["velocity_heading"], atol=1e-12)
-    assert slips > 10
+def test_gains_are_checked_by_name() -> None:
+    from bonnie_env.robot import BonnieModel
+
+    robot = BonnieModel().description()
+    with pytest.raises(wbc.InvalidInput, match="swing_kp_n_per_m"):
+        LocomotionController(robot, gains=LocomotionGains(swing_kp_n_per_m=-1.0))
+    with pytest.raises(wbc.InvalidInput, match="cop_edge_fraction"):
+        LocomotionController(robot, gains=LocomotionGains(cop_edge_fraction=1.5))

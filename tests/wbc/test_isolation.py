@@ -77,3 +77,31 @@ def test_errors_are_raised_not_asserted_under_python_O() -> None:  # noqa: N802
     assert lines[0] == "asserts are off"
     assert lines[1:] == [f"{name} raised InvalidInput"
                          for name in ("state", "rotation", "config", "contact")]
+
+
+def test_the_action_layer_runs_a_tick_without_any_simulator() -> None:
+    """wbc.locomotion (what the robot runs) builds its robot from plain data, ticks, and never
+    imports mujoco, gymnasium, torch, SB3 or bonnie_env."""
+    code = (
+        "import sys, numpy as np\n"
+        "from wbc.kinematics import LegGeometry\n"
+        "from wbc.locomotion import (LocomotionController, RobotDescription, make_state,"
+        " command_from_action)\n"
+        "from wbc.locomotion.action import standing_action\n"
+        "legs = (LegGeometry.bonnie_right(), LegGeometry.bonnie_left())\n"
+        "robot = RobotDescription.from_dict(RobotDescription(legs, 0.09, 0.06, np.full(10, 33.5),"
+        " np.zeros(10), 13.9).to_dict())\n"
+        "controller = LocomotionController(robot)\n"
+        "q = np.tile([0.0, 0.0, -0.5, 1.0, -0.5], 2)\n"
+        "state = make_state(R_body_to_world=np.eye(3), gyro_body_radps=np.zeros(3), q_rad=q,"
+        " qd_radps=np.zeros(10), p_base_world_m=[0, 0, 0.536], v_base_world_mps=np.zeros(3),"
+        " p_com_world_m=[0, 0, 0.5], v_com_world_mps=np.zeros(3))\n"
+        "command = command_from_action(standing_action(), np.zeros(3))\n"
+        "torques = [controller.step(state, command, 0.002).copy() for _ in range(10)]\n"
+        f"bad = [m for m in {FORBIDDEN!r} if m in sys.modules]\n"
+        "print(bool(np.isfinite(torques).all()), float(np.abs(torques[-1]).max()) > 1.0,"
+        " controller.last_solved, 'forbidden:', bad)\n"
+    )
+    result = _run("-c", code)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "True True True forbidden: []"

@@ -126,6 +126,11 @@ class LocomotionController:
         #: The last tick's joint torques (N m, :data:`JOINT_NAMES` order).
         self.torque = np.zeros(len(JOINT_NAMES))
         self._a, self._hessian, self._linear = np.empty((6, 8)), np.empty((8, 8)), np.empty(8)
+        # The records as plain tuples for tick.control_tick_from_tuples (see there why), and
+        # the last command and state seen, whose tuples are kept while they are the same object.
+        self._flat = (tuple(self.robot_record), tuple(self.gains), self.wbc_arrays,
+                      tuple(self.memory), tuple(self.outputs))
+        self._last: tuple[Any, tuple, Any, tuple] = (None, (), None, ())
         self.last_message = ""
         self.reset()
 
@@ -189,8 +194,14 @@ class LocomotionController:
             If a torque came out non-finite (zeros are in :attr:`torque`).
         """
         if self.native:
-            code = tick.control_tick(self.robot_record, self.gains, self.wbc_arrays, command,
-                                     self.memory, state, dt_s, self.outputs, self.torque)
+            last_command, command_tuple, last_state, state_tuple = self._last
+            if command is not last_command or state is not last_state:
+                command_tuple = tuple(command) if command is not last_command else command_tuple
+                state_tuple = tuple(state) if state is not last_state else state_tuple
+                self._last = (command, command_tuple, state, state_tuple)
+            robot, gains, wbc_arrays, memory, outputs = self._flat
+            code = tick.control_tick_from_tuples(robot, gains, wbc_arrays, command_tuple, memory,
+                                                 state_tuple, dt_s, outputs, self.torque)
         else:
             code = self._step_with_backend(state, command, dt_s)
         if code == kernels.INVALID_INPUT:
@@ -212,7 +223,7 @@ class LocomotionController:
             self._hessian, self._linear, self.contact, state.p_com_world_m, o.p_foot_world_m)
         o.u[:] = u
         np.dot(self._a, u, out=o.residual)
-        o.residual -= o.b_d
+        np.subtract(o.residual, o.b_d, out=o.residual)
         self.torque[:] = 0.0
         solved = 1 if status is WBCStatus.SOLVED else kernels.REJECTED
         return tick.finish(self.robot_record, self.gains, command, self.memory, state, o,

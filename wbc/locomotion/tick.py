@@ -194,3 +194,18 @@ def control_tick(robot: RobotRecord, gains: LocomotionGains, wbc_arrays: tuple,
         outputs.status[0] = INVALID_INPUT
         return INVALID_INPUT
     return finish(robot, gains, command, memory, state, outputs, status, torque)
+
+
+@njit
+def control_tick_from_tuples(robot: tuple, gains: tuple, wbc_arrays: tuple, command: tuple,
+                             memory: tuple, state: tuple, dt_s: float, outputs: tuple,
+                             torque: NDArray[np.float64]) -> int:
+    """:func:`control_tick` with each record passed as a plain tuple of its fields.
+
+    For calls from Python: numba types a plain tuple of arrays and floats from a fingerprint in
+    C, but a NamedTuple through Python, which cost 10-15 us per call, more than the tick. The
+    records are rebuilt here, in compiled code, at no cost.
+    """
+    return control_tick(RobotRecord(*robot), LocomotionGains(*gains), wbc_arrays,
+                        Command(*command), Memory(*memory), State(*state), dt_s,
+                        Outputs(*outputs), torque)

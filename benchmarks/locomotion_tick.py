@@ -1,0 +1,90 @@
+"""The robot-side tick alone: sensor state in, ten joint torques out, the QP included.
+
+``wbc.locomotion.LocomotionController.step`` (the call a robot's Python control loop makes) and
+the compiled tick it runs (``wbc.locomotion.tick.control_tick``, what a compiled 1 kHz loop
+would call), over 10^5 ticks of states recorded from a simulated walk (swing phases,
+touch-downs, pushes), each timed alone. The floor is numpy's 8x8 ``np.linalg.solve``, timed in
+the same run between blocks of ticks. Prints median, p99.9 and max, and the medians over the
+floor. The machine is shared: absolute times drift, ratios hold.
+
+    python benchmarks/locomotion_tick.py [--ticks 100000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+import bonnie_env  # noqa: F401  (registers the environments)
+from bonnie_env.env import BonnieEnv
+from bonnie_env.scripted import ScriptedController
+from wbc.locomotion import command_from_action
+from wbc.locomotion.records import State
+from wbc.locomotion.tick import control_tick
+
+
+def recorded_states(count: int) -> tuple[list[State], list, BonnieEnv]:
+    """``count`` copies of the action layer's input along a pushed scripted walk."""
+    env = BonnieEnv(push_interval_s=(0.5, 1.0), push_impulse_ns=2.0)
+    obs, _ = env.reset(seed=0)
+    policy = ScriptedController("walk")
+    states, commands = [], []
+    while len(states) < count:
+        obs, _, terminated, _, _ = env.step(policy.predict(obs)[0])
+        if terminated:
+            obs, _ = env.reset(seed=len(states))
+        states.append(State(*(np.array(field) for field in env.state)))
+        commands.append(command_from_action(policy.predict(obs)[0].astype(float),
+                                            env.commands.current))
+    return states, commands, env
+
+
+def floor_us(repeats: int = 2000) -> float:
+    """Median time of one 8x8 ``np.linalg.solve`` (us)."""
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=(8, 8)) + 8 * np.eye(8)
+    b = rng.normal(size=8)
+    times = np.empty(repeats)
+    for i in range(repeats):
+        start = time.perf_counter_ns()
+        np.linalg.solve(a, b)
+        times[i] = time.perf_counter_ns() - start
+    return float(np.median(times)) / 1e3
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--ticks", type=int, default=100_000)
+    args = parser.parse_args()
+    states, commands, env = recorded_states(2000)
+    controller = env.controller
+    c = controller
+    for i in range(200):  # warm-up (compiled code loaded, caches hot)
+        controller.step(states[i], commands[i], 0.002)
+    api, kernel, floors = np.empty(args.ticks), np.empty(args.ticks), []
+    block = 5000
+    for start_tick in range(0, args.ticks, block):
+        floors.append(floor_us(400))
+        for k in range(start_tick, min(start_tick + block, args.ticks)):
+            state, command = states[k % len(states)], commands[k % len(commands)]
+            t0 = time.perf_counter_ns()
+            controller.step(state, command, 0.002)
+            t1 = time.perf_counter_ns()
+            control_tick(c.robot_record, c.gains, c.wbc_arrays, command, c.memory, state, 0.002,
+                         c.outputs, c.torque)
+            t2 = time.perf_counter_ns()
+            api[k], kernel[k] = (t1 - t0) / 1e3, (t2 - t1) / 1e3
+    floor = float(np.median(floors))
+    print(f"{args.ticks} ticks; floor np.linalg.solve 8x8: {floor:.2f} us (median of "
+          f"{len(floors)} blocks)")
+    print(f"{'':34s} {'median':>8s} {'p99.9':>8s} {'max':>8s} {'median/floor':>13s}")
+    for name, times in (("LocomotionController.step (API)", api),
+                        ("control_tick, NamedTuple arguments", kernel)):
+        median, p999, worst = np.median(times), np.percentile(times, 99.9), times.max()
+        print(f"{name:34s} {median:7.1f}u {p999:7.1f}u {worst:7.1f}u {median / floor:12.2f}x")
+
+
+if __name__ == "__main__":
+    main()
