@@ -227,6 +227,11 @@ class BonnieEnv(gym.Env):
         # The compiled loop (numba and the native solver): whole policy steps in one call.
         self._compiled_loop = loop.control_loop if self.controller.native else None
         self._model_address, self._data_address = self.model._address, self.data._address
+        # The loop's records as plain tuples (wbc.locomotion.tick.records says why).
+        c = self.controller
+        self._loop_records = (tuple(c.robot_record), tuple(c.gains), tuple(c.memory),
+                              tuple(c.outputs))
+        self._state_tuple = tuple(self.state)
         self._totals = np.zeros(3)
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.robot.stand_key)
         mujoco.mj_forward(self.model, self.data)
@@ -418,7 +423,8 @@ class BonnieEnv(gym.Env):
         (:func:`bonnie_env.loop.control_loop`): a push is drawn here, at the tick it is due,
         with the same random draws in the same order."""
         c, dt, pushes = self.controller, self.control_dt, self.pushes
-        arguments = (c.robot_record, c.gains, c.wbc_arrays, command, c.memory, self.state)
+        robot, gains, memory, outputs = self._loop_records
+        arguments = (robot, gains, c.wbc_arrays, tuple(command), memory, self._state_tuple)
         totals = self._totals
         totals[:] = 0.0
         done = 0
@@ -433,7 +439,7 @@ class BonnieEnv(gym.Env):
             code, ran = self._compiled_loop(
                 self._model_address, self._data_address, count, self.n_substeps, pushes.state,
                 pushes.force, self.data.qfrc_actuator, self.data.qvel, self._joint_dofs, totals,
-                arguments, dt, c.outputs, self.data.ctrl, self._xfrc_base)
+                arguments, dt, outputs, self.data.ctrl, self._xfrc_base)
             self._advance_time(ran)
             done += ran
             if code == kernels.INVALID_INPUT:

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from bonnie_env import mujoco_c
 from wbc._jit import njit
 from wbc.kernels import INVALID_INPUT
-from wbc.locomotion.tick import NON_FINITE_TORQUE, control_tick
+from wbc.locomotion.tick import NON_FINITE_TORQUE, control_tick, records
 
 
 @njit
@@ -59,13 +59,16 @@ if mujoco_c.AVAILABLE:
 
         ``tick_arguments`` is ``(robot, gains, wbc_arrays, command, memory, state)`` of
         :func:`wbc.locomotion.tick.control_tick` (``state`` views of ``MjData``), ``outputs``
-        its outputs record; the torques go to ``ctrl``. ``push`` and ``push_force`` are as in
+        its outputs; each record as a plain tuple (:func:`wbc.locomotion.tick.records`). The
+        torques go to ``ctrl``. ``push`` and ``push_force`` are as in
         :func:`apply_push`. ``totals`` accumulates the joint energy (J), the WBC residual (N,
         summed over ticks) and the fallback count. Returns ``(code, ticks done)``: ``code`` is
         1, or the tick's error code for the tick that stopped the loop (its physics step not
         taken, not counted).
         """
-        robot, gains, wbc_arrays, command, memory, state = tick_arguments
+        robot_t, gains_t, wbc_arrays, command_t, memory_t, state_t = tick_arguments
+        robot, gains, command, memory, state, outputs = records(
+            robot_t, gains_t, command_t, memory_t, state_t, outputs)
         for k in range(ticks):
             _step1(model_address, data_address)
             code = control_tick(robot, gains, wbc_arrays, command, memory, state, dt_s, outputs,

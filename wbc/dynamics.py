@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from wbc._checks import as_array, as_gain, as_rotation, as_scalar
-from wbc._linalg3 import Mat3, Vec3, mat_t_vec, mat_vec
+from wbc._jit import njit
 
 #: Index of each foot's block in ``u``: right foot first, as in the seed.
 RIGHT, LEFT = 0, 1
@@ -37,12 +37,9 @@ def dynamics_matrix(p_com_world_m: ArrayLike, p_foot_world_m: ArrayLike) -> NDAr
     p_foot_world_m
         Foot contact points (m, world), shape (2, 3): row 0 the right foot, row 1 the left.
     """
-    out = empty_dynamics_matrix()
-    _fill_dynamics_matrix(
-        out,
-        as_array("p_com_world_m", p_com_world_m, (3,)).tolist(),
-        as_array("p_foot_world_m", p_foot_world_m, (2, 3)).tolist(),
-    )
+    out = np.empty((6, INPUT_SIZE))
+    fill_dynamics_matrix(as_array("p_com_world_m", p_com_world_m, (3,)),
+                         as_array("p_foot_world_m", p_foot_world_m, (2, 3)), out)
     return out
 
 
@@ -55,49 +52,48 @@ def dynamics_target(
     omegadot_desired_world_radps2: ArrayLike,
 ) -> NDArray[np.float64]:
     """The seed's ``b_d = [m (xdd_d - g); R_cur I_b R_cur^T omegadot_d]`` (N; N m), shape (6,)."""
-    return np.array(_dynamics_target(
+    out = np.empty(6)
+    fill_dynamics_target(
         as_scalar("mass_kg", mass_kg, minimum=0.0, strict=True),
-        as_gain("inertia_body_kgm2", inertia_body_kgm2).ravel().tolist(),
-        as_array("gravity_mps2", gravity_mps2, (3,)).tolist(),
-        as_rotation("R_body_to_world", R_body_to_world).ravel().tolist(),
-        as_array("a_com_desired_world_mps2", a_com_desired_world_mps2, (3,)).tolist(),
-        as_array("omegadot_desired_world_radps2", omegadot_desired_world_radps2, (3,)).tolist(),
-    ))
+        as_gain("inertia_body_kgm2", inertia_body_kgm2),
+        as_array("gravity_mps2", gravity_mps2, (3,)),
+        as_rotation("R_body_to_world", R_body_to_world),
+        as_array("a_com_desired_world_mps2", a_com_desired_world_mps2, (3,)),
+        as_array("omegadot_desired_world_radps2", omegadot_desired_world_radps2, (3,)), out)
+    return out
 
 
-def empty_dynamics_matrix(columns: int = INPUT_SIZE) -> NDArray[np.float64]:
-    """``A`` with its constant entries (the identity blocks and ``e_z`` columns) filled in.
-
-    ``columns > 8`` leaves zero columns on the right (the controller keeps ``b_d`` in column 8).
-    """
-    a = np.zeros((6, columns))
-    for foot in (RIGHT, LEFT):
-        col = WRENCH_SIZE * foot
-        a[0:3, col : col + 3] = np.eye(3)
-        a[5, col + 3] = 1.0
-    return a
-
-
-def _fill_dynamics_matrix(
-    out: NDArray[np.float64], p_com: Vec3, p_feet: list[Vec3]
-) -> None:
-    """Write the two lever-arm blocks ``[p_foot - p_CoM]x`` of ``A`` in place."""
-    cx, cy, cz = p_com
-    (ax, ay, az), (bx, by, bz) = p_feet
-    rx, ry, rz = ax - cx, ay - cy, az - cz
-    lx, ly, lz = bx - cx, by - cy, bz - cz
-    # Rows 3-5 of A: [[r]x, e_z, [l]x, e_z] with [r]x = [[0, -rz, ry], [rz, 0, -rx], [-ry, rx, 0]].
-    # Whole-row writes: three numpy calls instead of twelve element writes.
-    out[3, :8] = (0.0, -rz, ry, 0.0, 0.0, -lz, ly, 0.0)
-    out[4, :8] = (rz, 0.0, -rx, 0.0, lz, 0.0, -lx, 0.0)
-    out[5, :8] = (-ry, rx, 0.0, 1.0, -ly, lx, 0.0, 1.0)
+@njit
+def fill_dynamics_matrix(p_com: NDArray[np.float64], feet: NDArray[np.float64],
+                         a: NDArray[np.float64]) -> None:
+    """``a = A`` (6, 8): identity blocks on the forces, ``[p_foot - p_CoM]x`` below them, and
+    ``e_z`` on each yaw moment."""
+    a[:, :] = 0.0
+    for foot in range(2):
+        c = WRENCH_SIZE * foot
+        a[0, c] = a[1, c + 1] = a[2, c + 2] = 1.0
+        a[5, c + 3] = 1.0
+        rx, ry, rz = feet[foot, 0] - p_com[0], feet[foot, 1] - p_com[1], feet[foot, 2] - p_com[2]
+        a[3, c + 1], a[3, c + 2] = -rz, ry
+        a[4, c], a[4, c + 2] = rz, -rx
+        a[5, c], a[5, c + 1] = -ry, rx
 
 
-def _dynamics_target(
-    mass: float, inertia_body: Mat3, gravity: Vec3, rotation: Mat3, a_desired: Vec3,
-    omegadot_desired: Vec3,
-) -> list[float]:
-    """``b_d`` as six Python floats; ``R I_b R^T w`` is evaluated right to left."""
-    moment = mat_vec(rotation, mat_vec(inertia_body, mat_t_vec(rotation, omegadot_desired)))
-    return [mass * (a_desired[0] - gravity[0]), mass * (a_desired[1] - gravity[1]),
-            mass * (a_desired[2] - gravity[2]), moment[0], moment[1], moment[2]]
+@njit
+def fill_dynamics_target(mass: float, inertia: NDArray[np.float64],
+                         gravity: NDArray[np.float64], rotation: NDArray[np.float64],
+                         a_desired: NDArray[np.float64], omegadot_desired: NDArray[np.float64],
+                         b_d: NDArray[np.float64]) -> None:
+    """``b_d`` (6,): ``m (xdd_d - g)`` and ``R I_b R^T omegadot_d``, the latter right to left."""
+    for i in range(3):
+        b_d[i] = mass * (a_desired[i] - gravity[i])
+    body = np.empty(3)
+    for i in range(3):
+        body[i] = (rotation[0, i] * omegadot_desired[0] + rotation[1, i] * omegadot_desired[1]
+                   + rotation[2, i] * omegadot_desired[2])
+    scaled = np.empty(3)
+    for i in range(3):
+        scaled[i] = inertia[i, 0] * body[0] + inertia[i, 1] * body[1] + inertia[i, 2] * body[2]
+    for i in range(3):
+        b_d[3 + i] = (rotation[i, 0] * scaled[0] + rotation[i, 1] * scaled[1]
+                      + rotation[i, 2] * scaled[2])

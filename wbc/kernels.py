@@ -25,8 +25,10 @@ from numpy.typing import NDArray
 
 from wbc._jit import njit
 from wbc.config import WBCConfig
+from wbc.desired import orientation_error, pd_law
+from wbc.dynamics import fill_dynamics_matrix, fill_dynamics_target
 from wbc.fallback import _static_support
-from wbc.so3 import log_so3
+from wbc.qp import fill_qp_matrices
 from wbc.solvers import dual_active_set
 from wbc.solvers.dual_active_set import SOLVED, solve_dense_qp
 
@@ -58,18 +60,6 @@ def pack_config(config: WBCConfig) -> tuple[NDArray[np.float64], ...]:
     return (scalars, np.array(c.gravity_mps2, dtype=float),
             np.array(c.inertia_body_kgm2, dtype=float), np.ascontiguousarray(gains),
             np.array(c.weight_s, dtype=float), np.array(regulariser), np.array(beta_w_p))
-
-
-@njit
-def _pd(gain_p: NDArray[np.float64], gain_d: NDArray[np.float64], error: NDArray[np.float64],
-        error_rate: NDArray[np.float64], feedforward: NDArray[np.float64],
-        out: NDArray[np.float64]) -> None:
-    """``out = K_p e + K_d e_dot + ff``, summed in the order of ``wbc.desired._pd_law``."""
-    for i in range(3):
-        p = gain_p[i, 0] * error[0] + gain_p[i, 1] * error[1] + gain_p[i, 2] * error[2]
-        d = (gain_d[i, 0] * error_rate[0] + gain_d[i, 1] * error_rate[1]
-             + gain_d[i, 2] * error_rate[2])
-        out[i] = p + d + feedforward[i]
 
 
 @njit
@@ -129,69 +119,16 @@ def assemble(
         error[i] = reference[0, i] - p_com[i]
         rate[i] = reference[1, i] - v_com[i]
     a_desired = desired[2]
-    _pd(gains[0], gains[1], error, rate, desired[0], a_desired)
-    # Orientation error (ln(R_d R^T))^vee, world frame.
-    r_error = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            r_error[i, j] = (reference[2 + i, 0] * rotation[j, 0]
-                             + reference[2 + i, 1] * rotation[j, 1]
-                             + reference[2 + i, 2] * rotation[j, 2])
-    log_so3(r_error, error)
+    pd_law(gains[0], gains[1], error, rate, desired[0], a_desired)
+    orientation_error(reference[2:5], rotation, error)
     for i in range(3):
         rate[i] = reference[5, i] - omega[i]
     omegadot_desired = desired[3]
-    _pd(gains[2], gains[3], error, rate, desired[1], omegadot_desired)
-
-    # A (6, 8) and b_d.
-    a[:, :] = 0.0
-    for foot in range(2):
-        c = 4 * foot
-        a[0, c] = a[1, c + 1] = a[2, c + 2] = 1.0
-        a[5, c + 3] = 1.0
-        rx, ry, rz = feet[foot, 0] - p_com[0], feet[foot, 1] - p_com[1], feet[foot, 2] - p_com[2]
-        a[3, c + 1], a[3, c + 2] = -rz, ry
-        a[4, c], a[4, c + 2] = rz, -rx
-        a[5, c], a[5, c + 1] = -ry, rx
-    mass = scalars[0]
-    for i in range(3):
-        b_d[i] = mass * (a_desired[i] - gravity[i])
-    # R I_b R^T omegadot_d, right to left as in wbc.dynamics.
-    body = np.empty(3)
-    for i in range(3):
-        body[i] = (rotation[0, i] * omegadot_desired[0] + rotation[1, i] * omegadot_desired[1]
-                   + rotation[2, i] * omegadot_desired[2])
-    scaled = np.empty(3)
-    for i in range(3):
-        scaled[i] = inertia[i, 0] * body[0] + inertia[i, 1] * body[1] + inertia[i, 2] * body[2]
-    for i in range(3):
-        b_d[3 + i] = (rotation[i, 0] * scaled[0] + rotation[i, 1] * scaled[1]
-                      + rotation[i, 2] * scaled[2])
-
-
-    # P = A^T S A + alpha W_c + beta W_p and q = -(A^T S b_d + beta W_p u_prev); S A and S b_d
-    # by loops: BLAS calls cost more than the arithmetic at this size.
-    sa = np.zeros((6, 8))
-    sb = np.zeros(6)
-    for i in range(6):
-        for k in range(6):
-            s_ik = weight_s[i, k]
-            if s_ik != 0.0:
-                for j in range(8):
-                    sa[i, j] += s_ik * a[k, j]
-                sb[i] += s_ik * b_d[k]
-    for i in range(8):
-        for j in range(8):
-            total = regulariser[i, j]
-            for k in range(6):
-                total += a[k, i] * sa[k, j]
-            hessian[i, j] = total
-        total = 0.0
-        for k in range(6):
-            total += a[k, i] * sb[k]
-        for j in range(8):
-            total += beta_w_p[i, j] * u_prev[j]
-        linear[i] = -total
+    pd_law(gains[2], gains[3], error, rate, desired[1], omegadot_desired)
+    fill_dynamics_matrix(p_com, feet, a)
+    fill_dynamics_target(scalars[0], inertia, gravity, rotation, a_desired, omegadot_desired,
+                         b_d)
+    fill_qp_matrices(a, b_d, u_prev, weight_s, regulariser, beta_w_p, hessian, linear)
     return True
 
 

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from wbc._checks import as_array, as_gain, as_scalar
+from wbc._jit import njit
 
 
 def qp_matrices(
@@ -36,8 +37,10 @@ def qp_matrices(
     beta = as_scalar("beta", beta, minimum=0.0)
     beta_w_p = beta * as_gain("weight_p", weight_p, 8)
     regulariser = alpha * as_gain("weight_c", weight_c, 8) + beta_w_p
-    augmented = np.column_stack([a, as_array("b_d", b_d, (6,))])
-    return _qp_matrices(augmented, as_array("u_prev", u_prev, (8,)), s, regulariser, beta_w_p)
+    hessian, linear = np.empty((8, 8)), np.empty(8)
+    fill_qp_matrices(a, as_array("b_d", b_d, (6,)), as_array("u_prev", u_prev, (8,)), s,
+                     regulariser, beta_w_p, hessian, linear)
+    return hessian, linear
 
 
 def seed_cost(
@@ -62,20 +65,33 @@ def seed_cost(
     )
 
 
-def _qp_matrices(
-    augmented: NDArray[np.float64],
-    u_prev: NDArray[np.float64],
-    s: NDArray[np.float64],
-    regulariser: NDArray[np.float64],
-    beta_w_p: NDArray[np.float64],
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """``P, q`` from ``[A | b_d]`` (6x9): one product ``A^T S [A | b_d]`` gives both ``A^T S A``
-    and ``A^T S b_d``, one numpy call fewer on the hot path.
-
-    ``regulariser`` is ``alpha W_c + beta W_p`` and ``beta_w_p`` is ``beta W_p``.
-    """
-    products = augmented[:, :8].T @ (s @ augmented)
-    hessian = products[:, :8] + regulariser
-    linear = -products[:, 8]
-    linear -= beta_w_p @ u_prev
-    return hessian, linear
+@njit
+def fill_qp_matrices(a: NDArray[np.float64], b_d: NDArray[np.float64],
+                     u_prev: NDArray[np.float64], weight_s: NDArray[np.float64],
+                     regulariser: NDArray[np.float64], beta_w_p: NDArray[np.float64],
+                     hessian: NDArray[np.float64], linear: NDArray[np.float64]) -> None:
+    """``P = A^T S A + alpha W_c + beta W_p`` into ``hessian`` (8, 8) and ``q = -(A^T S b_d +
+    beta W_p u_prev)`` into ``linear`` (8,); ``regulariser`` is ``alpha W_c + beta W_p`` and
+    ``beta_w_p`` is ``beta W_p``. ``S A`` and ``S b_d`` by loops that skip S's zeros: BLAS calls
+    cost more than the arithmetic at this size."""
+    sa = np.zeros((6, 8))
+    sb = np.zeros(6)
+    for i in range(6):
+        for k in range(6):
+            s_ik = weight_s[i, k]
+            if s_ik != 0.0:
+                for j in range(8):
+                    sa[i, j] += s_ik * a[k, j]
+                sb[i] += s_ik * b_d[k]
+    for i in range(8):
+        for j in range(8):
+            total = regulariser[i, j]
+            for k in range(6):
+                total += a[k, i] * sa[k, j]
+            hessian[i, j] = total
+        total = 0.0
+        for k in range(6):
+            total += a[k, i] * sb[k]
+        for j in range(8):
+            total += beta_w_p[i, j] * u_prev[j]
+        linear[i] = -total

@@ -6,8 +6,7 @@ trust them without checking again. Every vector is in the world frame; angular v
 world-frame too (``omega_world = R_body_to_world @ omega_body`` from a gyro).
 
 They are built on every control tick, so construction is written for speed: each field is
-converted once, and its entries are kept as Python floats as well, which is what the controller's
-kernels consume (see ``wbc._linalg3``).
+converted once and screened for NaN and inf with one sum.
 """
 
 from __future__ import annotations
@@ -38,10 +37,7 @@ _DEFAULTS = {id(_IDENTITY): _constant(_IDENTITY), id(_ZERO3): _constant(_ZERO3)}
 
 
 def _freeze(obj: object, fields: tuple[tuple[str, tuple[int, ...]], ...]) -> None:
-    """Replace each named field of ``obj`` by a read-only float64 copy and check it.
-
-    Stores the fields' entries as Python floats in ``obj._floats`` (name -> flat list).
-    """
+    """Replace each named field of ``obj`` by a read-only float64 copy and check it."""
     floats: dict[str, list[float]] = {}
     total = 0.0
     for name, shape in fields:
@@ -72,7 +68,6 @@ def _freeze(obj: object, fields: tuple[tuple[str, tuple[int, ...]], ...]) -> Non
             if not all(map(math.isfinite, flat)):
                 raise InvalidInput(f"{type(obj).__name__}.{name}: contains NaN or inf: {flat}")
         raise InvalidInput(f"{type(obj).__name__}: values too large to be physical")
-    object.__setattr__(obj, "_floats", floats)
     check_rotation(f"{type(obj).__name__}.R_body_to_world", obj.R_body_to_world)  # type: ignore[attr-defined]
 
 

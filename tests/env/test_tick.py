@@ -99,9 +99,8 @@ def test_daqp_between_the_compiled_halves_sends_the_native_torques(make_env: Mak
 
     native.step = both
     for behaviour in ("walk", "step"):
-        for info in _walk(env, 4, 100, behaviour):
-            pass
-        assert info["wbc_fallbacks"] == 0
+        infos = list(_walk(env, 4, 100, behaviour))
+        assert infos[-1]["wbc_fallbacks"] == 0
     assert {(True, True), (True, False), (False, True)} <= patterns
     assert worst["torque"] < 1e-8 and worst["u"] < 1e-8, worst  # N m, N
 
@@ -116,7 +115,9 @@ def test_daqp_env_steps_the_native_trajectory(make_env: MakeEnv) -> None:
     obs_n, _ = native.reset(seed=5)
     obs_d, _ = daqp.reset(seed=5)
     policy = ScriptedController("walk")
-    for steps in range(1, 101):
+    steps = 0
+    while steps < 100:
+        steps += 1
         obs_n, r_n, term_n, *_ = native.step(policy.predict(obs_n)[0])
         obs_d, r_d, term_d, *_ = daqp.step(policy.predict(obs_d)[0])
         np.testing.assert_allclose(daqp.unwrapped.data.qpos, native.unwrapped.data.qpos,
@@ -160,10 +161,13 @@ def test_the_uncompiled_source_replays_recorded_ticks() -> None:
         "import sys, numpy as np; sys.path.insert(0, 'tests/env');"
         "import golden, test_golden;"
         "rec = dict(np.load(golden.GOLDEN)); name = 'policy_walk';"
-        "env = golden.make_env(golden.SCENARIOS[name][0]); env.reset(seed=golden.SCENARIOS[name][2]);"
+        "kwargs, _, seed, _ = golden.SCENARIOS[name];"
+        "env = golden.make_env(kwargs); env.reset(seed=seed);"
         "assert 'numba' not in sys.modules;"
-        "worst = max(float(np.abs(env.controller.step(env.state, test_golden._load_tick(env, rec,"
-        " name, i), env.control_dt) - rec[name + '/tick_torque'][i]).max()) for i in range(0, 600, 7));"
+        "tick = lambda i: env.controller.step(env.state, test_golden._load_tick(env, rec, name, i),"
+        " env.control_dt);"
+        "worst = max(float(np.abs(tick(i) - rec[name + '/tick_torque'][i]).max())"
+        " for i in range(0, 600, 7));"
         "print(worst)"
     )
     root = Path(__file__).resolve().parents[2]

@@ -125,7 +125,7 @@ def test_log_kernel_matches_so3_log() -> None:
     rotations += [random_rotation(rng, 1e-7) for _ in range(20)]
     rotations += [so3.exp(np.pi * v / np.linalg.norm(v)) for v in rng.normal(size=(20, 3))]
     for rotation in rotations:
-        kernels.log_so3(rotation, out)
+        so3.log_so3(rotation, out)
         np.testing.assert_allclose(out, so3.log(rotation), atol=1e-12)
 
 

@@ -197,15 +197,23 @@ def control_tick(robot: RobotRecord, gains: LocomotionGains, wbc_arrays: tuple,
 
 
 @njit
+def records(robot: tuple, gains: tuple, command: tuple, memory: tuple, state: tuple,
+            outputs: tuple) -> tuple:
+    """The records of :func:`control_tick` rebuilt from plain tuples of their fields.
+
+    For calls from Python: numba types a plain tuple of arrays and floats from a fingerprint in
+    C, but a NamedTuple through Python, which costs 10-15 us per call, more than the tick. The
+    caller passes ``tuple(record)`` (kept while the record is the same object); rebuilding the
+    NamedTuples in compiled code costs nothing.
+    """
+    return (RobotRecord(*robot), LocomotionGains(*gains), Command(*command), Memory(*memory),
+            State(*state), Outputs(*outputs))
+
+
+@njit
 def control_tick_from_tuples(robot: tuple, gains: tuple, wbc_arrays: tuple, command: tuple,
                              memory: tuple, state: tuple, dt_s: float, outputs: tuple,
                              torque: NDArray[np.float64]) -> int:
-    """:func:`control_tick` with each record passed as a plain tuple of its fields.
-
-    For calls from Python: numba types a plain tuple of arrays and floats from a fingerprint in
-    C, but a NamedTuple through Python, which cost 10-15 us per call, more than the tick. The
-    records are rebuilt here, in compiled code, at no cost.
-    """
-    return control_tick(RobotRecord(*robot), LocomotionGains(*gains), wbc_arrays,
-                        Command(*command), Memory(*memory), State(*state), dt_s,
-                        Outputs(*outputs), torque)
+    """:func:`control_tick` with each record passed as a plain tuple (see :func:`records`)."""
+    r, g, c, m, s, o = records(robot, gains, command, memory, state, outputs)
+    return control_tick(r, g, wbc_arrays, c, m, s, dt_s, o, torque)
