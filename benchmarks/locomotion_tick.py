@@ -72,7 +72,7 @@ def main() -> None:
             t0 = time.perf_counter_ns()
             controller.step(state, command, 0.002)
             t1 = time.perf_counter_ns()
-            control_tick(c.robot_record, c.gains, c.wbc_arrays, command, c.memory, state, 0.002,
+            control_tick(c.robot_record, c.gains, c.wbc_constants, command, c.memory, state, 0.002,
                          c.outputs, c.torque)
             t2 = time.perf_counter_ns()
             api[k], kernel[k] = (t1 - t0) / 1e3, (t2 - t1) / 1e3

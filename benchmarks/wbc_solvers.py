@@ -175,7 +175,7 @@ def run_kernel(ticks: int) -> None:
 
     trajectory = make_trajectory(ticks)
     config = wbc.WBCConfig(solver="native")
-    packed = kernels.pack_config(config)
+    packed = tuple(kernels.pack_config(config))  # see kernels.wbc_solve_from_tuple
     calls = []
     for s_kwargs, r_kwargs, contact in trajectory:
         state, reference = wbc.RigidBodyState(**s_kwargs), wbc.Reference(**r_kwargs)
@@ -190,7 +190,7 @@ def run_kernel(ticks: int) -> None:
             desired))
     u, b_d, residual, u_prev = np.zeros(8), np.zeros(6), np.zeros(6), np.zeros(8)
     for *_, args, desired in calls[:50]:
-        kernels.wbc_solve(*packed, *args, u_prev, u, b_d, residual, desired)
+        kernels.wbc_solve_from_tuple(packed, *args, u_prev, u, b_d, residual, desired)
     times, ratios = [], []
     block = 100
     for first in range(0, len(calls), block):
@@ -198,7 +198,7 @@ def run_kernel(ticks: int) -> None:
         chunk = []
         for *_, args, desired in calls[first:first + block]:
             start = time.perf_counter()
-            kernels.wbc_solve(*packed, *args, u_prev, u, b_d, residual, desired)
+            kernels.wbc_solve_from_tuple(packed, *args, u_prev, u, b_d, residual, desired)
             chunk.append(time.perf_counter() - start)
             u_prev[:] = u
         times += chunk
@@ -206,7 +206,7 @@ def run_kernel(ticks: int) -> None:
     worst_cost, fallbacks = 0.0, 0
     u_prev[:] = 0.0
     for state, reference, contact, args, desired in calls:
-        code = kernels.wbc_solve(*packed, *args, u_prev, u, b_d, residual, desired)
+        code = kernels.wbc_solve_from_tuple(packed, *args, u_prev, u, b_d, residual, desired)
         fallbacks += code != 1
         cost_ref, b_ref = reference_cost(config, state, reference, contact, u_prev)
         a = wbc.dynamics_matrix(state.p_com_world_m, state.p_foot_world_m)

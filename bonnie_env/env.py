@@ -229,8 +229,8 @@ class BonnieEnv(gym.Env):
         self._model_address, self._data_address = self.model._address, self.data._address
         # The loop's records as plain tuples (wbc.locomotion.tick.records says why).
         c = self.controller
-        self._loop_records = (tuple(c.robot_record), tuple(c.gains), tuple(c.memory),
-                              tuple(c.outputs))
+        self._loop_records = (tuple(c.robot_record), tuple(c.gains), tuple(c.wbc_constants),
+                              tuple(c.memory), tuple(c.outputs))
         self._state_tuple = tuple(self.state)
         self._totals = np.zeros(3)
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.robot.stand_key)
@@ -422,9 +422,9 @@ class BonnieEnv(gym.Env):
         """:meth:`_run_ticks_python` as one compiled call per push-free stretch of ticks
         (:func:`bonnie_env.loop.control_loop`): a push is drawn here, at the tick it is due,
         with the same random draws in the same order."""
-        c, dt, pushes = self.controller, self.control_dt, self.pushes
-        robot, gains, memory, outputs = self._loop_records
-        arguments = (robot, gains, c.wbc_arrays, tuple(command), memory, self._state_tuple)
+        dt, pushes = self.control_dt, self.pushes
+        robot, gains, wbc, memory, outputs = self._loop_records
+        arguments = (robot, gains, wbc, tuple(command), memory, self._state_tuple)
         totals = self._totals
         totals[:] = 0.0
         done = 0

@@ -57,7 +57,7 @@ if mujoco_c.AVAILABLE:
                      ) -> tuple[int, int]:
         """``ticks`` control ticks of ``substeps`` physics steps each.
 
-        ``tick_arguments`` is ``(robot, gains, wbc_arrays, command, memory, state)`` of
+        ``tick_arguments`` is ``(robot, gains, wbc, command, memory, state)`` of
         :func:`wbc.locomotion.tick.control_tick` (``state`` views of ``MjData``), ``outputs``
         its outputs; each record as a plain tuple (:func:`wbc.locomotion.tick.records`). The
         torques go to ``ctrl``. ``push`` and ``push_force`` are as in
@@ -66,13 +66,10 @@ if mujoco_c.AVAILABLE:
         1, or the tick's error code for the tick that stopped the loop (its physics step not
         taken, not counted).
         """
-        robot_t, gains_t, wbc_arrays, command_t, memory_t, state_t = tick_arguments
-        robot, gains, command, memory, state, outputs = records(
-            robot_t, gains_t, command_t, memory_t, state_t, outputs)
+        robot, gains, wbc, command, memory, state, outputs = records(*tick_arguments, outputs)
         for k in range(ticks):
             _step1(model_address, data_address)
-            code = control_tick(robot, gains, wbc_arrays, command, memory, state, dt_s, outputs,
-                                ctrl)
+            code = control_tick(robot, gains, wbc, command, memory, state, dt_s, outputs, ctrl)
             if code == INVALID_INPUT or code == NON_FINITE_TORQUE:
                 return code, k
             totals[1] += outputs.residual_n[0]

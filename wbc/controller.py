@@ -105,7 +105,8 @@ class SingleRigidBodyWBC:
         self._u_prev = np.zeros(8)
         # The constants of the compiled kernels: every backend's P and q come from
         # wbc.kernels.assemble; ``native`` runs the whole tick there (wbc.kernels.wbc_solve).
-        self._kernel_arrays = kernels.pack_config(c)
+        self._constants = kernels.pack_config(c)
+        self._constants_tuple = tuple(self._constants)  # see kernels.wbc_solve_from_tuple
         self._native = native
 
     @property
@@ -164,7 +165,7 @@ class SingleRigidBodyWBC:
                   state.omega_world_radps, state.p_foot_world_m, ref)
         if self._native:
             u, residual = np.empty(8), np.empty(6)
-            code = kernels.wbc_solve(*self._kernel_arrays, *states, mode.contact[0],
+            code = kernels.wbc_solve_from_tuple(self._constants_tuple, *states, mode.contact[0],
                                      mode.contact[1], self._u_prev, u, b_d, residual, desired)
             if code == kernels.INVALID_INPUT:  # unreachable after validation; never send it
                 raise InvalidInput("state, reference: not finite")
@@ -174,7 +175,7 @@ class SingleRigidBodyWBC:
                 message = f"native: {kernels.REASONS.get(code, f'code {code}')}"
         else:
             a, hessian, linear = np.empty((6, 8)), np.empty((8, 8)), np.empty(8)
-            if not kernels.assemble(*self._kernel_arrays, *states, self._u_prev, a, b_d,
+            if not kernels.assemble_from_tuple(self._constants_tuple, *states, self._u_prev, a, b_d,
                                     hessian, linear, desired):
                 raise InvalidInput("state, reference: not finite")  # unreachable, as above
             u, status, message = self.solve_assembled(hessian, linear, mode.contact,

@@ -14,11 +14,13 @@ not validated here beyond finiteness; :class:`wbc.RigidBodyState` and :class:`wb
 are the validated interface. The tests hold this kernel to the Python path of
 :class:`wbc.SingleRigidBodyWBC` with DAQP and quadprog.
 
-Layout of ``scalars`` (from :func:`pack_config`): mass (kg), mu, fz_min, fz_max (N), tau_z_min,
-tau_z_max (N m), acceptance tolerance (N), weight m |g| (N).
+The configuration reaches the kernels as one named record, :class:`WBCConstants`
+(:func:`pack_config`).
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -41,25 +43,63 @@ REASONS = {**dual_active_set.REASONS, REJECTED: "the answer failed the acceptanc
 
 
 
-def pack_config(config: WBCConfig) -> tuple[NDArray[np.float64], ...]:
-    """The constant arrays :func:`wbc_solve` takes, from a validated configuration.
+class WBCConstants(NamedTuple):
+    """A :class:`wbc.WBCConfig` as the kernels read it.
 
-    Returns
-    -------
-    scalars, gravity, inertia, gains, weight_s, regulariser, beta_w_p
-        ``gains`` stacks ``K_xp, K_xd, K_wp, K_wd`` (4, 3, 3); ``regulariser`` is
-        ``alpha W_c + beta W_p`` and ``beta_w_p`` is ``beta W_p`` (8, 8).
+    Attributes
+    ----------
+    mass_kg, mu, fz_min_n, fz_max_n, tau_z_min_nm, tau_z_max_nm
+        As in :class:`wbc.WBCConfig`.
+    tolerance_n
+        Slack of the acceptance check (N, N m): ``1e-6 max(1, fz_max, m g)``.
+    weight_n
+        ``m |g|`` (N), which the static-support fallback carries.
+    gravity_mps2, inertia_body_kgm2
+        (3,) and (3, 3).
+    k_xp, k_xd, k_wp, k_wd
+        (3, 3) PD gains.
+    weight_s
+        (6, 6) ``S``.
+    regulariser, beta_w_p
+        (8, 8) ``alpha W_c + beta W_p`` and ``beta W_p``.
     """
+
+    mass_kg: float
+    mu: float
+    fz_min_n: float
+    fz_max_n: float
+    tau_z_min_nm: float
+    tau_z_max_nm: float
+    tolerance_n: float
+    weight_n: float
+    gravity_mps2: NDArray[np.float64]
+    inertia_body_kgm2: NDArray[np.float64]
+    k_xp: NDArray[np.float64]
+    k_xd: NDArray[np.float64]
+    k_wp: NDArray[np.float64]
+    k_wd: NDArray[np.float64]
+    weight_s: NDArray[np.float64]
+    regulariser: NDArray[np.float64]
+    beta_w_p: NDArray[np.float64]
+
+
+def pack_config(config: WBCConfig) -> WBCConstants:
+    """The kernels' constants from a validated configuration."""
     c = config
-    tolerance = 1e-6 * max(1.0, c.fz_max_n, c.mass_times_gravity_n)
-    scalars = np.array([c.mass_kg, c.mu, c.fz_min_n, c.fz_max_n, c.tau_z_min_nm, c.tau_z_max_nm,
-                        tolerance, c.mass_times_gravity_n])
-    gains = np.stack([c.k_xp, c.k_xd, c.k_wp, c.k_wd]).astype(float)
+
+    def matrix(value: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.ascontiguousarray(value, dtype=float)
+
     beta_w_p = c.beta * c.weight_p
-    regulariser = c.alpha * c.weight_c + beta_w_p
-    return (scalars, np.array(c.gravity_mps2, dtype=float),
-            np.array(c.inertia_body_kgm2, dtype=float), np.ascontiguousarray(gains),
-            np.array(c.weight_s, dtype=float), np.array(regulariser), np.array(beta_w_p))
+    return WBCConstants(
+        mass_kg=float(c.mass_kg), mu=float(c.mu), fz_min_n=float(c.fz_min_n),
+        fz_max_n=float(c.fz_max_n), tau_z_min_nm=float(c.tau_z_min_nm),
+        tau_z_max_nm=float(c.tau_z_max_nm),
+        tolerance_n=1e-6 * max(1.0, c.fz_max_n, c.mass_times_gravity_n),
+        weight_n=float(c.mass_times_gravity_n), gravity_mps2=matrix(c.gravity_mps2),
+        inertia_body_kgm2=matrix(c.inertia_body_kgm2), k_xp=matrix(c.k_xp), k_xd=matrix(c.k_xd),
+        k_wp=matrix(c.k_wp), k_wd=matrix(c.k_wd), weight_s=matrix(c.weight_s),
+        regulariser=matrix(c.alpha * c.weight_c + beta_w_p), beta_w_p=matrix(beta_w_p))
 
 
 @njit
@@ -71,24 +111,18 @@ def _all_finite(values: NDArray[np.float64]) -> bool:
 
 
 @njit
-def _acceptable(scalars: NDArray[np.float64], u: NDArray[np.float64], foot: int) -> bool:
+def _acceptable(constants: WBCConstants, u: NDArray[np.float64], foot: int) -> bool:
     """The acceptance test of ``SingleRigidBodyWBC._accept`` for one stance foot (NaN fails)."""
-    mu, tol = scalars[1], scalars[6]
+    mu, tol = constants.mu, constants.tolerance_n
     fx, fy, fz, tau = u[4 * foot], u[4 * foot + 1], u[4 * foot + 2], u[4 * foot + 3]
     return bool(mu * fz - abs(fx) >= -tol and mu * fz - abs(fy) >= -tol
-                and scalars[2] - tol <= fz <= scalars[3] + tol
-                and scalars[4] - tol <= tau <= scalars[5] + tol)
+                and constants.fz_min_n - tol <= fz <= constants.fz_max_n + tol
+                and constants.tau_z_min_nm - tol <= tau <= constants.tau_z_max_nm + tol)
 
 
 @njit
 def assemble(
-    scalars: NDArray[np.float64],
-    gravity: NDArray[np.float64],
-    inertia: NDArray[np.float64],
-    gains: NDArray[np.float64],
-    weight_s: NDArray[np.float64],
-    regulariser: NDArray[np.float64],
-    beta_w_p: NDArray[np.float64],
+    constants: WBCConstants,
     p_com: NDArray[np.float64],
     v_com: NDArray[np.float64],
     rotation: NDArray[np.float64],
@@ -119,28 +153,23 @@ def assemble(
         error[i] = reference[0, i] - p_com[i]
         rate[i] = reference[1, i] - v_com[i]
     a_desired = desired[2]
-    pd_law(gains[0], gains[1], error, rate, desired[0], a_desired)
+    pd_law(constants.k_xp, constants.k_xd, error, rate, desired[0], a_desired)
     orientation_error(reference[2:5], rotation, error)
     for i in range(3):
         rate[i] = reference[5, i] - omega[i]
     omegadot_desired = desired[3]
-    pd_law(gains[2], gains[3], error, rate, desired[1], omegadot_desired)
+    pd_law(constants.k_wp, constants.k_wd, error, rate, desired[1], omegadot_desired)
     fill_dynamics_matrix(p_com, feet, a)
-    fill_dynamics_target(scalars[0], inertia, gravity, rotation, a_desired, omegadot_desired,
-                         b_d)
-    fill_qp_matrices(a, b_d, u_prev, weight_s, regulariser, beta_w_p, hessian, linear)
+    fill_dynamics_target(constants.mass_kg, constants.inertia_body_kgm2, constants.gravity_mps2,
+                         rotation, a_desired, omegadot_desired, b_d)
+    fill_qp_matrices(a, b_d, u_prev, constants.weight_s, constants.regulariser,
+                     constants.beta_w_p, hessian, linear)
     return True
 
 
 @njit
 def wbc_solve(
-    scalars: NDArray[np.float64],
-    gravity: NDArray[np.float64],
-    inertia: NDArray[np.float64],
-    gains: NDArray[np.float64],
-    weight_s: NDArray[np.float64],
-    regulariser: NDArray[np.float64],
-    beta_w_p: NDArray[np.float64],
+    constants: WBCConstants,
     p_com: NDArray[np.float64],
     v_com: NDArray[np.float64],
     rotation: NDArray[np.float64],
@@ -159,7 +188,7 @@ def wbc_solve(
 
     Parameters
     ----------
-    scalars, gravity, inertia, gains, weight_s, regulariser, beta_w_p
+    constants
         From :func:`pack_config`.
     p_com, v_com, rotation, omega, feet
         Measured state, world frame: CoM (m), CoM velocity (m/s), ``R_body_to_world`` (3, 3),
@@ -188,7 +217,7 @@ def wbc_solve(
     a = np.empty((6, 8))
     p_full = np.empty((8, 8))
     q_full = np.empty(8)
-    if not assemble(scalars, gravity, inertia, gains, weight_s, regulariser, beta_w_p, p_com,
+    if not assemble(constants, p_com,
                     v_com, rotation, omega, feet, reference, u_prev, a, b_d, p_full, q_full,
                     desired):
         return INVALID_INPUT
@@ -210,17 +239,17 @@ def wbc_solve(
         # Per stance foot: four friction faces, f_z low and high, tau_z low and high.
         rows = np.zeros((2 * n, n))
         bounds = np.zeros(2 * n)
-        mu = scalars[1]
+        mu = constants.mu
         for block in range(n // 4):
             r0, c0 = 8 * block, 4 * block
             for face in range(4):
                 rows[r0 + face, c0 + 2] = mu
             rows[r0, c0], rows[r0 + 1, c0] = 1.0, -1.0
             rows[r0 + 2, c0 + 1], rows[r0 + 3, c0 + 1] = 1.0, -1.0
-            rows[r0 + 4, c0 + 2], bounds[r0 + 4] = 1.0, scalars[2]
-            rows[r0 + 5, c0 + 2], bounds[r0 + 5] = -1.0, -scalars[3]
-            rows[r0 + 6, c0 + 3], bounds[r0 + 6] = 1.0, scalars[4]
-            rows[r0 + 7, c0 + 3], bounds[r0 + 7] = -1.0, -scalars[5]
+            rows[r0 + 4, c0 + 2], bounds[r0 + 4] = 1.0, constants.fz_min_n
+            rows[r0 + 5, c0 + 2], bounds[r0 + 5] = -1.0, -constants.fz_max_n
+            rows[r0 + 6, c0 + 3], bounds[r0 + 6] = 1.0, constants.tau_z_min_nm
+            rows[r0 + 7, c0 + 3], bounds[r0 + 7] = -1.0, -constants.tau_z_max_nm
         x = np.empty(n)
         multipliers = np.empty(2 * n)
         status = solve_dense_qp(hessian, linear, rows, bounds, x, multipliers)
@@ -228,10 +257,11 @@ def wbc_solve(
             for i in range(n):
                 u[free[i]] = x[i]
             for foot, stance in ((0, right), (1, left)):
-                if stance and not _acceptable(scalars, u, foot):
+                if stance and not _acceptable(constants, u, foot):
                     status = REJECTED
         if status != SOLVED:
-            _static_support(right, left, p_com, feet, scalars[7], scalars[2], scalars[3], u)
+            _static_support(right, left, p_com, feet, constants.weight_n, constants.fz_min_n,
+                            constants.fz_max_n, u)
     else:
         status = SOLVED
     for i in range(6):
@@ -240,3 +270,31 @@ def wbc_solve(
             total += a[i, j] * u[j]
         residual[i] = total
     return status
+
+
+@njit
+def wbc_solve_from_tuple(constants: tuple, p_com: NDArray[np.float64],
+                         v_com: NDArray[np.float64], rotation: NDArray[np.float64],
+                         omega: NDArray[np.float64], feet: NDArray[np.float64],
+                         reference: NDArray[np.float64], right: bool, left: bool,
+                         u_prev: NDArray[np.float64], u: NDArray[np.float64],
+                         b_d: NDArray[np.float64], residual: NDArray[np.float64],
+                         desired: NDArray[np.float64]) -> int:
+    """:func:`wbc_solve` with ``tuple(constants)``, for calls from Python: numba types a plain
+    tuple from a fingerprint in C but a NamedTuple through Python (several us per call); the
+    record is rebuilt here at no cost."""
+    return wbc_solve(WBCConstants(*constants), p_com, v_com, rotation, omega, feet, reference,
+                     right, left, u_prev, u, b_d, residual, desired)
+
+
+@njit
+def assemble_from_tuple(constants: tuple, p_com: NDArray[np.float64],
+                        v_com: NDArray[np.float64], rotation: NDArray[np.float64],
+                        omega: NDArray[np.float64], feet: NDArray[np.float64],
+                        reference: NDArray[np.float64], u_prev: NDArray[np.float64],
+                        a: NDArray[np.float64], b_d: NDArray[np.float64],
+                        hessian: NDArray[np.float64], linear: NDArray[np.float64],
+                        desired: NDArray[np.float64]) -> bool:
+    """:func:`assemble` with ``tuple(constants)`` (see :func:`wbc_solve_from_tuple`)."""
+    return assemble(WBCConstants(*constants), p_com, v_com, rotation, omega, feet, reference,
+                    u_prev, a, b_d, hessian, linear, desired)

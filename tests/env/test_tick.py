@@ -202,7 +202,7 @@ def test_a_non_finite_torque_is_never_sent(make_env: MakeEnv) -> None:
     gains = LocomotionGains()._replace(cop_kp=np.nan)
     torque = np.full(10, 5.0)
     command = command_from_action(standing_action(), np.zeros(3))
-    code = control_tick(controller.robot_record, gains, controller.wbc_arrays, command,
+    code = control_tick(controller.robot_record, gains, controller.wbc_constants, command,
                         new_memory(), env.unwrapped.state, 0.002, new_outputs(), torque)
     assert code == NON_FINITE_TORQUE
     assert (torque == 0.0).all()

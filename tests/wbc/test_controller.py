@@ -657,9 +657,8 @@ def test_backend_solver_failure_falls_back(backend_name: str, contact: tuple[boo
     if backend_name == "native":
         # The whole tick is one compiled call: make its QP fail from the inside, with a
         # regulariser that leaves P indefinite (the config itself refuses one).
-        arrays = list(controller._kernel_arrays)
-        arrays[5] = -1e6 * np.eye(8)
-        monkeypatch.setattr(controller, "_kernel_arrays", tuple(arrays))
+        constants = controller._constants._replace(regulariser=-1e6 * np.eye(8))
+        monkeypatch.setattr(controller, "_constants_tuple", tuple(constants))
         expected = "positive definite"
     else:
         monkeypatch.setattr(controller._backend, "solve", _Raises(wbc.SolverFailure("boom")))

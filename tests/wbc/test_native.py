@@ -138,7 +138,7 @@ def _kernel(config: wbc.WBCConfig, state: wbc.RigidBodyState, reference: wbc.Ref
     desired[1] = reference.omegadot_feedforward_world_radps2
     u, b_d, residual = np.empty(8), np.empty(6), np.empty(6)
     code = kernels.wbc_solve(
-        *kernels.pack_config(config), state.p_com_world_m, state.v_com_world_mps,
+        kernels.pack_config(config), state.p_com_world_m, state.v_com_world_mps,
         state.R_body_to_world, state.omega_world_radps, state.p_foot_world_m, ref,
         contact[0], contact[1], u_prev, u, b_d, residual, desired)
     return code, u, b_d, residual, desired
@@ -176,7 +176,7 @@ def test_kernel_rejects_non_finite_state_and_falls_back_on_solver_failure() -> N
     u = np.full(8, 7.0)
     v_nan = state.v_com_world_mps.copy()
     v_nan[1] = np.nan
-    code = kernels.wbc_solve(*kernels.pack_config(config), state.p_com_world_m, v_nan,
+    code = kernels.wbc_solve(kernels.pack_config(config), state.p_com_world_m, v_nan,
                              state.R_body_to_world, state.omega_world_radps,
                              state.p_foot_world_m, ref, True, True, np.zeros(8), u,
                              np.empty(6), np.empty(6), np.zeros((4, 3)))
@@ -184,10 +184,9 @@ def test_kernel_rejects_non_finite_state_and_falls_back_on_solver_failure() -> N
     assert (u == 0.0).all()
     # A regulariser that makes P indefinite (the config forbids it; the kernel must not trust
     # that): the solver refuses, and the kernel sends the static support wrench.
-    packed = list(kernels.pack_config(config))
-    packed[5] = -1e6 * np.eye(8)
+    packed = kernels.pack_config(config)._replace(regulariser=-1e6 * np.eye(8))
     u = np.empty(8)
-    code = kernels.wbc_solve(*packed, state.p_com_world_m, state.v_com_world_mps,
+    code = kernels.wbc_solve(packed, state.p_com_world_m, state.v_com_world_mps,
                              state.R_body_to_world, state.omega_world_radps,
                              state.p_foot_world_m, ref, True, True, np.zeros(8), u,
                              np.empty(6), np.empty(6), np.zeros((4, 3)))

@@ -120,7 +120,7 @@ class LocomotionController:
         #: Whether a tick is one compiled call (the ``native`` solver).
         self.native = self.config.solver == NATIVE
         self.robot_record = robot.record()
-        self.wbc_arrays = kernels.pack_config(self.config)
+        self.wbc_constants = kernels.pack_config(self.config)
         self.memory: Memory = new_memory()
         self.outputs: Outputs = new_outputs()
         #: The last tick's joint torques (N m, :data:`JOINT_NAMES` order).
@@ -128,7 +128,7 @@ class LocomotionController:
         self._a, self._hessian, self._linear = np.empty((6, 8)), np.empty((8, 8)), np.empty(8)
         # The records as plain tuples for tick.control_tick_from_tuples (see there why), and
         # the last command and state seen, whose tuples are kept while they are the same object.
-        self._flat = (tuple(self.robot_record), tuple(self.gains), self.wbc_arrays,
+        self._flat = (tuple(self.robot_record), tuple(self.gains), tuple(self.wbc_constants),
                       tuple(self.memory), tuple(self.outputs))
         self._last: tuple[Any, tuple, Any, tuple] = (None, (), None, ())
         self.last_message = ""
@@ -199,8 +199,8 @@ class LocomotionController:
                 command_tuple = tuple(command) if command is not last_command else command_tuple
                 state_tuple = tuple(state) if state is not last_state else state_tuple
                 self._last = (command, command_tuple, state, state_tuple)
-            robot, gains, wbc_arrays, memory, outputs = self._flat
-            code = tick.control_tick_from_tuples(robot, gains, wbc_arrays, command_tuple, memory,
+            robot, gains, wbc, memory, outputs = self._flat
+            code = tick.control_tick_from_tuples(robot, gains, wbc, command_tuple, memory,
                                                  state_tuple, dt_s, outputs, self.torque)
         else:
             code = self._step_with_backend(state, command, dt_s)
@@ -214,7 +214,7 @@ class LocomotionController:
     def _step_with_backend(self, state: State, command: Command, dt_s: float) -> int:
         """:meth:`step` for a backend outside the compiled code: prepare, solve, finish."""
         o = self.outputs
-        code = tick.prepare(self.robot_record, self.gains, self.wbc_arrays, command, self.memory,
+        code = tick.prepare(self.robot_record, self.gains, self.wbc_constants, command, self.memory,
                             state, dt_s, o, self._a, self._hessian, self._linear)
         if code != 1:
             o.status[0] = code

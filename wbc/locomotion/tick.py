@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wbc._jit import njit
-from wbc.kernels import INVALID_INPUT, _all_finite, assemble, wbc_solve
+from wbc.kernels import INVALID_INPUT, WBCConstants, _all_finite, assemble, wbc_solve
 from wbc.kinematics import leg_kinematics
 from wbc.locomotion.gait import advance_clock, contact_schedule
 from wbc.locomotion.records import Command, LocomotionGains, Memory, Outputs, RobotRecord, State
@@ -97,7 +97,7 @@ def plan(robot: RobotRecord, gains: LocomotionGains, command: Command, memory: M
 
 
 @njit
-def prepare(robot: RobotRecord, gains: LocomotionGains, wbc_arrays: tuple, command: Command,
+def prepare(robot: RobotRecord, gains: LocomotionGains, wbc: WBCConstants, command: Command,
             memory: Memory, state: State, dt_s: float, outputs: Outputs,
             a: NDArray[np.float64], hessian: NDArray[np.float64],
             linear: NDArray[np.float64]) -> int:
@@ -109,9 +109,7 @@ def prepare(robot: RobotRecord, gains: LocomotionGains, wbc_arrays: tuple, comma
         return INVALID_INPUT
     omega = np.empty(3)
     omega_world(state, omega)
-    scalars, gravity, inertia, wbc_gains, weight_s, regulariser, beta_w_p = wbc_arrays
-    if not assemble(scalars, gravity, inertia, wbc_gains, weight_s, regulariser, beta_w_p,
-                    state.p_com_world_m, state.v_com_world_mps, state.R_body_to_world, omega,
+    if not assemble(wbc, state.p_com_world_m, state.v_com_world_mps, state.R_body_to_world, omega,
                     outputs.p_foot_world_m, outputs.reference, memory.u_prev, a, outputs.b_d,
                     hessian, linear, outputs.desired):
         return INVALID_INPUT
@@ -167,12 +165,12 @@ def finish(robot: RobotRecord, gains: LocomotionGains, command: Command, memory:
 
 
 @njit
-def control_tick(robot: RobotRecord, gains: LocomotionGains, wbc_arrays: tuple,
+def control_tick(robot: RobotRecord, gains: LocomotionGains, wbc: WBCConstants,
                  command: Command, memory: Memory, state: State, dt_s: float, outputs: Outputs,
                  torque: NDArray[np.float64]) -> int:
     """One tick with the ``native`` QP solver; the joint torques (N m) go to ``torque`` (10,).
 
-    ``wbc_arrays`` is :func:`wbc.kernels.pack_config` of the WBC's configuration. Returns the
+    ``wbc`` is :func:`wbc.kernels.pack_config` of the WBC's configuration. Returns the
     WBC status (1 solved, negative: the static-support fallback was sent),
     :data:`wbc.kernels.INVALID_INPUT` for a non-finite state, or :data:`NON_FINITE_TORQUE`;
     ``torque`` is zero in those two cases.
@@ -184,11 +182,10 @@ def control_tick(robot: RobotRecord, gains: LocomotionGains, wbc_arrays: tuple,
         return INVALID_INPUT
     omega = np.empty(3)
     omega_world(state, omega)
-    scalars, gravity, inertia, wbc_gains, weight_s, regulariser, beta_w_p = wbc_arrays
-    status = wbc_solve(scalars, gravity, inertia, wbc_gains, weight_s, regulariser, beta_w_p,
-                       state.p_com_world_m, state.v_com_world_mps, state.R_body_to_world, omega,
-                       outputs.p_foot_world_m, outputs.reference, outputs.contact[0] != 0.0,
-                       outputs.contact[1] != 0.0, memory.u_prev, outputs.u, outputs.b_d,
+    status = wbc_solve(wbc, state.p_com_world_m, state.v_com_world_mps, state.R_body_to_world,
+                       omega, outputs.p_foot_world_m, outputs.reference,
+                       outputs.contact[0] != 0.0, outputs.contact[1] != 0.0, memory.u_prev,
+                       outputs.u, outputs.b_d,
                        outputs.residual, outputs.desired)
     if status == INVALID_INPUT:
         outputs.status[0] = INVALID_INPUT
@@ -197,8 +194,8 @@ def control_tick(robot: RobotRecord, gains: LocomotionGains, wbc_arrays: tuple,
 
 
 @njit
-def records(robot: tuple, gains: tuple, command: tuple, memory: tuple, state: tuple,
-            outputs: tuple) -> tuple:
+def records(robot: tuple, gains: tuple, wbc: tuple, command: tuple, memory: tuple,
+            state: tuple, outputs: tuple) -> tuple:
     """The records of :func:`control_tick` rebuilt from plain tuples of their fields.
 
     For calls from Python: numba types a plain tuple of arrays and floats from a fingerprint in
@@ -206,14 +203,14 @@ def records(robot: tuple, gains: tuple, command: tuple, memory: tuple, state: tu
     caller passes ``tuple(record)`` (kept while the record is the same object); rebuilding the
     NamedTuples in compiled code costs nothing.
     """
-    return (RobotRecord(*robot), LocomotionGains(*gains), Command(*command), Memory(*memory),
-            State(*state), Outputs(*outputs))
+    return (RobotRecord(*robot), LocomotionGains(*gains), WBCConstants(*wbc), Command(*command),
+            Memory(*memory), State(*state), Outputs(*outputs))
 
 
 @njit
-def control_tick_from_tuples(robot: tuple, gains: tuple, wbc_arrays: tuple, command: tuple,
+def control_tick_from_tuples(robot: tuple, gains: tuple, wbc: tuple, command: tuple,
                              memory: tuple, state: tuple, dt_s: float, outputs: tuple,
                              torque: NDArray[np.float64]) -> int:
     """:func:`control_tick` with each record passed as a plain tuple (see :func:`records`)."""
-    r, g, c, m, s, o = records(robot, gains, command, memory, state, outputs)
-    return control_tick(r, g, wbc_arrays, c, m, s, dt_s, o, torque)
+    r, g, w, c, m, s, o = records(robot, gains, wbc, command, memory, state, outputs)
+    return control_tick(r, g, w, c, m, s, dt_s, o, torque)
