@@ -60,7 +60,7 @@ def run(video: str | None, viewer: bool, seconds_per_phase: float) -> None:
 def run_policy(path: Path, render_mode: str | None, seconds: float,
                record: bool) -> list[np.ndarray]:
     """The shipped policy on BonnieWalk-v0 (with its randomization and pushes)."""
-    from train.deploy import OnnxPolicy
+    from wbc.locomotion.onnx_policy import OnnxPolicy
 
     policy = OnnxPolicy(str(path))
     env = gym.make("BonnieWalk-v0", render_mode=render_mode,

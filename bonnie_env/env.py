@@ -18,7 +18,9 @@ from numpy.typing import NDArray
 from bonnie_env import loop, rewards
 from bonnie_env.commands import DEFAULT_RANGES, CommandProcess
 from bonnie_env.pushes import PushProcess
-from bonnie_env.robot import JOINT_NAMES, BonnieModel
+from bonnie_env.randomization import DomainRandomization
+from bonnie_env.rendering import RENDER_MODES, SceneRenderer
+from bonnie_env.robot import BonnieModel
 from bonnie_env.wbc_config import default_wbc_config
 from wbc import InvalidInput, WBCConfig, kernels
 from wbc.locomotion import (
@@ -101,7 +103,7 @@ class BonnieEnv(gym.Env):
     **Version history**: v0, first release.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"],
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": list(RENDER_MODES),
                                           "render_fps": 50}
 
     def __init__(
@@ -178,8 +180,6 @@ class BonnieEnv(gym.Env):
                 f"rates must divide: sim_hz {sim_hz}, control_hz {control_hz}, "
                 f"policy_hz {policy_hz}"
             )
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode: {render_mode!r} not in {self.metadata['render_modes']}")
         self.robot = BonnieModel(None if xml_file is None
                                  else mujoco.MjModel.from_xml_path(str(xml_file)))
         self.model, self.data = self.robot.model, self.robot.data
@@ -203,9 +203,6 @@ class BonnieEnv(gym.Env):
         self.push_interval_s = push_interval_s
         self.push_impulse_ns = push_impulse_ns
         self.push_duration_s = push_duration_s
-        self.friction_range = friction_range
-        self.mass_scale_range = mass_scale_range
-        self.motor_strength_range = motor_strength_range
         self.observation_noise = observation_noise
         self.action_latency_steps = int(action_latency_steps)
         self.render_mode = render_mode
@@ -236,11 +233,8 @@ class BonnieEnv(gym.Env):
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.robot.stand_key)
         mujoco.mj_forward(self.model, self.data)
         self._stand_qpos = self.data.qpos.copy()
-        self._nominal_friction = self.model.geom_friction.copy()
-        self._nominal_mass = self.model.body_mass.copy()
-        self._nominal_inertia = self.model.body_inertia.copy()
-        self._nominal_gear = self.model.actuator_gear[:, 0].copy()
-        self._motor_strength = np.ones(len(JOINT_NAMES))
+        self.randomization = DomainRandomization(self.robot, friction_range, mass_scale_range,
+                                                 motor_strength_range)
 
         self.observation_structure = observation_structure()
         self._noise_base = noise_scales()
@@ -255,8 +249,7 @@ class BonnieEnv(gym.Env):
         self._velocity_heading = np.zeros(3)
         self._gravity_body = np.zeros(3)
 
-        self._renderer: mujoco.Renderer | None = None
-        self._viewer: Any = None
+        self.renderer = SceneRenderer(self.model, self.data, render_mode, width, height)
         self._needs_reset = True
         self._last_action = np.zeros(ACTION_SIZE)
         self._queue: collections.deque[NDArray[np.float64]] = collections.deque()
@@ -270,21 +263,7 @@ class BonnieEnv(gym.Env):
         super().reset(seed=seed)
         rng = self.np_random
         m, d = self.model, self.data
-        m.geom_friction[:] = self._nominal_friction
-        m.geom_friction[self.robot.foot_geom, 0] *= rng.uniform(*self.friction_range)
-        scale = rng.uniform(*self.mass_scale_range)
-        m.body_mass[:] = self._nominal_mass
-        m.body_inertia[:] = self._nominal_inertia
-        m.body_mass[self.robot.base_body] *= scale
-        m.body_inertia[self.robot.base_body] *= scale
-        # Motor strength scales the gear, so it acts at saturation too (ctrlrange clamps the
-        # command before the gear multiplies it).
-        self._motor_strength = rng.uniform(*self.motor_strength_range, size=len(JOINT_NAMES))
-        m.actuator_gear[self.robot.actuator, 0] = (
-            self._nominal_gear[self.robot.actuator] * self._motor_strength)
-        # Derived constants (subtree masses, which subtree_com and the com_vel sensor divide by)
-        # must follow the new mass; mj_setConst also rewrites qpos, so it comes before the reset.
-        mujoco.mj_setConst(m, d)
+        self.randomization.apply(rng)
         mujoco.mj_resetData(m, d)
         d.qpos[:] = self._stand_qpos
         mujoco.mj_forward(m, d)
@@ -372,6 +351,33 @@ class BonnieEnv(gym.Env):
         info = self._info(reward, terms, fall, unstable, step_command)
         info["unstable_reason"] = reason
         return observation, reward, terminated, False, info
+
+    @property
+    def friction_range(self) -> tuple[float, float]:
+        """Range of the per-episode factor on foot friction (takes effect at the next reset)."""
+        return self.randomization.friction_range
+
+    @friction_range.setter
+    def friction_range(self, value: tuple[float, float]) -> None:
+        self.randomization.friction_range = value
+
+    @property
+    def mass_scale_range(self) -> tuple[float, float]:
+        """Range of the per-episode factor on the trunk's mass (from the next reset)."""
+        return self.randomization.mass_scale_range
+
+    @mass_scale_range.setter
+    def mass_scale_range(self, value: tuple[float, float]) -> None:
+        self.randomization.mass_scale_range = value
+
+    @property
+    def motor_strength_range(self) -> tuple[float, float]:
+        """Range of the per-episode factor on each motor (from the next reset)."""
+        return self.randomization.motor_strength_range
+
+    @motor_strength_range.setter
+    def motor_strength_range(self, value: tuple[float, float]) -> None:
+        self.randomization.motor_strength_range = value
 
     # -- pieces --------------------------------------------------------------------------------
     def _run_ticks_python(self, command: Command) -> tuple[float, float, bool, str]:
@@ -500,25 +506,9 @@ class BonnieEnv(gym.Env):
         )
         return info
 
-    # -- rendering -----------------------------------------------------------------------------
+    # -- rendering
     def render(self) -> NDArray[np.uint8] | None:
-        if self.render_mode == "rgb_array":
-            if self._renderer is None:
-                self._renderer = mujoco.Renderer(self.model, self.height, self.width)
-            self._renderer.update_scene(self.data, camera="track")
-            return self._renderer.render()
-        if self.render_mode == "human":
-            if self._viewer is None:
-                from mujoco import viewer
-
-                self._viewer = viewer.launch_passive(self.model, self.data)
-            self._viewer.sync()
-        return None
+        return self.renderer.render()
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-        if self._viewer is not None:
-            self._viewer.close()
-            self._viewer = None
+        self.renderer.close()

@@ -12,27 +12,9 @@ import sys
 
 import gymnasium as gym
 import numpy as np
-import onnxruntime
-from numpy.typing import NDArray
 
 import bonnie_env  # noqa: F401  (registers the environments)
-
-
-class OnnxPolicy:
-    """``predict(observation) -> (action, None)`` from an exported ``policy.onnx``."""
-
-    def __init__(self, path: str) -> None:
-        options = onnxruntime.SessionOptions()
-        options.intra_op_num_threads = 1  # a 128x128 MLP gains nothing from threads
-        self.session = onnxruntime.InferenceSession(str(path), options,
-                                                    providers=["CPUExecutionProvider"])
-        self.input_name = self.session.get_inputs()[0].name
-
-    def predict(self, observation: NDArray[np.float32], state: object = None,
-                episode_start: object = None, deterministic: bool = True,
-                ) -> tuple[NDArray[np.float32], None]:
-        batch = np.asarray(observation, dtype=np.float32).reshape(1, -1)
-        return self.session.run(None, {self.input_name: batch})[0][0], None
+from wbc.locomotion.onnx_policy import OnnxPolicy
 
 
 def deploy(onnx_path: str, env_id: str = "BonnieWalk-v0", episodes: int = 1,

@@ -204,7 +204,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
         policy: Policy = ScriptedController(args.scripted)
         name = f"scripted {args.scripted}"
     elif args.onnx:
-        from train.deploy import OnnxPolicy
+        from wbc.locomotion.onnx_policy import OnnxPolicy
 
         policy = OnnxPolicy(args.onnx)
         name = f"onnx {args.onnx}"

@@ -64,7 +64,7 @@ def export_onnx(policy_path: str | Path, out: str | Path, check: bool = True) ->
                       opset_version=17, dynamo=False)
     if not check:
         return float("nan")
-    from train.deploy import OnnxPolicy
+    from wbc.locomotion.onnx_policy import OnnxPolicy
 
     onnx_policy = OnnxPolicy(str(out))
     rng = np.random.default_rng(0)

@@ -52,7 +52,7 @@ def make_policy(name: str) -> Callable[[np.ndarray], np.ndarray]:
     """``observation -> action`` for a scenario's policy: a scripted gait or the shipped one."""
     if name == "shipped":
         from bonnie_env.robot import model_dir
-        from train.deploy import OnnxPolicy
+        from wbc.locomotion.onnx_policy import OnnxPolicy
 
         onnx = OnnxPolicy(str(model_dir() / "policies" / "walk" / "policy.onnx"))
         return lambda observation: onnx.predict(observation)[0]

@@ -33,11 +33,11 @@ from bonnie_env.scripted import ScriptedController
 from train import run_folder
 from train.__main__ import main
 from train.config import CONFIG_DIR, EnvConfig, TrainConfig, from_dict, load_config, save_config
-from train.deploy import OnnxPolicy
 from train.evaluate import evaluate, format_table
 from train.export import PARITY_TOLERANCE, export_onnx
 from train.policy import SpaceMismatchError, check_spaces, load_policy
 from train.train import ship, train
+from wbc.locomotion.onnx_policy import OnnxPolicy
 
 STAND = "BonnieStand-v0"
 REPO = Path(__file__).resolve().parents[2]
