@@ -7,6 +7,8 @@ robot runs); commands, pushes and rewards are in their own modules of this packa
 from __future__ import annotations
 
 import collections
+import functools
+import warnings
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -15,7 +17,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from bonnie_env import loop, rewards
+from bonnie_env import loop, mujoco_c, rewards
 from bonnie_env.commands import DEFAULT_RANGES, CommandProcess
 from bonnie_env.pushes import PushProcess
 from bonnie_env.randomization import DomainRandomization
@@ -39,6 +41,14 @@ from wbc.locomotion.observation import noise_scales, observe
 from wbc.locomotion.tick import NON_FINITE_TORQUE
 
 __all__ = ["ACTION_SIZE", "ACTION_TABLE", "BonnieEnv", "action_to_physical", "physical_to_action"]
+
+
+@functools.cache
+def _warn_python_loop() -> None:
+    """Say once per process that the environment steps from Python, and why."""
+    warnings.warn(f"bonnie_env: the compiled control loop is unavailable ({mujoco_c.REASON}); "
+                  "stepping from Python (same results, about 3x slower)", RuntimeWarning,
+                  stacklevel=3)
 
 
 class BonnieEnv(gym.Env):
@@ -223,6 +233,8 @@ class BonnieEnv(gym.Env):
                                   max(1, round(push_duration_s * sim_hz)), 1.0 / sim_hz)
         # The compiled loop (numba and the native solver): whole policy steps in one call.
         self._compiled_loop = loop.control_loop if self.controller.native else None
+        if self.controller.native and self._compiled_loop is None:
+            _warn_python_loop()
         self._model_address, self._data_address = self.model._address, self.data._address
         # The loop's records as plain tuples (wbc.locomotion.tick.records says why).
         c = self.controller

@@ -15,12 +15,20 @@ reachable with the shipped model (bad states raise MuJoCo *warnings*, which the 
 checks after every step and reports as unstable), but a user model with a too small
 ``<size memory>`` would hit it; ``BonnieEnv._compiled_loop = None`` selects the Python loop.
 
-:data:`AVAILABLE` is False when numba is disabled, or the library or the addresses cannot be
-found (another ``mujoco`` build); the environment then steps from Python, with the same result.
+:data:`AVAILABLE` is False, with the reason in :data:`REASON`, when numba is disabled, or the
+library or the addresses cannot be found, or the library cannot be shown to be the one the Python
+package runs (another ``mujoco`` build, or a second ``libmujoco`` in the process); the environment
+then steps from Python, with the same result, and warns once. At load the binding checks that
+the library's ``mj_versionString`` is the package's and that the ``mj_step`` numba will call is
+that library's own symbol.
+
+Platforms: Linux wheels of ``mujoco`` (x86-64 and aarch64), which ship ``libmujoco.so.<version>``
+beside the package. Elsewhere (macOS, Windows) the environment runs the Python loop.
 """
 
 from __future__ import annotations
 
+import ctypes
 import glob
 import os
 import struct
@@ -30,18 +38,44 @@ import mujoco
 from wbc._jit import COMPILED
 
 AVAILABLE = False
+#: Why the compiled loop is unavailable ("" when it is available).
+REASON = ""
 mj_step = mj_step1 = mj_step2 = None
 
 _LIBRARY = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__),
                                          f"libmujoco.so.{mujoco.__version__}")))
-if COMPILED and _LIBRARY and struct.calcsize("P") == 8 and hasattr(mujoco.MjData, "_address"):
-    import llvmlite.binding
-    from numba import types
-    from numba.core.types import ExternalFunction
 
-    llvmlite.binding.load_library_permanently(_LIBRARY[0])
-    _SIGNATURE = types.void(types.uint64, types.uint64)
-    mj_step = ExternalFunction("mj_step", _SIGNATURE)
-    mj_step1 = ExternalFunction("mj_step1", _SIGNATURE)
-    mj_step2 = ExternalFunction("mj_step2", _SIGNATURE)
-    AVAILABLE = True
+
+def _binding_problem(path: str) -> str:
+    """Why the library at ``path`` must not be called from compiled code ("" if it may be)."""
+    import llvmlite.binding
+
+    library = ctypes.CDLL(path)  # the same handle the package's extension holds (dlopen)
+    library.mj_versionString.restype = ctypes.c_char_p
+    version = library.mj_versionString().decode()
+    if version != mujoco.mj_versionString():
+        return f"{path} is MuJoCo {version}, the Python package {mujoco.mj_versionString()}"
+    llvmlite.binding.load_library_permanently(path)
+    own = ctypes.cast(library.mj_step, ctypes.c_void_p).value
+    if llvmlite.binding.address_of_symbol("mj_step") != own:
+        return f"mj_step resolves to another library than {path} (two MuJoCo builds loaded?)"
+    return ""
+
+
+if not COMPILED:
+    REASON = "numba is disabled or missing"
+elif not _LIBRARY:
+    REASON = f"no libmujoco.so.{mujoco.__version__} beside the mujoco package (not a Linux wheel?)"
+elif struct.calcsize("P") != 8 or not hasattr(mujoco.MjData, "_address"):
+    REASON = "not a 64-bit platform, or MjData has no _address in this mujoco version"
+else:
+    REASON = _binding_problem(_LIBRARY[0])
+    if not REASON:
+        from numba import types
+        from numba.core.types import ExternalFunction
+
+        _SIGNATURE = types.void(types.uint64, types.uint64)
+        mj_step = ExternalFunction("mj_step", _SIGNATURE)
+        mj_step1 = ExternalFunction("mj_step1", _SIGNATURE)
+        mj_step2 = ExternalFunction("mj_step2", _SIGNATURE)
+        AVAILABLE = True
