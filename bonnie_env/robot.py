@@ -90,7 +90,8 @@ class BonnieModel:
         Leg offsets from the chain's body positions (each body must be unrotated, and each
         joint on its body's origin with the axis of :data:`LEG_AXES`), toe and heel from the
         ends of the foot's collision capsule, torque limits from the actuators' ``ctrlrange``,
-        the standing pose from the ``stand`` keyframe, the mass from the bodies.
+        the standing pose from the ``stand`` keyframe, masses and centres of mass from the
+        bodies' inertials (nominal: the environment's randomization changes the model later).
 
         Raises
         ------
@@ -121,9 +122,18 @@ class BonnieModel:
         ends_x = (geom.pos + half)[0], (geom.pos - half)[0]
         sole_x = m.site(FOOT_SITES[0]).pos[0]
         stand = m.key("stand").qpos[self.joint_qpos]
+        links = [[m.body(f"{side}_{name}") for name in LEG_BODIES] for side in SIDES]
+        if not all(np.allclose(b.iquat, [1.0, 0.0, 0.0, 0.0]) for leg in links for b in leg) \
+                or m.nbody != 2 + sum(len(leg) for leg in links):
+            raise ValueError("model: the legs' inertial frames must be unrotated, and the robot "
+                             "must be the base and its two five-link legs")
+        base = m.body("base")
         return RobotDescription(
             legs=(legs[0], legs[1]), toe_m=max(ends_x) - sole_x, heel_m=sole_x - min(ends_x),
-            torque_limit_nm=self.torque_limit, q_stand_rad=stand, mass_kg=self.mass_kg)
+            torque_limit_nm=self.torque_limit, q_stand_rad=stand,
+            trunk_mass_kg=float(base.mass[0]), trunk_com_base_m=base.ipos.copy(),
+            link_masses_kg=np.array([[b.mass[0] for b in leg] for leg in links]),
+            link_coms_m=np.array([[b.ipos for b in leg] for leg in links]))
 
     def state_views(self) -> State:
         """The action layer's input as views of ``MjData`` (no copies: each reads the current

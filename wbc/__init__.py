@@ -25,7 +25,13 @@ from wbc.constraints import constraint_bounds, constraint_matrix, friction_matri
 from wbc.controller import SingleRigidBodyWBC
 from wbc.desired import desired_angular_acceleration, desired_com_acceleration
 from wbc.dynamics import dynamics_matrix, dynamics_target
-from wbc.exceptions import InvalidInput, SolverFailure, SolverNotAvailable, WBCError
+from wbc.exceptions import (
+    InvalidInput,
+    SensorFailure,
+    SolverFailure,
+    SolverNotAvailable,
+    WBCError,
+)
 from wbc.fallback import static_support_wrench
 from wbc.joint_torques import foot_wrench_to_joint_torques
 from wbc.qp import qp_matrices, seed_cost
@@ -39,6 +45,7 @@ __all__ = [
     "InvalidInput",
     "Reference",
     "RigidBodyState",
+    "SensorFailure",
     "SingleRigidBodyWBC",
     "SolverFailure",
     "SolverNotAvailable",

@@ -29,3 +29,8 @@ class SolverFailure(WBCError, RuntimeError):
     The controller catches this itself and answers with its safe fallback wrench; backends raise
     it so that every failure takes the same path regardless of which backend is in use.
     """
+
+
+class SensorFailure(WBCError, RuntimeError):
+    """A sensor has been bad for too long to estimate the state (e.g. a dead or frozen IMU):
+    the controller must go to its safe state."""

@@ -367,3 +367,62 @@ def _rotate_about_y(angle_rad: float, vector: NDArray[np.float64]) -> tuple[floa
     c, s = math.cos(angle_rad), math.sin(angle_rad)
     x, y, z = vector[0], vector[1], vector[2]
     return x * c + z * s, y, z * c - x * s
+
+
+@njit
+def leg_link_points(offsets: NDArray[np.float64], points_local: NDArray[np.float64],
+                    q: NDArray[np.float64], out: NDArray[np.float64]) -> None:
+    """Points fixed in each of the leg's five links, in the base frame (m).
+
+    ``points_local`` (5, 3) holds one point per link (hip yaw link, hip roll link, thigh, shank,
+    foot) in that link's frame, such as its centre of mass; ``out`` (5, 3) receives them in the
+    base frame. The link frames are those of :func:`foot_pose`: origin ``o_k = o_{k-1} +
+    R_{k-1} offset_k``, orientation ``R_yaw = Rz(q_yaw)``, ``R_roll = R_yaw Rx(q_roll)`` and the
+    pitch links ``R_roll Ry(theta)`` with ``theta`` the sum of the pitch angles above them.
+    """
+    c0, s0 = math.cos(q[0]), math.sin(q[0])
+    c1, s1 = math.cos(q[1]), math.sin(q[1])
+    rotation = np.empty((3, 3))
+    origin = np.empty(3)
+    # Hip yaw link: Rz(q_yaw), at the hip yaw joint.
+    rotation[0, 0], rotation[0, 1], rotation[0, 2] = c0, -s0, 0.0
+    rotation[1, 0], rotation[1, 1], rotation[1, 2] = s0, c0, 0.0
+    rotation[2, 0], rotation[2, 1], rotation[2, 2] = 0.0, 0.0, 1.0
+    origin[:] = offsets[0]
+    _place(origin, rotation, points_local[0], out[0])
+    # Hip roll link: R_roll = [e_x e_y e_z].
+    _advance(origin, rotation, offsets[1])
+    roll = np.empty((3, 3))
+    roll[0, 0], roll[1, 0], roll[2, 0] = c0, s0, 0.0
+    roll[0, 1], roll[1, 1], roll[2, 1] = -s0 * c1, c0 * c1, s1
+    roll[0, 2], roll[1, 2], roll[2, 2] = s0 * s1, -c0 * s1, c1
+    rotation[:, :] = roll
+    _place(origin, rotation, points_local[1], out[1])
+    theta = 0.0
+    for k in range(2, 5):
+        _advance(origin, rotation, offsets[k])
+        theta += q[k]
+        c, s = math.cos(theta), math.sin(theta)
+        for i in range(3):  # R_roll Ry(theta) = [e_x c - e_z s, e_y, e_x s + e_z c]
+            rotation[i, 0] = roll[i, 0] * c - roll[i, 2] * s
+            rotation[i, 1] = roll[i, 1]
+            rotation[i, 2] = roll[i, 0] * s + roll[i, 2] * c
+        _place(origin, rotation, points_local[k], out[k])
+
+
+@njit
+def _advance(origin: NDArray[np.float64], rotation: NDArray[np.float64],
+             offset: NDArray[np.float64]) -> None:
+    """``origin += rotation @ offset``: the next link's origin."""
+    for i in range(3):
+        origin[i] += rotation[i, 0] * offset[0] + rotation[i, 1] * offset[1] \
+            + rotation[i, 2] * offset[2]
+
+
+@njit
+def _place(origin: NDArray[np.float64], rotation: NDArray[np.float64],
+           point: NDArray[np.float64], out: NDArray[np.float64]) -> None:
+    """``out = origin + rotation @ point``."""
+    for i in range(3):
+        out[i] = origin[i] + rotation[i, 0] * point[0] + rotation[i, 1] * point[1] \
+            + rotation[i, 2] * point[2]

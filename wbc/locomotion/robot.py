@@ -39,8 +39,11 @@ class RobotDescription:
         (10,) each joint's torque limit (N m), :data:`JOINT_NAMES` order.
     q_stand_rad
         (10,) joint angles of the standing pose (rad): the observation's zero.
-    mass_kg
-        Total mass (kg).
+    trunk_mass_kg, trunk_com_base_m
+        The trunk's (base body's) mass (kg) and centre of mass in the base frame (3,) (m).
+    link_masses_kg, link_coms_m
+        (2, 5) each leg link's mass (kg) and (2, 5, 3) its centre of mass in its own frame (m):
+        hip yaw link, hip roll link, thigh, shank, foot (the frames of ``wbc.kinematics``).
     """
 
     legs: tuple[LegGeometry, LegGeometry]
@@ -48,22 +51,34 @@ class RobotDescription:
     heel_m: float
     torque_limit_nm: NDArray[np.float64]
     q_stand_rad: NDArray[np.float64]
-    mass_kg: float
+    trunk_mass_kg: float
+    trunk_com_base_m: NDArray[np.float64]
+    link_masses_kg: NDArray[np.float64]
+    link_coms_m: NDArray[np.float64]
 
     def __post_init__(self) -> None:
         if (len(self.legs) != 2
                 or not all(isinstance(leg, LegGeometry) for leg in self.legs)):
             raise InvalidInput("legs: expected (right, left) LegGeometry")
-        for name in ("toe_m", "heel_m", "mass_kg"):
+        for name in ("toe_m", "heel_m", "trunk_mass_kg"):
             object.__setattr__(self, name, as_scalar(name, getattr(self, name), minimum=0.0,
                                                      strict=True))
-        for name in ("torque_limit_nm", "q_stand_rad"):
-            array = as_array(name, getattr(self, name), (len(JOINT_NAMES),)).copy()
+        shapes = {"torque_limit_nm": (len(JOINT_NAMES),), "q_stand_rad": (len(JOINT_NAMES),),
+                  "trunk_com_base_m": (3,), "link_masses_kg": (2, 5), "link_coms_m": (2, 5, 3)}
+        for name, shape in shapes.items():
+            array = as_array(name, getattr(self, name), shape).copy()
             array.setflags(write=False)
             object.__setattr__(self, name, array)
+        if not (self.link_masses_kg >= 0.0).all():
+            raise InvalidInput(f"link_masses_kg: must be >= 0, got {self.link_masses_kg.tolist()}")
         if not (self.torque_limit_nm > 0.0).all():
             raise InvalidInput(f"torque_limit_nm: must be positive, got "
                                f"{self.torque_limit_nm.tolist()}")
+
+    @property
+    def mass_kg(self) -> float:
+        """Total mass (kg)."""
+        return float(self.trunk_mass_kg + self.link_masses_kg.sum())
 
     @property
     def hip_offsets_base_m(self) -> NDArray[np.float64]:
@@ -73,7 +88,9 @@ class RobotDescription:
     def record(self) -> RobotRecord:
         """The constants as the compiled tick reads them."""
         return RobotRecord(np.array([leg.offsets for leg in self.legs]), float(self.toe_m),
-                           float(self.heel_m), np.array(self.torque_limit_nm))
+                           float(self.heel_m), np.array(self.torque_limit_nm),
+                           float(self.trunk_mass_kg), np.array(self.trunk_com_base_m),
+                           np.array(self.link_masses_kg), np.array(self.link_coms_m))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (lists and floats) for JSON; :meth:`from_dict` reads it back."""
@@ -82,7 +99,10 @@ class RobotDescription:
                      for leg in self.legs],
             "toe_m": self.toe_m, "heel_m": self.heel_m,
             "torque_limit_nm": self.torque_limit_nm.tolist(),
-            "q_stand_rad": self.q_stand_rad.tolist(), "mass_kg": self.mass_kg,
+            "q_stand_rad": self.q_stand_rad.tolist(), "trunk_mass_kg": self.trunk_mass_kg,
+            "trunk_com_base_m": self.trunk_com_base_m.tolist(),
+            "link_masses_kg": self.link_masses_kg.tolist(),
+            "link_coms_m": self.link_coms_m.tolist(),
         }
 
     @classmethod
@@ -94,7 +114,9 @@ class RobotDescription:
                          for leg in data["legs"])
             return cls(legs=legs, toe_m=data["toe_m"], heel_m=data["heel_m"],  # type: ignore[arg-type]
                        torque_limit_nm=data["torque_limit_nm"], q_stand_rad=data["q_stand_rad"],
-                       mass_kg=data["mass_kg"])
+                       trunk_mass_kg=data["trunk_mass_kg"],
+                       trunk_com_base_m=data["trunk_com_base_m"],
+                       link_masses_kg=data["link_masses_kg"], link_coms_m=data["link_coms_m"])
         except (KeyError, TypeError) as error:
             raise InvalidInput(f"robot description: missing or malformed field ({error})") from None
 

@@ -1,0 +1,159 @@
+"""The state estimator (``wbc.estimation``) on synthetic sensor data: convergence, the defined
+reaction to each kind of bad sample, and the compiled kernel against its own source."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import wbc
+from wbc.estimation import (
+    ENCODER_REJECTED,
+    IMU_HELD,
+    SPIKE_REJECTED,
+    TOUCHDOWN,
+    EstimatorConfig,
+    StateEstimator,
+    new_reading,
+)
+from wbc.estimation.kalman import estimator_step
+from wbc.estimation.records import new_estimate, new_memory
+from wbc.kinematics import LegGeometry, foot_pose
+from wbc.locomotion import RobotDescription
+
+STAND_Q = np.tile([0.0, 0.0, -0.5, 1.0, -0.5], 2)
+GRAVITY = 9.81
+
+
+@pytest.fixture
+def robot() -> RobotDescription:
+    masses = np.array([0.5, 0.5, 1.0, 0.45, 0.25])
+    coms = np.array([[0, 0, -0.015], [0, 0, -0.015], [0, 0, -0.07], [0, 0, -0.09],
+                     [0.015, 0, -0.03]])
+    return RobotDescription((LegGeometry.bonnie_right(), LegGeometry.bonnie_left()), 0.09, 0.06,
+                            np.full(10, 33.5), STAND_Q, 8.5, [0, 0, 0.08],
+                            np.tile(masses, (2, 1)), np.tile(coms, (2, 1, 1)))
+
+
+def _standing_reading(rng: np.random.Generator):
+    """The IMU and encoders of a robot standing still (small white noise, as a real sensor)."""
+    reading = new_reading()
+    reading.accel_body_mps2[:] = [0.0, 0.0, GRAVITY] + 1e-3 * rng.normal(size=3)
+    reading.gyro_body_radps[:] = 1e-4 * rng.normal(size=3)
+    reading.q_rad[:] = STAND_Q
+    return reading
+
+
+def _base_height(robot: RobotDescription) -> float:
+    return -foot_pose(robot.legs[0], STAND_Q[:5])[0][2]
+
+
+def test_standing_still_the_estimate_holds_and_a_wrong_velocity_converges(robot) -> None:
+    rng = np.random.default_rng(0)
+    estimator = StateEstimator(robot)
+    height = _base_height(robot)
+    estimator.reset([0.2, -0.1, height], v_base_world_mps=[0.5, -0.3, 0.2])
+    for tick in range(1000):
+        estimate = estimator.step(_standing_reading(rng), (True, True), 0.002)
+        if tick == 0:
+            assert int(estimate.flags[0]) & TOUCHDOWN  # both feet anchored on the first step
+        if tick == 100:  # 0.2 s: the kinematics have pulled the velocity in
+            assert np.abs(estimate.v_base_world_mps).max() < 0.05
+    np.testing.assert_allclose(estimate.v_base_world_mps, 0.0, atol=5e-3)
+    np.testing.assert_allclose(estimate.p_base_world_m[2], height, atol=2e-3)
+    np.testing.assert_allclose(estimate.p_foot_world_m[:, 2], 0.0, atol=2e-3)
+    assert estimator.flags == []
+    # The CoM height by hand: trunk 0.08 m above the base, each leg's links along the planar
+    # chain of the stand pose (thigh pitched -0.5 rad, shank +0.5 rad relative, foot level).
+    c = np.cos(0.5)
+    knee, ankle = -0.11 - 0.22 * c, -0.11 - 0.44 * c
+    links = [(0.5, -0.065), (0.5, -0.095), (1.0, -0.11 - 0.07 * c), (0.45, knee - 0.09 * c),
+             (0.25, ankle - 0.03)]
+    com_z = (8.5 * 0.08 + 2 * sum(m * z for m, z in links)) / robot.mass_kg
+    assert estimate.p_com_world_m[2] == pytest.approx(estimate.p_base_world_m[2] + com_z,
+                                                      abs=1e-12)
+
+
+def test_a_spike_in_an_encoder_is_rejected(robot) -> None:
+    rng = np.random.default_rng(1)
+    estimator = StateEstimator(robot)
+    estimator.reset([0, 0, _base_height(robot)])
+    for _ in range(200):
+        estimator.step(_standing_reading(rng), (True, True), 0.002)
+    before = estimator.estimate.p_base_world_m.copy()
+    spiked = _standing_reading(rng)
+    spiked.q_rad[3] += 0.5  # right knee
+    estimate = estimator.step(spiked, (True, True), 0.002)
+    assert "spike_rejected" in estimator.flags and int(estimate.flags[0]) & SPIKE_REJECTED
+    assert np.abs(estimate.p_base_world_m - before).max() < 1e-3
+
+
+def test_non_finite_encoders_drop_that_leg_and_the_output_stays_finite(robot) -> None:
+    rng = np.random.default_rng(2)
+    estimator = StateEstimator(robot)
+    estimator.reset([0, 0, _base_height(robot)])
+    reading = _standing_reading(rng)
+    reading.q_rad[7] = np.nan
+    estimate = estimator.step(reading, (True, True), 0.002)
+    assert int(estimate.flags[0]) & ENCODER_REJECTED
+    for field in estimate:
+        assert np.isfinite(field).all()
+
+
+def test_a_bad_imu_is_held_then_fails(robot) -> None:
+    rng = np.random.default_rng(3)
+    config = EstimatorConfig(max_bad_imu_ticks=5)
+    estimator = StateEstimator(robot, config)
+    estimator.reset([0, 0, _base_height(robot)])
+    for _ in range(50):
+        estimator.step(_standing_reading(rng), (True, True), 0.002)
+    dropped = _standing_reading(rng)
+    dropped.gyro_body_radps[1] = np.nan
+    for _ in range(5):  # NaN samples (a dropped packet): held, flagged, never NaN out
+        estimate = estimator.step(dropped, (True, True), 0.002)
+        assert "imu_held" in estimator.flags
+        assert np.isfinite(estimate.v_base_world_mps).all()
+    estimator.step(_standing_reading(rng), (True, True), 0.002)  # a good one resets the count
+    assert "imu_held" not in estimator.flags
+    with pytest.raises(wbc.SensorFailure, match="IMU"):
+        for _ in range(6):
+            estimator.step(dropped, (True, True), 0.002)
+
+
+def test_a_frozen_imu_is_detected(robot) -> None:
+    rng = np.random.default_rng(4)
+    estimator = StateEstimator(robot, EstimatorConfig(frozen_ticks=10, max_bad_imu_ticks=20))
+    estimator.reset([0, 0, _base_height(robot)])
+    frozen = _standing_reading(rng)
+    flags = []
+    with pytest.raises(wbc.SensorFailure):
+        for _ in range(100):
+            flags.append(int(estimator.step(frozen, (True, True), 0.002).flags[0]) & IMU_HELD)
+    assert flags[:10] == [0] * 10 and all(flags[10:])  # frozen from the 10th repeat on
+
+
+def test_the_compiled_kernel_is_its_source(robot) -> None:
+    """estimator_step against its py_func on the same sequence (standing, a swing, a spike)."""
+    rng = np.random.default_rng(5)
+    config, record = EstimatorConfig(), robot.record()
+    memories, estimates = [new_memory(), new_memory()], [new_estimate(), new_estimate()]
+    for memory in memories:
+        memory.x[2] = _base_height(robot)
+        memory.last_raw[:] = np.nan
+    for tick in range(300):
+        reading = _standing_reading(rng)
+        contact = np.array([1.0, 0.0 if 100 <= tick < 150 else 1.0])
+        if tick == 200:
+            reading.q_rad[2] += 0.3
+        for memory, estimate, step in zip(memories, estimates,
+                                          (estimator_step, estimator_step.py_func), strict=True):
+            assert step(config, record, memory, reading, contact, 0.002, estimate) == 1
+    for a, b in zip(estimates[0], estimates[1], strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize(("field", "value"), [("gate_sigma", 0.0), ("foot_height_m", np.nan),
+                                              ("max_bad_imu_ticks", 0), ("frozen_ticks", 2.5)])
+def test_bad_configuration_names_the_field(robot, field: str, value: float) -> None:
+    with pytest.raises(wbc.InvalidInput, match=field):
+        StateEstimator(robot, EstimatorConfig()._replace(**{field: value}))

@@ -1,0 +1,128 @@
+"""``StateEstimator``: base and CoM position and velocity from what the robot measures."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from wbc._checks import as_array, as_scalar
+from wbc.estimation.kalman import IMU_FAILED, estimator_step
+from wbc.estimation.records import (
+    FLAG_NAMES,
+    STATE_SIZE,
+    Estimate,
+    EstimatorConfig,
+    EstimatorMemory,
+    SensorReading,
+    new_estimate,
+    new_memory,
+)
+from wbc.exceptions import InvalidInput, SensorFailure
+from wbc.locomotion.records import State
+from wbc.locomotion.robot import RobotDescription
+
+
+class StateEstimator:
+    """The linear Kalman filter of :mod:`wbc.estimation.kalman`, with its state and output.
+
+    Parameters
+    ----------
+    robot
+        The robot's dimensions and mass distribution.
+    config
+        Noise model and limits.
+
+    Notes
+    -----
+    :meth:`step` never returns NaN: bad samples are rejected or held, and said so in
+    :attr:`Estimate.flags`. An IMU that stays bad raises :class:`wbc.SensorFailure`.
+    """
+
+    def __init__(self, robot: RobotDescription, config: EstimatorConfig | None = None) -> None:
+        if not isinstance(robot, RobotDescription):
+            raise InvalidInput(f"robot: expected a RobotDescription, got {type(robot).__name__}")
+        self.robot = robot
+        self.config = check_config(EstimatorConfig() if config is None else config)
+        self._robot = robot.record()
+        self.memory: EstimatorMemory = new_memory()
+        self.estimate: Estimate = new_estimate()
+        self._contact = np.ones(2)
+        self.reset(np.zeros(3))
+
+    def reset(self, p_base_world_m: ArrayLike, v_base_world_mps: ArrayLike = (0.0, 0.0, 0.0),
+              position_std_m: float = 0.01, velocity_std_mps: float = 0.1) -> None:
+        """Start from a known base position and velocity (world); the feet are anchored by
+        the first step's kinematics (both feet count as touching down)."""
+        m = self.memory
+        m.x[:] = 0.0
+        m.x[0:3] = as_array("p_base_world_m", p_base_world_m, (3,))
+        m.x[3:6] = as_array("v_base_world_mps", v_base_world_mps, (3,))
+        m.covariance[:, :] = 0.0
+        position = as_scalar("position_std_m", position_std_m, minimum=0.0) ** 2
+        velocity = as_scalar("velocity_std_mps", velocity_std_mps, minimum=0.0) ** 2
+        for i in range(3):
+            m.covariance[i, i] = position
+            m.covariance[3 + i, 3 + i] = velocity
+        for i in range(6, STATE_SIZE):
+            m.covariance[i, i] = 1.0
+        m.last_good[0:3] = np.eye(3)
+        m.last_good[3:5] = 0.0
+        m.last_raw[:] = np.nan  # no sample repeats "nothing"
+        m.counters[:] = 0.0  # no foot in contact before: the first step anchors both
+
+    def step(self, reading: SensorReading, contact: tuple[bool, bool] | NDArray[np.float64],
+             dt_s: float) -> Estimate:
+        """Fuse one sample; ``contact`` says which feet are on the ground (schedule or sensors).
+
+        Raises
+        ------
+        wbc.SensorFailure
+            If the IMU has been bad (non-finite, dropped or frozen) for more than
+            ``max_bad_imu_ticks`` samples.
+        """
+        self._contact[0] = 1.0 if contact[0] else 0.0
+        self._contact[1] = 1.0 if contact[1] else 0.0
+        code = estimator_step(self.config, self._robot, self.memory, reading, self._contact,
+                              dt_s, self.estimate)
+        if code == IMU_FAILED:
+            raise SensorFailure(f"IMU bad for {int(self.memory.counters[0])} samples in a row "
+                                "(non-finite, dropped or frozen)")
+        return self.estimate
+
+    @property
+    def flags(self) -> list[str]:
+        """Names of the flags the last step raised."""
+        bits = int(self.estimate.flags[0])
+        return [name for bit, name in FLAG_NAMES.items() if bits & bit]
+
+    def write_state(self, reading: SensorReading, state: State) -> None:
+        """Fill the action layer's :class:`wbc.locomotion.State` in place from the reading and
+        the last estimate."""
+        state.R_body_to_world[:] = self.memory.last_good[0:3]
+        state.gyro_body_radps[:] = self.memory.last_good[3]
+        state.q_rad[:] = reading.q_rad
+        state.qd_radps[:] = reading.qd_radps
+        e = self.estimate
+        state.p_base_world_m[:] = e.p_base_world_m
+        state.v_base_world_mps[:] = e.v_base_world_mps
+        state.p_com_world_m[:] = e.p_com_world_m
+        state.v_com_world_mps[:] = e.v_com_world_mps
+
+
+def check_config(config: EstimatorConfig) -> EstimatorConfig:
+    """``config`` with every noise a positive finite float and the counts positive integers,
+    or :class:`wbc.InvalidInput` naming the field."""
+    if not isinstance(config, EstimatorConfig):
+        raise InvalidInput(f"config: expected EstimatorConfig, got {type(config).__name__}")
+    values: dict[str, float | int] = {}
+    for name in EstimatorConfig._fields:
+        value = getattr(config, name)
+        if name in ("frozen_ticks", "max_bad_imu_ticks"):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise InvalidInput(f"{name}: expected a positive integer, got {value!r}")
+            values[name] = int(value)
+        elif name == "ground_height_m":
+            values[name] = as_scalar(name, value)
+        else:
+            values[name] = as_scalar(name, value, minimum=0.0, strict=True)
+    return EstimatorConfig(**values)  # type: ignore[arg-type]

@@ -1,0 +1,246 @@
+"""The linear Kalman filter of the legged-robot literature, compiled: base position and velocity
+from the IMU and the stance legs' kinematics.
+
+State ``x = [p_base, v_base, p_foot_right, p_foot_left]`` (12, world frame), as in Bloesch et
+al. (2013) with the orientation taken from the IMU's attitude filter, which makes the filter
+linear (Flayols et al. 2017; the MIT Cheetah 3 and HECTOR estimators).
+
+- **Predict** with the accelerometer: ``a = R f + g``; ``p += v dt + a dt^2 / 2``, ``v += a dt``;
+  feet stay where they are, a stance foot with a small random walk (slip), a swing foot free.
+- **Update**, for each stance foot, with three kinds of scalar measurement (sequential updates:
+  the noise is diagonal, so this is the batch update, without a matrix inverse):
+  its position relative to the base, ``p_foot - p_base = R fk(q)``; the base velocity that a
+  still foot implies, ``v_base = -(omega x R fk(q) + R J(q) qd)``; and its height on the ground.
+  A foot counts as standing only while it is in contact and turns slower than
+  ``max_foot_spin_radps`` (a foot slapping down or rolling over an edge is not still).
+- **Touch-down**: a foot that comes into contact is re-anchored where the kinematics put it,
+  with its correlations cleared, so a swing never drags the base estimate.
+- **Bad data**: a non-finite, dropped or frozen IMU sample is replaced by the last good one and
+  flagged; too many in a row is a failure. A non-finite encoder reading drops that leg's
+  measurements. A measurement whose innovation exceeds ``gate_sigma`` standard deviations is
+  rejected as a spike. The output is never NaN.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wbc._jit import njit
+from wbc.estimation.com import com_in_base, com_rate_in_base
+from wbc.estimation.records import (
+    ENCODER_REJECTED,
+    IMU_HELD,
+    SPIKE_REJECTED,
+    STATE_SIZE,
+    TOUCHDOWN,
+    Estimate,
+    EstimatorConfig,
+    EstimatorMemory,
+    SensorReading,
+)
+from wbc.kernels import _all_finite
+from wbc.kinematics import leg_kinematics
+from wbc.locomotion.records import RobotRecord
+
+#: Return code of :func:`estimator_step` when the IMU has been bad for too long.
+IMU_FAILED = -30
+#: A swing foot's position random walk (m/s/sqrt(Hz)): effectively unconstrained.
+_SWING_DRIFT_MPS_RTHZ = 10.0
+_GRAVITY = np.array([0.0, 0.0, -9.81])
+
+
+@njit
+def _check_imu(config: EstimatorConfig, memory: EstimatorMemory,
+               reading: SensorReading) -> bool:
+    """Whether the IMU sample is usable; keeps the last good one and the frozen counter."""
+    counters = memory.counters
+    finite = (_all_finite(reading.R_body_to_world) and _all_finite(reading.gyro_body_radps)
+              and _all_finite(reading.accel_body_mps2))
+    same = True
+    for i in range(3):
+        if (reading.gyro_body_radps[i] != memory.last_raw[i]
+                or reading.accel_body_mps2[i] != memory.last_raw[3 + i]):
+            same = False
+    counters[1] = counters[1] + 1.0 if same else 0.0
+    for i in range(3):
+        memory.last_raw[i] = reading.gyro_body_radps[i]
+        memory.last_raw[3 + i] = reading.accel_body_mps2[i]
+    good = finite and counters[1] < config.frozen_ticks
+    if good:
+        memory.last_good[0:3] = reading.R_body_to_world
+        memory.last_good[3] = reading.gyro_body_radps
+        memory.last_good[4] = reading.accel_body_mps2
+        counters[0] = 0.0
+    else:
+        counters[0] += 1.0
+    return good
+
+
+@njit
+def _scalar_update(x: NDArray[np.float64], covariance: NDArray[np.float64],
+                   indices: NDArray[np.int64], signs: NDArray[np.float64], count: int,
+                   measurement: float, variance: float, gate_sigma: float) -> bool:
+    """Update with ``z = sum_k signs[k] x[indices[k]] + noise``; False if gated out."""
+    n = x.shape[0]
+    predicted = 0.0
+    for k in range(count):
+        predicted += signs[k] * x[indices[k]]
+    ph = np.zeros(n)  # P h^T
+    for i in range(n):
+        for k in range(count):
+            ph[i] += covariance[i, indices[k]] * signs[k]
+    s = variance
+    for k in range(count):
+        s += signs[k] * ph[indices[k]]
+    innovation = measurement - predicted
+    if not innovation * innovation <= gate_sigma * gate_sigma * s:  # NaN fails too
+        return False
+    for i in range(n):
+        gain = ph[i] / s
+        x[i] += gain * innovation
+        for j in range(n):
+            covariance[i, j] -= gain * ph[j]
+    return True
+
+
+@njit
+def estimator_step(config: EstimatorConfig, robot: RobotRecord, memory: EstimatorMemory,
+                   reading: SensorReading, contact: NDArray[np.float64], dt_s: float,
+                   estimate: Estimate) -> int:
+    """One filter step of ``dt_s`` seconds; ``contact`` (2,) is 1.0 for a foot on the ground
+    (the gait schedule, or foot sensors). Returns 1, or :data:`IMU_FAILED` (``estimate`` then
+    holds the last output)."""
+    flags = 0
+    if not _check_imu(config, memory, reading):
+        flags |= IMU_HELD
+        if memory.counters[0] > config.max_bad_imu_ticks:
+            estimate.flags[0] = flags
+            return IMU_FAILED
+    R = memory.last_good[0:3]
+    gyro, accel = memory.last_good[3], memory.last_good[4]
+    x, P = memory.x, memory.covariance
+    n = STATE_SIZE
+
+    # Predict. F = I + [[0, I dt, 0], [0, 0, 0], [0, 0, 0]]: P <- F P F^T + Q.
+    a = np.empty(3)
+    for i in range(3):
+        a[i] = R[i, 0] * accel[0] + R[i, 1] * accel[1] + R[i, 2] * accel[2] + _GRAVITY[i]
+        x[i] += x[3 + i] * dt_s + 0.5 * a[i] * dt_s * dt_s
+        x[3 + i] += a[i] * dt_s
+    for i in range(3):  # rows p += dt * rows v, then columns likewise
+        for j in range(n):
+            P[i, j] += dt_s * P[3 + i, j]
+    for j in range(3):
+        for i in range(n):
+            P[i, j] += dt_s * P[i, 3 + j]
+    q_v = config.accel_noise_mps2_rthz ** 2 * dt_s
+    for i in range(3):
+        P[i, i] += 0.25 * q_v * dt_s * dt_s
+        P[3 + i, 3 + i] += q_v
+        P[i, 3 + i] += 0.5 * q_v * dt_s
+        P[3 + i, i] += 0.5 * q_v * dt_s
+    for side in range(2):
+        drift = config.foot_drift_mps_rthz if contact[side] != 0.0 else _SWING_DRIFT_MPS_RTHZ
+        for i in range(3):
+            P[6 + 3 * side + i, 6 + 3 * side + i] += drift * drift * dt_s
+
+    # Update with each stance leg's kinematics.
+    omega = np.empty(3)
+    for i in range(3):
+        omega[i] = R[i, 0] * gyro[0] + R[i, 1] * gyro[1] + R[i, 2] * gyro[2]
+    p_local, R_foot, J = np.empty(3), np.empty((3, 3)), np.empty((6, 5))
+    relative, velocity = np.empty(3), np.empty(3)
+    indices = np.zeros(2, dtype=np.int64)
+    signs = np.zeros(2)
+    previous_contact = int(memory.counters[2])
+    standing = 0
+    for side in range(2):
+        q_leg = reading.q_rad[5 * side:5 * side + 5]
+        qd_leg = reading.qd_radps[5 * side:5 * side + 5]
+        foot = 6 + 3 * side
+        if contact[side] == 0.0:
+            continue
+        if not (_all_finite(q_leg) and _all_finite(qd_leg)):
+            flags |= ENCODER_REJECTED
+            continue
+        leg_kinematics(robot.leg_offsets[side], q_leg, p_local, R_foot, J)
+        spin_sq = 0.0
+        for i in range(3):  # the foot's angular velocity, omega + R J_omega qd
+            w = omega[i]
+            for k in range(5):
+                w += (R[i, 0] * J[3, k] + R[i, 1] * J[4, k] + R[i, 2] * J[5, k]) * qd_leg[k]
+            spin_sq += w * w
+        if not spin_sq <= config.max_foot_spin_radps ** 2:
+            continue  # not (yet) standing still: neither measured nor anchored
+        standing |= 1 << side
+        for i in range(3):
+            relative[i] = R[i, 0] * p_local[0] + R[i, 1] * p_local[1] + R[i, 2] * p_local[2]
+        for i in range(3):  # R J qd, then omega x r
+            joint = 0.0
+            for k in range(5):
+                joint += (R[i, 0] * J[0, k] + R[i, 1] * J[1, k] + R[i, 2] * J[2, k]) * qd_leg[k]
+            velocity[i] = joint
+        velocity[0] += omega[1] * relative[2] - omega[2] * relative[1]
+        velocity[1] += omega[2] * relative[0] - omega[0] * relative[2]
+        velocity[2] += omega[0] * relative[1] - omega[1] * relative[0]
+        if not previous_contact & (1 << side):
+            # Touch-down: the foot is where the kinematics put it; forget its correlations.
+            flags |= TOUCHDOWN
+            for i in range(3):
+                x[foot + i] = x[i] + relative[i]
+                for j in range(n):
+                    P[foot + i, j] = 0.0
+                    P[j, foot + i] = 0.0
+                P[foot + i, foot + i] = P[i, i] + config.kinematic_position_m ** 2
+        gate = config.gate_sigma
+        for i in range(3):
+            indices[0], indices[1], signs[0], signs[1] = foot + i, i, 1.0, -1.0
+            if not _scalar_update(x, P, indices, signs, 2, relative[i],
+                                  config.kinematic_position_m ** 2, gate):
+                flags |= SPIKE_REJECTED
+        for i in range(3):
+            indices[0], signs[0] = 3 + i, 1.0
+            if not _scalar_update(x, P, indices, signs, 1, -velocity[i],
+                                  config.kinematic_velocity_mps ** 2, gate):
+                flags |= SPIKE_REJECTED
+        indices[0], signs[0] = foot + 2, 1.0
+        if not _scalar_update(x, P, indices, signs, 1, config.ground_height_m,
+                              config.foot_height_m ** 2, gate):
+            flags |= SPIKE_REJECTED
+    memory.counters[2] = standing
+    for i in range(n):  # keep P symmetric against round-off
+        for j in range(i + 1, n):
+            mean = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = mean
+            P[j, i] = mean
+
+    # Output: base, feet, and the CoM from the legs' masses.
+    com, com_rate = np.empty(3), np.empty(3)
+    q_ok = _all_finite(reading.q_rad) and _all_finite(reading.qd_radps)
+    if q_ok:
+        com_in_base(robot, reading.q_rad, com)
+        com_rate_in_base(robot, reading.q_rad, reading.qd_radps, com_rate)
+    else:
+        for i in range(3):  # encoders out: the CoM moves with the base, at the trunk's offset
+            com[i] = robot.trunk_com_base_m[i]
+            com_rate[i] = 0.0
+    for i in range(3):
+        estimate.p_base_world_m[i] = x[i]
+        estimate.v_base_world_mps[i] = x[3 + i]
+        estimate.p_foot_world_m[0, i] = x[6 + i]
+        estimate.p_foot_world_m[1, i] = x[9 + i]
+    c_world = np.empty(3)
+    for i in range(3):
+        c_world[i] = R[i, 0] * com[0] + R[i, 1] * com[1] + R[i, 2] * com[2]
+    for i in range(3):
+        estimate.p_com_world_m[i] = x[i] + c_world[i]
+        estimate.v_com_world_mps[i] = (
+            x[3 + i] + (R[i, 0] * com_rate[0] + R[i, 1] * com_rate[1] + R[i, 2] * com_rate[2]))
+    estimate.v_com_world_mps[0] += omega[1] * c_world[2] - omega[2] * c_world[1]
+    estimate.v_com_world_mps[1] += omega[2] * c_world[0] - omega[0] * c_world[2]
+    estimate.v_com_world_mps[2] += omega[0] * c_world[1] - omega[1] * c_world[0]
+    for i in range(n):
+        estimate.std[i] = np.sqrt(max(P[i, i], 0.0))
+    estimate.flags[0] = flags
+    return 1
