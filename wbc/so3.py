@@ -128,8 +128,10 @@ def rotation_error(rotation_desired: ArrayLike, rotation_current: ArrayLike) -> 
     return _log(r_d @ r_cur.T)
 
 
+@njit
 def _exp(w: NDArray[np.float64]) -> NDArray[np.float64]:
-    x, y, z = w.tolist()
+    """``exp(hat(w))`` (3, 3), compiled: the public :func:`exp` validates, then calls this."""
+    x, y, z = w[0], w[1], w[2]
     theta_sq = x * x + y * y + z * z
     if theta_sq < _SMALL_ANGLE_RAD**2:
         a = 1.0 - theta_sq / 6.0
@@ -194,8 +196,10 @@ def log_so3(r: NDArray[np.float64], out: NDArray[np.float64]) -> None:
     out[2] = theta * sign * c2 / norm
 
 
+@njit
 def _quat_to_matrix(q: NDArray[np.float64]) -> NDArray[np.float64]:
-    w, x, y, z = q.tolist()
+    """Rotation matrix of a unit quaternion ``(w, x, y, z)``, compiled."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
     return np.array([
         [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
         [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
