@@ -138,6 +138,7 @@ class BonnieEnv(gym.Env):
         gains: LocomotionGains | None = None,
         wbc_config: WBCConfig | None = None,
         xml_file: str | Path | None = None,
+        compiled_loop: bool = True,
         render_mode: str | None = None,
         width: int = 320,
         height: int = 240,
@@ -177,6 +178,10 @@ class BonnieEnv(gym.Env):
         xml_file
             Another MJCF scene of Bonnie's topology (the robot description is read from it);
             default ``models/scene.xml``.
+        compiled_loop
+            Run whole policy steps as one compiled call (with the ``native`` solver, where
+            :mod:`bonnie_env.mujoco_c` binds MuJoCo); False steps from Python, with the same
+            result (the tests compare the two).
         render_mode, width, height
             ``"human"`` (passive viewer) or ``"rgb_array"`` (offscreen frames of this size).
         """
@@ -232,8 +237,9 @@ class BonnieEnv(gym.Env):
         self.pushes = PushProcess(push_interval_s, push_impulse_ns,
                                   max(1, round(push_duration_s * sim_hz)), 1.0 / sim_hz)
         # The compiled loop (numba and the native solver): whole policy steps in one call.
-        self._compiled_loop = loop.control_loop if self.controller.native else None
-        if self.controller.native and self._compiled_loop is None:
+        self._compiled_loop = (loop.control_loop if self.controller.native and compiled_loop
+                               else None)
+        if self.controller.native and compiled_loop and self._compiled_loop is None:
             _warn_python_loop()
         self._model_address, self._data_address = self.model._address, self.data._address
         # The loop's records as plain tuples (wbc.locomotion.tick.records says why).
@@ -241,7 +247,8 @@ class BonnieEnv(gym.Env):
         self._loop_records = (tuple(c.robot_record), tuple(c.gains), tuple(c.wbc_constants),
                               tuple(c.memory), tuple(c.outputs))
         self._state_tuple = tuple(self.state)
-        self._totals = np.zeros(3)
+        self._totals = loop.new_totals()
+        self._totals_tuple = tuple(self._totals)
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.robot.stand_key)
         mujoco.mj_forward(self.model, self.data)
         self._stand_qpos = self.data.qpos.copy()
@@ -420,7 +427,7 @@ class BonnieEnv(gym.Env):
             self._fallbacks += int(not controller.last_solved)
             residual_sum += controller.last_residual_n
             for s in range(self.n_substeps):
-                apply_push(pushes.state, pushes.force, self._xfrc_base)
+                apply_push(pushes.state, self._xfrc_base)
                 if s == 0:
                     step2(m, d)
                 else:
@@ -444,7 +451,8 @@ class BonnieEnv(gym.Env):
         robot, gains, wbc, memory, outputs = self._loop_records
         arguments = (robot, gains, wbc, tuple(command), memory, self._state_tuple)
         totals = self._totals
-        totals[:] = 0.0
+        for total in totals:
+            total[0] = 0.0
         done = 0
         while done < self.n_control:
             if self._time_s >= pushes.next_s:
@@ -455,21 +463,19 @@ class BonnieEnv(gym.Env):
                    and (self._ticks + count) * dt < pushes.next_s):
                 count += 1
             code, ran = self._compiled_loop(
-                self._model_address, self._data_address, count, self.n_substeps, pushes.state,
-                pushes.force, self.data.qfrc_actuator, self.data.qvel, self._joint_dofs, totals,
+                self._model_address, self._data_address, count, self.n_substeps,
+                pushes.state_tuple, self.data.qfrc_actuator, self.data.qvel, self._joint_dofs,
+                self._totals_tuple,
                 arguments, dt, outputs, self.data.ctrl, self._xfrc_base)
             self._advance_time(ran)
             done += ran
-            if code == kernels.INVALID_INPUT:
-                self._fallbacks += int(totals[2])
-                return totals[0], totals[1], True, (
-                    "InvalidInput: state: the measured state is not finite")
-            if code == NON_FINITE_TORQUE:
-                self._fallbacks += int(totals[2])
-                return totals[0], totals[1], True, (
-                    "FloatingPointError: non-finite joint torque (zero sent)")
-        self._fallbacks += int(totals[2])
-        return totals[0], totals[1], False, ""
+            if code == kernels.INVALID_INPUT or code == NON_FINITE_TORQUE:
+                break
+        self._fallbacks += int(totals.fallbacks[0])
+        reason = {kernels.INVALID_INPUT: "InvalidInput: state: the measured state is not finite",
+                  NON_FINITE_TORQUE: "FloatingPointError: non-finite joint torque (zero sent)",
+                  }.get(code, "")
+        return float(totals.energy_j[0]), float(totals.residual_n[0]), bool(reason), reason
 
     def apply_impulse(self, impulse_world_ns: NDArray[np.float64]) -> None:
         """Push the trunk with a horizontal impulse (N s, world) over ``push_duration_s``."""

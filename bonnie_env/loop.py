@@ -10,13 +10,46 @@ simulated second, a Python loop around them cost more than the physics.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numpy.typing import NDArray
 
 from bonnie_env import mujoco_c
-from wbc._jit import njit
+from wbc.jit import njit
 from wbc.kernels import INVALID_INPUT
 from wbc.locomotion.tick import NON_FINITE_TORQUE, control_tick, records
+
+
+class PushState(NamedTuple):
+    """A push under way (arrays of one entry, updated in place by :func:`apply_push`).
+
+    Attributes
+    ----------
+    steps_left
+        Physics steps of the push still to apply.
+    active
+        1.0 while the last physics step applied a force (the next one must clear it).
+    force_n
+        (3,) the force (N, world) on the base while the push lasts.
+    """
+
+    steps_left: NDArray[np.float64]
+    active: NDArray[np.float64]
+    force_n: NDArray[np.float64]
+
+
+class LoopTotals(NamedTuple):
+    """What a run of ticks adds up (arrays of one entry, accumulated in place)."""
+
+    energy_j: NDArray[np.float64]  # joint energy, sum |tau qdot| dt (J)
+    residual_n: NDArray[np.float64]  # |A u - b_d| summed over the ticks (N)
+    fallbacks: NDArray[np.float64]  # ticks whose QP fell back to the static-support wrench
+
+
+def new_totals() -> LoopTotals:
+    """Zeroed :class:`LoopTotals`."""
+    return LoopTotals(np.zeros(1), np.zeros(1), np.zeros(1))
 
 
 @njit
@@ -30,18 +63,17 @@ def joint_power(qfrc_actuator: NDArray[np.float64], qvel: NDArray[np.float64],
 
 
 @njit
-def apply_push(push: NDArray[np.float64], push_force: NDArray[np.float64],
-               xfrc_base: NDArray[np.float64]) -> None:
-    """Before a physics step: while ``push[0]`` steps are left, apply ``push_force`` (N, world)
-    to the base and count one down (``push[1] = 1`` while active); the step after the last one
-    writes zeros."""
-    if push[0] > 0.0:
-        xfrc_base[0], xfrc_base[1], xfrc_base[2] = push_force[0], push_force[1], push_force[2]
-        push[0] -= 1.0
-        push[1] = 1.0
-    elif push[1] != 0.0:
+def apply_push(push: PushState, xfrc_base: NDArray[np.float64]) -> None:
+    """Before a physics step: while steps are left, apply the push's force to the base and
+    count one down; the step after the last one writes zeros."""
+    if push.steps_left[0] > 0.0:
+        xfrc_base[0], xfrc_base[1], xfrc_base[2] = push.force_n[0], push.force_n[1], \
+            push.force_n[2]
+        push.steps_left[0] -= 1.0
+        push.active[0] = 1.0
+    elif push.active[0] != 0.0:
         xfrc_base[0] = xfrc_base[1] = xfrc_base[2] = 0.0
-        push[1] = 0.0
+        push.active[0] = 0.0
 
 
 if mujoco_c.AVAILABLE:
@@ -49,39 +81,37 @@ if mujoco_c.AVAILABLE:
 
     @njit
     def control_loop(model_address: int, data_address: int, ticks: int, substeps: int,
-                     push: NDArray[np.float64], push_force: NDArray[np.float64],
-                     qfrc_actuator: NDArray[np.float64], qvel: NDArray[np.float64],
-                     joint_dofs: NDArray[np.int64], totals: NDArray[np.float64],
-                     tick_arguments: tuple, dt_s: float, outputs: tuple,
-                     ctrl: NDArray[np.float64], xfrc_base: NDArray[np.float64],
-                     ) -> tuple[int, int]:
+                     push: tuple, qfrc_actuator: NDArray[np.float64], qvel: NDArray[np.float64],
+                     joint_dofs: NDArray[np.int64], totals: tuple, tick_arguments: tuple,
+                     dt_s: float, outputs: tuple, ctrl: NDArray[np.float64],
+                     xfrc_base: NDArray[np.float64]) -> tuple[int, int]:
         """``ticks`` control ticks of ``substeps`` physics steps each.
 
         ``tick_arguments`` is ``(robot, gains, wbc, command, memory, state)`` of
         :func:`wbc.locomotion.tick.control_tick` (``state`` views of ``MjData``), ``outputs``
         its outputs; each record as a plain tuple (:func:`wbc.locomotion.tick.records`). The
-        torques go to ``ctrl``. ``push`` and ``push_force`` are as in
-        :func:`apply_push`. ``totals`` accumulates the joint energy (J), the WBC residual (N,
-        summed over ticks) and the fallback count. Returns ``(code, ticks done)``: ``code`` is
-        1, or the tick's error code for the tick that stopped the loop (its physics step not
-        taken, not counted).
+        torques go to ``ctrl``. ``push`` is a :class:`PushState` and ``totals`` the
+        :class:`LoopTotals` it accumulates, both as plain tuples too. Returns ``(code, ticks
+        done)``: ``code`` is 1, or the tick's error code for the tick that stopped the loop
+        (its physics step not taken, not counted).
         """
         robot, gains, wbc, command, memory, state, outputs = records(*tick_arguments, outputs)
+        push_state, sums = PushState(*push), LoopTotals(*totals)
         for k in range(ticks):
             _step1(model_address, data_address)
             code = control_tick(robot, gains, wbc, command, memory, state, dt_s, outputs, ctrl)
             if code == INVALID_INPUT or code == NON_FINITE_TORQUE:
                 return code, k
-            totals[1] += outputs.residual_n[0]
+            sums.residual_n[0] += outputs.residual_n[0]
             if code != 1:
-                totals[2] += 1.0
+                sums.fallbacks[0] += 1.0
             for s in range(substeps):
-                apply_push(push, push_force, xfrc_base)
+                apply_push(push_state, xfrc_base)
                 if s == 0:
                     _step2(model_address, data_address)
                 else:
                     _step(model_address, data_address)
-            totals[0] += joint_power(qfrc_actuator, qvel, joint_dofs) * dt_s
+            sums.energy_j[0] += joint_power(qfrc_actuator, qvel, joint_dofs) * dt_s
         return 1, ticks
 else:
     control_loop = None

@@ -1,6 +1,6 @@
 """MuJoCo's C stepping functions, callable from numba-compiled code.
 
-The compiled control loop (:func:`bonnie_env.tick.control_loop`) runs a whole policy step (ten
+The compiled control loop (:func:`bonnie_env.loop.control_loop`) runs a whole policy step (ten
 control ticks, twenty physics steps) in one call, so no Python runs between the physics steps.
 It calls ``mj_step1``, ``mj_step2`` and ``mj_step`` of the very library the ``mujoco`` Python
 package has loaded (the ``libmujoco`` in its folder; ``dlopen`` hands back the same copy) with
@@ -13,7 +13,7 @@ model that cannot be simulated, an exhausted memory arena) into ``mujoco.FatalEr
 from compiled code, MuJoCo's default handler prints it and ends the process. Errors are not
 reachable with the shipped model (bad states raise MuJoCo *warnings*, which the environment
 checks after every step and reports as unstable), but a user model with a too small
-``<size memory>`` would hit it; ``BonnieEnv._compiled_loop = None`` selects the Python loop.
+``<size memory>`` would hit it; ``BonnieEnv(compiled_loop=False)`` selects the Python loop.
 
 :data:`AVAILABLE` is False, with the reason in :data:`REASON`, when numba is disabled, or the
 library or the addresses cannot be found, or the library cannot be shown to be the one the Python
@@ -35,7 +35,7 @@ import struct
 
 import mujoco
 
-from wbc._jit import COMPILED
+from wbc.jit import COMPILED
 
 AVAILABLE = False
 #: Why the compiled loop is unavailable ("" when it is available).
@@ -69,7 +69,10 @@ elif not _LIBRARY:
 elif struct.calcsize("P") != 8 or not hasattr(mujoco.MjData, "_address"):
     REASON = "not a 64-bit platform, or MjData has no _address in this mujoco version"
 else:
-    REASON = _binding_problem(_LIBRARY[0])
+    try:
+        REASON = _binding_problem(_LIBRARY[0])
+    except (OSError, AttributeError, ValueError) as error:  # a library we cannot inspect
+        REASON = f"cannot inspect {_LIBRARY[0]}: {error}"
     if not REASON:
         from numba import types
         from numba.core.types import ExternalFunction

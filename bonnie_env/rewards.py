@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from wbc._jit import njit
+from wbc.jit import njit
 from wbc.locomotion.records import State
 from wbc.locomotion.swing import foot_velocity
 from wbc.locomotion.tick import omega_world

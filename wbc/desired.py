@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from wbc._checks import as_array, as_gain, as_rotation
-from wbc._jit import njit
+from wbc.jit import njit
 from wbc.so3 import log_so3
 
 

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from wbc._checks import as_array, as_gain, as_rotation, as_scalar
-from wbc._jit import njit
+from wbc.jit import njit
 
 #: Index of each foot's block in ``u``: right foot first, as in the seed.
 RIGHT, LEFT = 0, 1

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from wbc._jit import njit
+from wbc.jit import njit
 
 
 def static_support_wrench(

@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from wbc._checks import as_array
 from wbc.exceptions import InvalidInput
+from wbc.jit import njit
 
 #: Rows of a 6-row geometric Jacobian ``[J_v; J_omega]`` that a 4-component foot wrench acts on.
 WRENCH_ROWS = (0, 1, 2, 5)
@@ -50,8 +51,16 @@ def foot_wrench_to_joint_torques(
         raise InvalidInput(f"foot_jacobian_world: expected shape (6, n), got {jacobian.shape}")
     jacobian = as_array("foot_jacobian_world", jacobian, jacobian.shape)
     wrench = as_array("wrench_on_foot", wrench_on_foot, (4,))
-    return _joint_torques(jacobian, wrench)
+    tau = np.empty(jacobian.shape[1])
+    wrench_joint_torques(jacobian, wrench, tau)
+    return tau
 
 
-def _joint_torques(jacobian, wrench):
-    return -(wrench @ jacobian[WRENCH_ROWS, :])
+@njit
+def wrench_joint_torques(jacobian: NDArray[np.float64], wrench: NDArray[np.float64],
+                         out: NDArray[np.float64]) -> None:
+    """``out = -J_w^T w`` over the columns of ``jacobian`` (6, n), rows ``WRENCH_ROWS``: the
+    kernel of :func:`foot_wrench_to_joint_torques`, and what a stance leg runs every tick."""
+    for j in range(out.shape[0]):
+        out[j] = -(jacobian[0, j] * wrench[0] + jacobian[1, j] * wrench[1]
+                   + jacobian[2, j] * wrench[2] + jacobian[5, j] * wrench[3])

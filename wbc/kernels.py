@@ -25,11 +25,11 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from wbc._jit import njit
 from wbc.config import WBCConfig
 from wbc.desired import orientation_error, pd_law
 from wbc.dynamics import fill_dynamics_matrix, fill_dynamics_target
 from wbc.fallback import _static_support
+from wbc.jit import njit
 from wbc.qp import fill_qp_matrices
 from wbc.solvers import dual_active_set
 from wbc.solvers.dual_active_set import SOLVED, solve_dense_qp

@@ -38,8 +38,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from wbc._checks import as_array, as_scalar
-from wbc._jit import njit
 from wbc.exceptions import InvalidInput
+from wbc.jit import njit
 
 #: Joint order of ``q_leg_rad`` (MJCF joint names are ``{side}_{name}``).
 LEG_JOINT_NAMES: tuple[str, ...] = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle")

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from wbc._checks import as_array, as_gain, as_scalar
-from wbc._jit import njit
+from wbc.jit import njit
 
 
 def qp_matrices(

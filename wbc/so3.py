@@ -19,8 +19,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from wbc._checks import as_array, as_rotation
-from wbc._jit import njit
 from wbc.exceptions import InvalidInput
+from wbc.jit import njit
 
 #: Below this angle (rad) the series expansions replace ``sin(theta) / theta`` and friends, whose
 #: direct evaluation loses digits to cancellation.

@@ -75,9 +75,9 @@ def test_daqp_between_the_compiled_halves_sends_the_native_torques(make_env: Mak
     """At every tick of a pushed walk and of stepping in place (all three stance patterns), the
     action layer with DAQP (prepare, DAQP, finish) gives the native tick's torques and
     wrenches from the same state and memory."""
-    env = make_env("BonnieWalk-v0", push_interval_s=(0.5, 1.0), push_impulse_ns=2.0)
+    env = make_env("BonnieWalk-v0", push_interval_s=(0.5, 1.0), push_impulse_ns=2.0,
+                   compiled_loop=False)  # the Python loop calls controller.step at each tick
     raw = env.unwrapped
-    raw._compiled_loop = None  # the Python loop, which calls controller.step at each tick
     native = raw.controller
     daqp = LocomotionController(native.robot, dataclasses.replace(native.config, solver="daqp"),
                                 native.gains)
@@ -132,9 +132,9 @@ def test_compiled_loop_steps_exactly_like_the_python_loop(make_env: MakeEnv) -> 
     """Whole policy steps in one compiled call (MuJoCo called from numba) give the Python
     loop's trajectory bit for bit: same kernels, same physics calls, same push draws."""
     frequent_pushes = {"push_interval_s": (0.3, 0.6), "push_impulse_ns": 2.0}
-    fast, slow = (make_env("BonnieWalk-v0", **frequent_pushes) for _ in range(2))
-    assert fast.unwrapped._compiled_loop is not None
-    slow.unwrapped._compiled_loop = None
+    fast = make_env("BonnieWalk-v0", **frequent_pushes)
+    slow = make_env("BonnieWalk-v0", compiled_loop=False, **frequent_pushes)
+    assert fast.unwrapped._compiled_loop is not None and slow.unwrapped._compiled_loop is None
     obs_fast, _ = fast.reset(seed=9)
     obs_slow, _ = slow.reset(seed=9)
     policy = ScriptedController("walk")
@@ -143,7 +143,7 @@ def test_compiled_loop_steps_exactly_like_the_python_loop(make_env: MakeEnv) -> 
         action = policy.predict(obs_fast)[0]
         obs_fast, r_fast, term_fast, _, info_fast = fast.step(action)
         obs_slow, r_slow, term_slow, _, info_slow = slow.step(action)
-        pushed += bool(fast.unwrapped.pushes.state[1])
+        pushed += bool(fast.unwrapped.pushes.state.active[0])
         np.testing.assert_array_equal(fast.unwrapped.data.qpos, slow.unwrapped.data.qpos)
         np.testing.assert_array_equal(obs_fast, obs_slow)
         assert r_fast == r_slow and term_fast == term_slow

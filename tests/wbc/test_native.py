@@ -20,7 +20,7 @@ from wbc_testing import (
 
 import wbc
 from wbc import kernels, so3
-from wbc._jit import COMPILED
+from wbc.jit import COMPILED
 from wbc.solvers import dual_active_set as das
 
 

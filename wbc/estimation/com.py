@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from wbc._jit import njit
+from wbc.jit import njit
 from wbc.kinematics import leg_link_points
 from wbc.locomotion.records import RobotRecord
 

@@ -26,7 +26,6 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from wbc._jit import njit
 from wbc.estimation.com import com_in_base, com_rate_in_base
 from wbc.estimation.records import (
     ENCODER_REJECTED,
@@ -39,6 +38,7 @@ from wbc.estimation.records import (
     EstimatorMemory,
     SensorReading,
 )
+from wbc.jit import njit
 from wbc.kernels import _all_finite
 from wbc.kinematics import leg_kinematics
 from wbc.locomotion.records import RobotRecord

@@ -113,37 +113,50 @@ class LocomotionController:
                  gains: LocomotionGains | None = None) -> None:
         if not isinstance(robot, RobotDescription):
             raise InvalidInput(f"robot: expected a RobotDescription, got {type(robot).__name__}")
-        self.robot = robot
-        self.config = WBCConfig() if wbc_config is None else wbc_config
-        self.gains = check_gains(LocomotionGains() if gains is None else gains)
-        self.wbc = SingleRigidBodyWBC(self.config)
-        #: Whether a tick is one compiled call (the ``native`` solver).
-        self.native = self.config.solver == NATIVE
-        self.robot_record = robot.record()
-        self.wbc_constants = kernels.pack_config(self.config)
-        self.memory: Memory = new_memory()
-        self.outputs: Outputs = new_outputs()
+        self._robot = robot
+        self._config = WBCConfig() if wbc_config is None else wbc_config
+        self._gains = check_gains(LocomotionGains() if gains is None else gains)
+        self.wbc = SingleRigidBodyWBC(self._config)
+        self._robot_record = robot.record()
+        self._wbc_constants = kernels.pack_config(self._config)
+        self._memory: Memory = new_memory()
+        self._outputs: Outputs = new_outputs()
         #: The last tick's joint torques (N m, :data:`JOINT_NAMES` order).
         self.torque = np.zeros(len(JOINT_NAMES))
         self._a, self._hessian, self._linear = np.empty((6, 8)), np.empty((8, 8)), np.empty(8)
         # The records as plain tuples for tick.control_tick_from_tuples (see there why), and
-        # the last command and state seen, whose tuples are kept while they are the same object.
-        self._flat = (tuple(self.robot_record), tuple(self.gains), tuple(self.wbc_constants),
-                      tuple(self.memory), tuple(self.outputs))
+        # the last command and state seen, checked once and kept while they are the same object.
+        self._flat = (tuple(self._robot_record), tuple(self._gains), tuple(self._wbc_constants),
+                      tuple(self._memory), tuple(self._outputs))
         self._last: tuple[Any, tuple, Any, tuple] = (None, (), None, ())
         self.last_message = ""
         self.reset()
 
+    # The records the compiled tick reads: fixed for the controller's lifetime (a changed gain
+    # or configuration is a new controller), so no path can run on a stale copy.
+    robot = property(lambda self: self._robot, doc="The robot's description.")
+    config = property(lambda self: self._config, doc="The WBC's configuration.")
+    gains = property(lambda self: self._gains, doc="Gains outside the QP.")
+    robot_record = property(lambda self: self._robot_record, doc="The robot, as compiled.")
+    wbc_constants = property(lambda self: self._wbc_constants, doc="The WBC, as compiled.")
+    memory = property(lambda self: self._memory, doc="Memory across ticks (updated in place).")
+    outputs = property(lambda self: self._outputs, doc="The last tick's outputs (in place).")
+
+    @property
+    def native(self) -> bool:
+        """Whether a tick is one compiled call (the ``native`` solver)."""
+        return self._config.solver == NATIVE
+
     def reset(self, heading_rad: float = 0.0, phase: float = 0.0) -> None:
         """Start again: heading (rad, world yaw), gait phase in [0, 1), both feet in stance,
         no previous wrench."""
-        m = self.memory
+        m = self._memory
         m.heading_rad[0], m.phase[0] = as_scalar("heading_rad", heading_rad), \
             as_scalar("phase", phase) % 1.0
         m.was_stance[:] = 1.0
         m.liftoff_world_m[:] = 0.0
         m.u_prev[:] = 0.0
-        o = self.outputs
+        o = self._outputs
         o.contact[:] = 1.0
         o.progress[:] = 0.0
         o.status[0] = 1.0
@@ -186,19 +199,25 @@ class LocomotionController:
     def step(self, state: State, command: Command, dt_s: float) -> NDArray[np.float64]:
         """Joint torques (N m) for one control tick of ``dt_s`` seconds (:attr:`torque`).
 
+        ``state`` and ``command`` are checked (shapes, dtypes) the first time each object is
+        seen; keep filling the same :class:`State` in place, as a robot loop does.
+
         Raises
         ------
         wbc.InvalidInput
-            If the state is not finite (zeros are in :attr:`torque`).
+            If the state is not finite, or the command or time step is invalid (zeros are in
+            :attr:`torque`, the memory is untouched).
         FloatingPointError
             If a torque came out non-finite (zeros are in :attr:`torque`).
         """
+        last_command, command_tuple, last_state, state_tuple = self._last
+        if command is not last_command or state is not last_state:
+            if command is not last_command:
+                command_tuple = tuple(check_command_record(command))
+            if state is not last_state:
+                state_tuple = tuple(check_state_record(state))
+            self._last = (command, command_tuple, state, state_tuple)
         if self.native:
-            last_command, command_tuple, last_state, state_tuple = self._last
-            if command is not last_command or state is not last_state:
-                command_tuple = tuple(command) if command is not last_command else command_tuple
-                state_tuple = tuple(state) if state is not last_state else state_tuple
-                self._last = (command, command_tuple, state, state_tuple)
             robot, gains, wbc, memory, outputs = self._flat
             code = tick.control_tick_from_tuples(robot, gains, wbc, command_tuple, memory,
                                                  state_tuple, dt_s, outputs, self.torque)
@@ -207,15 +226,21 @@ class LocomotionController:
         if code == kernels.INVALID_INPUT:
             self.torque[:] = 0.0
             raise InvalidInput("state: the measured state is not finite")
+        if code == tick.INVALID_COMMAND:
+            self.torque[:] = 0.0
+            raise InvalidInput(f"command: not finite, or period <= 0, duty outside [0.5, 1] or "
+                               f"dt_s <= 0 (dt_s {dt_s}, period {command.period_s}, duty "
+                               f"{command.duty})")
         if code == tick.NON_FINITE_TORQUE:
             raise FloatingPointError("non-finite joint torque (zero sent)")
         return self.torque
 
     def _step_with_backend(self, state: State, command: Command, dt_s: float) -> int:
         """:meth:`step` for a backend outside the compiled code: prepare, solve, finish."""
-        o = self.outputs
-        code = tick.prepare(self.robot_record, self.gains, self.wbc_constants, command, self.memory,
-                            state, dt_s, o, self._a, self._hessian, self._linear)
+        o = self._outputs
+        self.torque[:] = 0.0
+        code = tick.prepare(self._robot_record, self._gains, self._wbc_constants, command,
+                            self._memory, state, dt_s, o, self._a, self._hessian, self._linear)
         if code != 1:
             o.status[0] = code
             return code
@@ -224,10 +249,51 @@ class LocomotionController:
         o.u[:] = u
         np.dot(self._a, u, out=o.residual)
         np.subtract(o.residual, o.b_d, out=o.residual)
-        self.torque[:] = 0.0
         solved = 1 if status is WBCStatus.SOLVED else kernels.REJECTED
-        return tick.finish(self.robot_record, self.gains, command, self.memory, state, o,
+        return tick.finish(self._robot_record, self._gains, command, self._memory, state, o,
                            solved, self.torque)
+
+
+_STATE_SHAPES = {"R_body_to_world": (3, 3), "gyro_body_radps": (3,),
+                 "q_rad": (len(JOINT_NAMES),), "qd_radps": (len(JOINT_NAMES),),
+                 "p_base_world_m": (3,), "v_base_world_mps": (3,), "p_com_world_m": (3,),
+                 "v_com_world_mps": (3,)}
+
+
+def _check_float_array(name: str, value: Any, shape: tuple[int, ...]) -> None:
+    """What the compiled tick assumes of an array field (it does not check bounds): float64,
+    C-contiguous, of this shape. Any other dtype or layout would also compile a new version of
+    the tick in the middle of the control loop."""
+    if not (isinstance(value, np.ndarray) and value.dtype == np.float64
+            and value.flags.c_contiguous and value.shape == shape):
+        got = (f"{value.dtype} {value.shape}" if isinstance(value, np.ndarray)
+               else type(value).__name__)
+        raise InvalidInput(f"{name}: expected a C-contiguous float64 array of shape {shape}, "
+                           f"got {got}")
+
+
+def check_state_record(state: State) -> State:
+    """``state`` if it is a :class:`State` of arrays the tick can read, else
+    :class:`wbc.InvalidInput` naming the field (values are the tick's to check)."""
+    if not isinstance(state, State):
+        raise InvalidInput(f"state: expected a State, got {type(state).__name__}")
+    for name, shape in _STATE_SHAPES.items():
+        _check_float_array(name, getattr(state, name), shape)
+    return state
+
+
+def check_command_record(command: Command) -> Command:
+    """``command`` if it is a :class:`Command` of float fields and arrays of the right sizes,
+    else :class:`wbc.InvalidInput` naming the field (ranges are :func:`make_command`'s)."""
+    if not isinstance(command, Command):
+        raise InvalidInput(f"command: expected a Command, got {type(command).__name__}")
+    for name in Command._fields:
+        value = getattr(command, name)
+        if name in _VECTOR_SIZES:
+            _check_float_array(name, value, (_VECTOR_SIZES[name],))
+        elif not isinstance(value, (float, np.floating)) or isinstance(value, np.float32):
+            raise InvalidInput(f"{name}: expected a float, got {type(value).__name__}")
+    return command
 
 
 def check_gains(gains: LocomotionGains) -> LocomotionGains:

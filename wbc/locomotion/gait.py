@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from wbc._jit import njit
+from wbc.jit import njit
 from wbc.locomotion.records import Memory
 
 #: Below this swing fraction ``1 - duty`` a leg never swings (float32 actions cannot hit 1.0).

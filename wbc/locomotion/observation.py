@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from wbc._jit import njit
+from wbc.jit import njit
 from wbc.locomotion.records import RobotRecord, State
 from wbc.locomotion.tick import legs_in_world
 

@@ -128,7 +128,9 @@ def new_memory() -> Memory:
 
 
 class State(NamedTuple):
-    """What the robot measures (or estimates) at a tick: the action layer's only input.
+    """What the robot measures (or estimates) at a tick: the action layer's input besides the
+    command (the contact schedule is the gait clock's; measured contact feeds the estimator and
+    the observation).
 
     Attributes
     ----------
@@ -154,12 +156,6 @@ class State(NamedTuple):
     v_base_world_mps: NDArray[np.float64]
     p_com_world_m: NDArray[np.float64]
     v_com_world_mps: NDArray[np.float64]
-
-
-def new_state() -> State:
-    """A :class:`State` of zeros with an identity orientation, to be filled in place."""
-    return State(np.eye(3), np.zeros(3), np.zeros(10), np.zeros(10), np.zeros(3), np.zeros(3),
-                 np.zeros(3), np.zeros(3))
 
 
 class RobotRecord(NamedTuple):
@@ -209,8 +205,10 @@ class Outputs(NamedTuple):
         (4, 3) the feed-forwards (rows 0-1) and the PD laws' desired CoM and angular
         accelerations (rows 2-3), as :func:`wbc.kernels.wbc_solve` fills them.
     reference
-        (6, 3) the WBC reference: CoM position and velocity targets, ``R_desired`` (rows 2-4),
-        desired angular velocity.
+        (6, 3) the WBC reference in :func:`wbc.kernels.wbc_solve`'s layout: CoM position and
+        velocity targets, ``R_desired`` (rows 2-4), desired angular velocity.
+    v_command_world
+        (3,) the velocity command in the world frame (m/s), for the swing legs and the ankle.
     p_foot_world_m
         (2, 3) sole points (m, world), from the leg kinematics.
     jacobian_world
@@ -226,6 +224,7 @@ class Outputs(NamedTuple):
     residual: NDArray[np.float64]
     desired: NDArray[np.float64]
     reference: NDArray[np.float64]
+    v_command_world: NDArray[np.float64]
     p_foot_world_m: NDArray[np.float64]
     jacobian_world: NDArray[np.float64]
 
@@ -233,5 +232,5 @@ class Outputs(NamedTuple):
 def new_outputs() -> Outputs:
     """Zeroed :class:`Outputs`."""
     return Outputs(np.ones(2), np.zeros(2), np.ones(1), np.zeros(1), np.zeros(8), np.zeros(6),
-                   np.zeros(6), np.zeros((4, 3)), np.zeros((6, 3)), np.zeros((2, 3)),
-                   np.zeros((2, 6, 5)))
+                   np.zeros(6), np.zeros((4, 3)), np.zeros((6, 3)), np.zeros(3),
+                   np.zeros((2, 3)), np.zeros((2, 6, 5)))

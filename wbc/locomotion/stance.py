@@ -14,7 +14,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from wbc._jit import njit
+from wbc.jit import njit
+from wbc.joint_torques import wrench_joint_torques
 from wbc.locomotion.records import LocomotionGains, RobotRecord
 
 
@@ -62,9 +63,7 @@ def stance_torques(side: int, gains: LocomotionGains, robot: RobotRecord,
     """
     j0, w0 = 5 * side, 4 * side
     fz = u[w0 + 2]
-    for j in range(4):
-        torque[j0 + j] = -(jacobian_world[0, j] * u[w0] + jacobian_world[1, j] * u[w0 + 1]
-                           + jacobian_world[2, j] * fz + jacobian_world[5, j] * u[w0 + 3])
+    wrench_joint_torques(jacobian_world[:, 0:4], u[w0:w0 + 4], torque[j0:j0 + 4])
     edge = gains.cop_edge_fraction * fz
     torque[j0 + 4] = clip_keep_nan(ankle_pitch_nm + fz * cop_m, -edge * robot.heel_m,
                                    edge * robot.toe_m)

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from wbc._jit import njit
+from wbc.jit import njit
 from wbc.locomotion.records import Command, LocomotionGains, State
 
 #: Shortest swing duration used in the path's time scaling (s): guards ``1 - duty -> 0``.

@@ -10,8 +10,8 @@
    project's ``native`` solver, its acceptance check and the static-support fallback);
 5. stance legs (``tau = -J^T w`` and the ankle strategy, :mod:`wbc.locomotion.stance`) and swing
    legs (:mod:`wbc.locomotion.swing`);
-6. the torque limits, and the non-finite guard: a non-finite state or torque sends zeros and
-   says so in the return code.
+6. the torque limits, and the non-finite guard: a non-finite state, an invalid command or a
+   non-finite torque sends zeros and says so in the return code.
 
 For a QP backend other than ``native`` the same tick runs in two compiled halves around the
 backend's call: :func:`prepare` (steps 1-3 and the QP's ``P`` and ``q``) and :func:`finish`
@@ -25,7 +25,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from wbc._jit import njit
+from wbc.jit import njit
 from wbc.kernels import INVALID_INPUT, WBCConstants, _all_finite, assemble, wbc_solve
 from wbc.kinematics import leg_kinematics
 from wbc.locomotion.gait import advance_clock, contact_schedule
@@ -36,6 +36,8 @@ from wbc.locomotion.swing import swing_torques
 
 #: Return code of a tick whose torques came out non-finite (zeros were sent instead).
 NON_FINITE_TORQUE = -20
+#: Return code of a tick refused for its command or time step (zeros sent, memory untouched).
+INVALID_COMMAND = -21
 
 
 @njit
@@ -45,6 +47,20 @@ def state_is_finite(state: State) -> bool:
             and _all_finite(state.q_rad) and _all_finite(state.qd_radps)
             and _all_finite(state.p_base_world_m) and _all_finite(state.v_base_world_mps)
             and _all_finite(state.p_com_world_m) and _all_finite(state.v_com_world_mps))
+
+
+@njit
+def command_is_valid(command: Command, dt_s: float) -> bool:
+    """Whether the command can drive the clock and the reference: every field finite, a
+    positive period and time step, a duty in [0.5, 1]. (Finiteness alone would let a zero
+    period or a NaN yaw rate poison the clock for good.)"""
+    return (_all_finite(command.a_com_feedforward_mps2)
+            and _all_finite(command.foothold_offset_m)
+            and _all_finite(command.velocity_command)
+            and np.isfinite(command.roll_rad) and np.isfinite(command.pitch_rad)
+            and np.isfinite(command.yaw_offset_rad) and np.isfinite(command.swing_height_m)
+            and command.period_s > 0.0 and np.isfinite(command.period_s)
+            and 0.5 <= command.duty <= 1.0 and dt_s > 0.0 and np.isfinite(dt_s))
 
 
 @njit
@@ -81,19 +97,23 @@ def legs_in_world(robot: RobotRecord, state: State, p_foot_world_m: NDArray[np.f
 
 @njit
 def plan(robot: RobotRecord, gains: LocomotionGains, command: Command, memory: Memory,
-         state: State, dt_s: float, outputs: Outputs, v_command_world: NDArray[np.float64]) -> bool:
+         state: State, dt_s: float, outputs: Outputs) -> int:
     """Steps 1-3: clock, schedule, leg kinematics and the WBC reference (into ``outputs``).
 
-    Returns False, leaving the clock untouched, if the state is not finite.
+    Returns 1; or :data:`wbc.kernels.INVALID_INPUT` (a non-finite state) or
+    :data:`INVALID_COMMAND`, with the memory untouched.
     """
     if not state_is_finite(state):
-        return False
+        return INVALID_INPUT
+    if not command_is_valid(command, dt_s):
+        return INVALID_COMMAND
     advance_clock(memory, command.period_s, command.velocity_command[2], dt_s)
     contact_schedule(memory.phase[0], command.duty, outputs.contact, outputs.progress)
     legs_in_world(robot, state, outputs.p_foot_world_m, outputs.jacobian_world)
     wbc_reference(command, memory.heading_rad[0], gains.com_height_m, state.p_com_world_m,
-                  outputs.p_foot_world_m, outputs.reference, outputs.desired, v_command_world)
-    return True
+                  outputs.p_foot_world_m, outputs.reference, outputs.desired,
+                  outputs.v_command_world)
+    return 1
 
 
 @njit
@@ -103,10 +123,10 @@ def prepare(robot: RobotRecord, gains: LocomotionGains, wbc: WBCConstants, comma
             linear: NDArray[np.float64]) -> int:
     """The tick up to the QP, for a backend outside the compiled code: :func:`plan`, then the
     seed's ``A`` (6, 8), ``b_d`` (into ``outputs``), ``P`` (8, 8) and ``q`` (8,)
-    (:func:`wbc.kernels.assemble`). Returns 1, or :data:`wbc.kernels.INVALID_INPUT`."""
-    v_command = np.empty(3)
-    if not plan(robot, gains, command, memory, state, dt_s, outputs, v_command):
-        return INVALID_INPUT
+    (:func:`wbc.kernels.assemble`). Returns 1, or :func:`plan`'s error code."""
+    code = plan(robot, gains, command, memory, state, dt_s, outputs)
+    if code != 1:
+        return code
     omega = np.empty(3)
     omega_world(state, omega)
     if not assemble(wbc, state.p_com_world_m, state.v_com_world_mps, state.R_body_to_world, omega,
@@ -132,7 +152,7 @@ def finish(robot: RobotRecord, gains: LocomotionGains, command: Command, memory:
     R = state.R_body_to_world
     omega = np.empty(3)
     omega_world(state, omega)
-    v_command = outputs.reference[1]
+    v_command = outputs.v_command_world
     # Trunk pitch in the heading frame (forward lean positive) and its rate.
     pitch = math.atan2(-R[2, 0], R[0, 0] * ch + R[1, 0] * sh)
     pitch_rate = -sh * omega[0] + ch * omega[1]
@@ -153,14 +173,14 @@ def finish(robot: RobotRecord, gains: LocomotionGains, command: Command, memory:
         swing_torques(side, gains, command, state, heading, outputs.progress[side], pitch,
                       robot.leg_offsets[side, 0], liftoff, outputs.p_foot_world_m[side],
                       jacobian, omega, v_command, torque)
-    total = 0.0
+    # Finiteness before the clip: the clip keeps NaN but would turn an infinite torque into
+    # the limit.
+    if not _all_finite(torque):
+        torque[:] = 0.0
+        return NON_FINITE_TORQUE
     for i in range(torque.shape[0]):
         limit = robot.torque_limit_nm[i]
         torque[i] = clip_keep_nan(torque[i], -limit, limit)
-        total += torque[i] * torque[i]
-    if not np.isfinite(total):
-        torque[:] = 0.0
-        return NON_FINITE_TORQUE
     return status
 
 
@@ -172,14 +192,14 @@ def control_tick(robot: RobotRecord, gains: LocomotionGains, wbc: WBCConstants,
 
     ``wbc`` is :func:`wbc.kernels.pack_config` of the WBC's configuration. Returns the
     WBC status (1 solved, negative: the static-support fallback was sent),
-    :data:`wbc.kernels.INVALID_INPUT` for a non-finite state, or :data:`NON_FINITE_TORQUE`;
-    ``torque`` is zero in those two cases.
+    :data:`wbc.kernels.INVALID_INPUT` for a non-finite state, :data:`INVALID_COMMAND`, or
+    :data:`NON_FINITE_TORQUE`; ``torque`` is zero in those three cases.
     """
     torque[:] = 0.0
-    v_command = np.empty(3)
-    if not plan(robot, gains, command, memory, state, dt_s, outputs, v_command):
-        outputs.status[0] = INVALID_INPUT
-        return INVALID_INPUT
+    code = plan(robot, gains, command, memory, state, dt_s, outputs)
+    if code != 1:
+        outputs.status[0] = code
+        return code
     omega = np.empty(3)
     omega_world(state, omega)
     status = wbc_solve(wbc, state.p_com_world_m, state.v_com_world_mps, state.R_body_to_world,

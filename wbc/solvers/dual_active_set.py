@@ -36,7 +36,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from wbc._jit import njit
+from wbc.jit import njit
 
 #: Return codes of :func:`solve_dense_qp`.
 SOLVED, NOT_POSITIVE_DEFINITE, INFEASIBLE, ITERATION_LIMIT, NOT_FINITE = 1, -1, -2, -3, -4
