@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -72,7 +70,3 @@ class CommandProcess:
         elif not np.array_equal(self.current, self.target):
             limit = self.rate_limit * dt_s
             self.current = self.current + np.clip(self.target - self.current, -limit, limit)
-
-    def state(self) -> dict[str, Any]:
-        """What ``info`` reports of it."""
-        return {"command_target": self.target.copy()}

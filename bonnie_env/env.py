@@ -37,7 +37,7 @@ from wbc.locomotion import (
     physical_to_action,
 )
 from wbc.locomotion.action import standing_action
-from wbc.locomotion.observation import noise_scales, observe
+from wbc.locomotion.observation import check_observe, noise_scales, observe
 from wbc.locomotion.tick import NON_FINITE_TORQUE
 
 __all__ = ["ACTION_SIZE", "ACTION_TABLE", "BonnieEnv", "action_to_physical", "physical_to_action"]
@@ -262,6 +262,7 @@ class BonnieEnv(gym.Env):
         self.action_space = gym.spaces.Box(-1.0, 1.0, (ACTION_SIZE,), np.float32)
         # Buffers of the compiled observation and reward measurements.
         self._observation_buffer = np.zeros(size)
+        self._observe_checked = False
         self._feet = np.zeros((2, 3))
         self._jacobians = np.zeros((2, 6, 5))
         self._foot_contact = np.zeros(2)
@@ -493,9 +494,13 @@ class BonnieEnv(gym.Env):
         np.greater(self.robot.foot_contact_forces(), rewards.CONTACT_THRESHOLD_N,
                    out=self._foot_contact, casting="unsafe")
         c = self.controller
-        observe(c.robot_record, self.state, self.description.q_stand_rad, self._foot_contact,
-                c.heading_rad, c.phase, self.commands.current, self._last_action, self._feet,
-                self._jacobians, self._observation_buffer)
+        written = observe(c.robot_record, self.state, self.description.q_stand_rad,
+                          self._foot_contact, c.heading_rad, c.phase, self.commands.current,
+                          self._last_action, self._feet, self._jacobians,
+                          self._observation_buffer)
+        if not self._observe_checked:
+            check_observe(written)
+            self._observe_checked = True
         observation = self._observation_buffer.copy()
         if self.observation_noise > 0.0:
             observation += self.observation_noise * self._noise_base * self.np_random.normal(

@@ -68,10 +68,6 @@ class BonnieModel:
         self.mass_kg = float(mujoco.mj_getTotalmass(m))
         # Per leg, the dof columns of its five joints in a full Jacobian.
         self.leg_dofs = self.joint_qvel.reshape(2, 5)
-        # One (6, nv) buffer per foot: linear rows on top of angular rows. Its halves are
-        # contiguous, so mj_jacSite writes straight into them.
-        self._jac = np.zeros((2, 6, m.nv))
-        self._jacp = self._jac[0, :3]
         self.leg_dof_start = self.leg_dofs[:, 0].copy()
         if not all(np.array_equal(d, np.arange(d[0], d[0] + 5)) for d in self.leg_dofs):
             raise ValueError("bonnie.xml: each leg's five dofs must be contiguous")
@@ -100,27 +96,46 @@ class BonnieModel:
         """
         m = self.model
         legs = []
+        parent = m.body("base").id
         for side in SIDES:
             offsets = []
             for body_name, joint_name, axis in zip(LEG_BODIES, LEG_JOINTS, LEG_AXES, strict=True):
                 body = m.body(f"{side}_{body_name}")
                 joint = m.joint(f"{side}_{joint_name}")
-                if not (np.allclose(body.quat, [1.0, 0.0, 0.0, 0.0], atol=1e-12)
+                if not (body.parentid[0] == parent and joint.bodyid[0] == body.id
+                        and np.allclose(body.quat, [1.0, 0.0, 0.0, 0.0], atol=1e-12)
                         and np.allclose(joint.pos, 0.0, atol=1e-12)
                         and np.allclose(joint.axis, axis, atol=1e-12)):
-                    raise ValueError(f"model: {side}_{body_name} must be unrotated, its joint on "
-                                     f"its origin with axis {axis} (wbc.kinematics' chain)")
+                    raise ValueError(f"model: {side}_{body_name} must be a child of the link "
+                                     f"above it, unrotated, moved by {side}_{joint_name} on its "
+                                     f"origin with axis {axis} (wbc.kinematics' chain)")
                 offsets.append(body.pos.copy())
-            offsets.append(m.site(f"{side}_foot").pos.copy())
+                parent = body.id
+            parent = m.body("base").id
+            site = m.site(f"{side}_foot")
+            if site.bodyid[0] != m.body(f"{side}_foot").id:
+                raise ValueError(f"model: site {side}_foot must be on body {side}_foot")
+            offsets.append(site.pos.copy())
             legs.append(LegGeometry(*offsets))
-        geom = m.geom(FOOT_GEOMS[0])
-        if geom.type[0] != mujoco.mjtGeom.mjGEOM_CAPSULE:
-            raise ValueError("model: the foot's collision geom must be a capsule (a line foot)")
-        rotation = np.empty(9)
-        mujoco.mju_quat2Mat(rotation, geom.quat)
-        half = rotation.reshape(3, 3)[:, 2] * geom.size[1]
-        ends_x = (geom.pos + half)[0], (geom.pos - half)[0]
-        sole_x = m.site(FOOT_SITES[0]).pos[0]
+        ends = []
+        for side, name in enumerate(FOOT_GEOMS):
+            geom = m.geom(name)
+            rotation = np.empty(9)
+            mujoco.mju_quat2Mat(rotation, geom.quat)
+            axis = rotation.reshape(3, 3)[:, 2]
+            if geom.type[0] != mujoco.mjtGeom.mjGEOM_CAPSULE or not np.allclose(
+                    np.abs(axis), [1.0, 0.0, 0.0], atol=1e-9):
+                raise ValueError(f"model: {name} must be a capsule along the foot's x axis "
+                                 "(a line foot)")
+            sole_x = m.site(FOOT_SITES[side]).pos[0]
+            tips = geom.pos[0] + geom.size[1], geom.pos[0] - geom.size[1]
+            ends.append((max(tips) - sole_x, sole_x - min(tips)))
+        if not np.allclose(ends[0], ends[1], atol=1e-12):
+            raise ValueError(f"model: the feet differ (toe, heel {ends[0]} and {ends[1]} m)")
+        if not (np.allclose(m.actuator_gear[self.actuator, 0], 1.0)
+                and np.allclose(m.actuator_ctrlrange[self.actuator, 0], -self.torque_limit)):
+            raise ValueError("model: each actuator must be a direct torque motor (gear 1) with "
+                             "a symmetric ctrlrange (the torques are written as ctrl)")
         stand = m.key("stand").qpos[self.joint_qpos]
         links = [[m.body(f"{side}_{name}") for name in LEG_BODIES] for side in SIDES]
         if not all(np.allclose(b.iquat, [1.0, 0.0, 0.0, 0.0]) for leg in links for b in leg) \
@@ -129,7 +144,7 @@ class BonnieModel:
                              "must be the base and its two five-link legs")
         base = m.body("base")
         return RobotDescription(
-            legs=(legs[0], legs[1]), toe_m=max(ends_x) - sole_x, heel_m=sole_x - min(ends_x),
+            legs=(legs[0], legs[1]), toe_m=ends[0][0], heel_m=ends[0][1],
             torque_limit_nm=self.torque_limit, q_stand_rad=stand,
             trunk_mass_kg=float(base.mass[0]), trunk_com_base_m=base.ipos.copy(),
             link_masses_kg=np.array([[b.mass[0] for b in leg] for leg in links]),
@@ -160,42 +175,6 @@ class BonnieModel:
     def com_velocity(self) -> NDArray[np.float64]:
         """Whole-robot CoM velocity (m/s, world): the ``com_vel`` sensor (``subtreelinvel``)."""
         return self.data.sensordata[self._com_vel]
-
-    def omega_world(self) -> NDArray[np.float64]:
-        """Base angular velocity (rad/s, world). The free joint's ``qvel[3:6]`` is body-frame."""
-        return self.base_rotation() @ self.data.qvel[3:6]
-
-    def joint_positions(self) -> NDArray[np.float64]:
-        """The ten joint angles (rad), ordered as :data:`JOINT_NAMES`."""
-        return self.data.qpos[self.joint_qpos]
-
-    def joint_velocities(self) -> NDArray[np.float64]:
-        """The ten joint rates (rad/s), ordered as :data:`JOINT_NAMES`."""
-        return self.data.qvel[self.joint_qvel]
-
-    def foot_positions(self) -> NDArray[np.float64]:
-        """Sole points below the ankles (m, world), (2, 3): right, left."""
-        return self.data.site_xpos[self.foot_site]
-
-    def full_foot_jacobian(self, side: int) -> NDArray[np.float64]:
-        """Geometric Jacobian of a sole point over all dofs, world frame (6, nv), linear rows on
-        top of angular rows. A view of an internal buffer, overwritten by the next call."""
-        jac = self._jac[side]
-        mujoco.mj_jacSite(self.model, self.data, jac[:3], jac[3:], self.foot_site[side])
-        self._jacp = jac[:3]
-        return jac
-
-    def foot_jacobian(self, side: int) -> NDArray[np.float64]:
-        """Geometric Jacobian of a sole point over its leg's five joints, world frame (6, 5).
-
-        Linear rows on top of angular rows, as ``mj_jacSite`` gives them.
-        """
-        start = self.leg_dof_start[side]
-        return self.full_foot_jacobian(side)[:, start:start + 5].copy()
-
-    def foot_linear_velocity(self) -> NDArray[np.float64]:
-        """World velocity (m/s) of the sole point of the last Jacobian call."""
-        return self._jacp @ self.data.qvel
 
     def foot_contact_forces(self) -> NDArray[np.float64]:
         """Normal force on each sole (N), from the touch sensors: (2,)."""

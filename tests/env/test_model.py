@@ -235,3 +235,52 @@ def test_joint_pd_holds_the_stand_pose(model: mujoco.MjModel) -> None:
     assert touch_n == pytest.approx(weight_n, rel=0.05)
     for side in SIDES:
         assert data.sensor(f"{side}_foot_touch").data[0] > 0.3 * weight_n
+
+
+def _variant(tmp_path, edit) -> str:
+    """A copy of the scene whose bonnie.xml went through ``edit`` (text -> text)."""
+    from bonnie_env.robot import model_dir
+
+    for name in ("scene.xml", "bonnie.xml"):
+        text = (model_dir() / name).read_text()
+        (tmp_path / name).write_text(edit(text) if name == "bonnie.xml" else text)
+    return str(tmp_path / "scene.xml")
+
+
+def test_another_model_of_the_same_topology_is_read_and_walks(tmp_path) -> None:
+    """xml_file: shanks 2 cm longer. The description (and so the action layer's kinematics)
+    follows the file, and the robot stands and steps on it."""
+    import gymnasium as gym
+
+    from bonnie_env.scripted import ScriptedController
+
+    def longer_shanks(text: str) -> str:
+        for side in ("right", "left"):
+            text = text.replace(f'name="{side}_foot" pos="0 0 -0.22"',
+                                f'name="{side}_foot" pos="0 0 -0.24"')
+        return text.replace('qpos="0 0 0.5361 1 0 0 0', 'qpos="0 0 0.5537 1 0 0 0')
+
+    env = gym.make("BonnieStand-v0", xml_file=_variant(tmp_path, longer_shanks))
+    raw = env.unwrapped
+    np.testing.assert_allclose(raw.description.legs[0].p_ankle_shank_m, [0, 0, -0.24])
+    obs, _ = env.reset(seed=0)
+    for behaviour in ("stand", "step"):
+        policy = ScriptedController(behaviour)
+        for _ in range(100):
+            obs, _, terminated, _, info = env.step(policy.predict(obs)[0])
+            assert not terminated, info
+    # The action layer's sole points are MuJoCo's for this model too.
+    np.testing.assert_allclose(raw.controller.outputs.p_foot_world_m,
+                               raw.data.site_xpos[raw.robot.foot_site], atol=1e-3)
+    env.close()
+
+
+def test_a_model_of_another_topology_is_refused(tmp_path) -> None:
+    from bonnie_env.env import BonnieEnv
+
+    def tilted_thigh(text: str) -> str:
+        return text.replace('<body name="right_thigh" pos="0 0 -0.03">',
+                            '<body name="right_thigh" pos="0 0 -0.03" euler="0 0.1 0">')
+
+    with pytest.raises(ValueError, match="right_thigh"):
+        BonnieEnv(xml_file=_variant(tmp_path, tilted_thigh))

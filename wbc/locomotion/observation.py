@@ -60,8 +60,10 @@ def observe(robot: RobotRecord, state: State, q_stand_rad: NDArray[np.float64],
             foot_contact: NDArray[np.float64], heading_rad: float, phase: float,
             command: NDArray[np.float64], last_action: NDArray[np.float64],
             p_foot_world_m: NDArray[np.float64], jacobian_world: NDArray[np.float64],
-            out: NDArray[np.float64]) -> None:
-    """Fill ``out`` (OBSERVATION_SIZE,) in the order of :data:`OBSERVATION_TABLE`.
+            out: NDArray[np.float64]) -> int:
+    """Fill ``out`` (OBSERVATION_SIZE,) in the order of :data:`OBSERVATION_TABLE`; returns the
+    number of entries written, which callers check once against the table
+    (:func:`check_observe`).
 
     ``p_foot_world_m`` (2, 3) and ``jacobian_world`` (2, 6, 5) are work arrays: the legs'
     kinematics at ``state``, left there for the caller.
@@ -105,3 +107,12 @@ def observe(robot: RobotRecord, state: State, q_stand_rad: NDArray[np.float64],
     for i in range(last_action.shape[0]):
         out[k] = last_action[i]
         k += 1
+    return k
+
+
+def check_observe(written: int) -> None:
+    """Raise unless :func:`observe` wrote exactly the table's :data:`OBSERVATION_SIZE` entries:
+    the table and the builder are read in one place each, and this keeps them in step."""
+    if written != OBSERVATION_SIZE:
+        raise RuntimeError(f"wbc.locomotion.observation: observe wrote {written} entries, the "
+                           f"table has {OBSERVATION_SIZE}")

@@ -1,7 +1,7 @@
 """The robot as the action layer knows it: one description, read from the model once.
 
 The simulator builds it from the MJCF (``bonnie_env.robot.BonnieModel.description``); a robot
-loads the same numbers from the JSON saved beside a policy (:meth:`RobotDescription.to_dict`).
+builds it from plain data (:meth:`RobotDescription.from_dict`, the JSON of :meth:`to_dict`).
 Nothing else in the action layer holds a dimension of the robot.
 """
 
@@ -80,10 +80,6 @@ class RobotDescription:
         """Total mass (kg)."""
         return float(self.trunk_mass_kg + self.link_masses_kg.sum())
 
-    @property
-    def hip_offsets_base_m(self) -> NDArray[np.float64]:
-        """(2, 3) each hip yaw joint in the base frame (m)."""
-        return np.array([leg.p_hip_yaw_base_m for leg in self.legs])
 
     def record(self) -> RobotRecord:
         """The constants as the compiled tick reads them."""
