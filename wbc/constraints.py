@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from wbc._checks import as_scalar
 from wbc.exceptions import InvalidInput
+from wbc.jit import njit
 
 #: Rows of ``M_c``: four friction-pyramid faces, then ``f_z`` and ``tau_z``.
 ROWS_PER_FOOT = 6
@@ -116,3 +117,36 @@ def _constraint_bounds(stance, fz_min, fz_max, tau_min, tau_max):
         else:
             upper[base + FZ_ROW] = upper[base + TAU_ROW] = 0.0
     return lower, upper
+
+
+@njit
+def wrench_within(m_c: NDArray[np.float64], lower: NDArray[np.float64],
+                  upper: NDArray[np.float64], tolerance: float,
+                  wrench: NDArray[np.float64]) -> bool:
+    """Whether one foot's wrench (4,) satisfies ``lower - tol <= M_c w <= upper + tol`` (each
+    bound (6,)); NaN fails every comparison, so a non-finite wrench is refused."""
+    for i in range(ROWS_PER_FOOT):
+        value = (m_c[i, 0] * wrench[0] + m_c[i, 1] * wrench[1] + m_c[i, 2] * wrench[2]
+                 + m_c[i, 3] * wrench[3])
+        if not (lower[i] - tolerance <= value <= upper[i] + tolerance):
+            return False
+    return True
+
+
+@njit
+def one_sided_rows(m_c: NDArray[np.float64], lower: NDArray[np.float64],
+                   upper: NDArray[np.float64], rows: NDArray[np.float64],
+                   bounds: NDArray[np.float64], first_row: int, first_column: int) -> int:
+    """One foot's ``lower <= M_c w <= upper`` as rows ``G w >= h`` (what a dual active-set
+    solver takes), written into ``rows`` and ``bounds`` from ``first_row``, the foot's four
+    columns from ``first_column``: each finite lower bound gives ``M_c[i] w >= lower[i]``, each
+    finite upper bound ``-M_c[i] w >= -upper[i]``. Returns the number of rows written."""
+    r = first_row
+    for i in range(ROWS_PER_FOOT):
+        for sign, bound in ((1.0, lower[i]), (-1.0, upper[i])):
+            if np.isfinite(bound):
+                for k in range(4):
+                    rows[r, first_column + k] = sign * m_c[i, k]
+                bounds[r] = sign * bound
+                r += 1
+    return r - first_row

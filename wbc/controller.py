@@ -12,12 +12,11 @@ from wbc import kernels
 from wbc._checks import as_array
 from wbc.config import WBCConfig
 from wbc.constraints import (
-    FZ_ROW,
     ROWS_PER_FOOT,
-    TAU_ROW,
     _constraint_bounds,
     as_contact,
     constraint_matrix,
+    wrench_within,
 )
 from wbc.exceptions import InvalidInput, SolverFailure
 from wbc.fallback import static_support_wrench
@@ -38,15 +37,6 @@ class _ContactMode:
         )
         self.backend_bounds = (None if backend is None
                                else backend.prepare_bounds(self.lower, self.upper))
-        # Per foot: (first index in u, f_z low, f_z high, tau_z low, tau_z high), for the check.
-        self.feet = tuple(
-            (4 * foot,
-             float(self.lower[ROWS_PER_FOOT * foot + FZ_ROW]),
-             float(self.upper[ROWS_PER_FOOT * foot + FZ_ROW]),
-             float(self.lower[ROWS_PER_FOOT * foot + TAU_ROW]),
-             float(self.upper[ROWS_PER_FOOT * foot + TAU_ROW]))
-            for foot in (0, 1)
-        )
 
 
 class SingleRigidBodyWBC:
@@ -97,7 +87,6 @@ class SingleRigidBodyWBC:
         self._backend = (None if native
                          else make_backend(c.solver, self._constraint_matrix, c.solver_options))
         self._modes = {contact: _ContactMode(contact, c, self._backend) for contact in _CONTACTS}
-        self._mu = c.mu
         # Slack on the acceptance test of a solution: backends that stop at a tolerance (OSQP)
         # land a hair outside the bounds; 1e-6 of the force scale is far below motor resolution.
         self._tolerance = 1e-6 * max(1.0, c.fz_max_n, c.mass_times_gravity_n)
@@ -215,26 +204,25 @@ class SingleRigidBodyWBC:
     def _accept(self, x: Any, mode: _ContactMode) -> NDArray[np.float64]:
         """Check a backend's answer against the seed's constraints, or raise SolverFailure.
 
-        The rows of ``blkdiag(M_c, M_c)`` are evaluated on Python floats (four friction faces,
-        then the ``f_z`` and ``tau_z`` bounds of each foot). Each comparison is written so that
-        NaN fails it, and every entry of ``u`` is bounded by some row, so this also rejects NaN
-        and inf. A swing foot's entries are then set to exact zeros: its bounds are zero, so the
-        solver's round-off (~1e-15) is the only thing between it and zero.
+        Each foot's rows of ``blkdiag(M_c, M_c)`` against the contact state's bounds, with the
+        acceptance tolerance (:func:`wbc.constraints.wrench_within`, the check the compiled
+        tick runs). NaN fails every comparison and every entry of ``u`` is bounded by some row,
+        so this also rejects NaN and inf. A swing foot's entries are then set to exact zeros:
+        its bounds are zero, so the solver's round-off (~1e-15) is the only thing between it and
+        zero.
         """
         u = np.array(x, dtype=float)
         if u.shape != (8,):
             raise SolverFailure(f"backend returned shape {u.shape}, expected (8,)")
-        values = u.tolist()
-        tol, mu = self._tolerance, self._mu
-        for start, fz_low, fz_high, tau_low, tau_high in mode.feet:
-            fx, fy, fz, tau = values[start:start + 4]
-            if not (mu * fz - abs(fx) >= -tol and mu * fz - abs(fy) >= -tol
-                    and fz_low - tol <= fz <= fz_high + tol
-                    and tau_low - tol <= tau <= tau_high + tol):
+        m_c, tol = self._constants.m_c, self._tolerance
+        for foot in (0, 1):
+            rows = slice(ROWS_PER_FOOT * foot, ROWS_PER_FOOT * (foot + 1))
+            wrench = u[4 * foot:4 * foot + 4]
+            if not wrench_within(m_c, mode.lower[rows], mode.upper[rows], tol, wrench):
                 raise SolverFailure(
-                    f"backend returned an infeasible or non-finite wrench {values[start:start + 4]}"
-                    f" for foot {start // 4} (0 = right)"
+                    f"backend returned an infeasible or non-finite wrench {wrench.tolist()}"
+                    f" for foot {foot} (0 = right)"
                 )
-            if fz_high == 0.0:
-                u[start:start + 4] = 0.0
+            if not mode.contact[foot]:
+                wrench[:] = 0.0
         return u

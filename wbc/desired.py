@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from wbc._checks import as_array, as_gain, as_rotation
 from wbc.jit import njit
-from wbc.so3 import log_so3
+from wbc.so3 import orientation_error
 
 
 def desired_com_acceleration(
@@ -80,15 +80,3 @@ def pd_law(gain_p: NDArray[np.float64], gain_d: NDArray[np.float64], error: NDAr
         d = (gain_d[i, 0] * error_rate[0] + gain_d[i, 1] * error_rate[1]
              + gain_d[i, 2] * error_rate[2])
         out[i] = p + d + feedforward[i]
-
-
-@njit
-def orientation_error(R_desired: NDArray[np.float64], R_current: NDArray[np.float64],
-                      out: NDArray[np.float64]) -> None:
-    """``out = (ln(R_d R_cur^T))^vee`` (rad, world): the seed's orientation error."""
-    product = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            product[i, j] = (R_desired[i, 0] * R_current[j, 0] + R_desired[i, 1] * R_current[j, 1]
-                             + R_desired[i, 2] * R_current[j, 2])
-    log_so3(product, out)

@@ -26,11 +26,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wbc.config import WBCConfig
-from wbc.desired import orientation_error, pd_law
+from wbc.constraints import (
+    ROWS_PER_FOOT,
+    _constraint_bounds,
+    friction_matrix,
+    one_sided_rows,
+    wrench_within,
+)
+from wbc.desired import pd_law
 from wbc.dynamics import fill_dynamics_matrix, fill_dynamics_target
 from wbc.fallback import _static_support
 from wbc.jit import njit
 from wbc.qp import fill_qp_matrices
+from wbc.so3 import orientation_error
 from wbc.solvers import dual_active_set
 from wbc.solvers.dual_active_set import SOLVED, solve_dense_qp
 
@@ -62,6 +70,9 @@ class WBCConstants(NamedTuple):
         (6, 6) ``S``.
     regulariser, beta_w_p
         (8, 8) ``alpha W_c + beta W_p`` and ``beta W_p``.
+    m_c, stance_lower, stance_upper
+        (6, 4) the seed's ``M_c`` and a stance foot's bounds on ``M_c w`` (6,)
+        (:mod:`wbc.constraints`).
     """
 
     mass_kg: float
@@ -81,6 +92,9 @@ class WBCConstants(NamedTuple):
     weight_s: NDArray[np.float64]
     regulariser: NDArray[np.float64]
     beta_w_p: NDArray[np.float64]
+    m_c: NDArray[np.float64]
+    stance_lower: NDArray[np.float64]
+    stance_upper: NDArray[np.float64]
 
 
 def pack_config(config: WBCConfig) -> WBCConstants:
@@ -91,6 +105,8 @@ def pack_config(config: WBCConfig) -> WBCConstants:
         return np.ascontiguousarray(value, dtype=float)
 
     beta_w_p = c.beta * c.weight_p
+    lower, upper = _constraint_bounds((True, True), c.fz_min_n, c.fz_max_n, c.tau_z_min_nm,
+                                      c.tau_z_max_nm)
     return WBCConstants(
         mass_kg=float(c.mass_kg), mu=float(c.mu), fz_min_n=float(c.fz_min_n),
         fz_max_n=float(c.fz_max_n), tau_z_min_nm=float(c.tau_z_min_nm),
@@ -99,7 +115,9 @@ def pack_config(config: WBCConfig) -> WBCConstants:
         weight_n=float(c.mass_times_gravity_n), gravity_mps2=matrix(c.gravity_mps2),
         inertia_body_kgm2=matrix(c.inertia_body_kgm2), k_xp=matrix(c.k_xp), k_xd=matrix(c.k_xd),
         k_wp=matrix(c.k_wp), k_wd=matrix(c.k_wd), weight_s=matrix(c.weight_s),
-        regulariser=matrix(c.alpha * c.weight_c + beta_w_p), beta_w_p=matrix(beta_w_p))
+        regulariser=matrix(c.alpha * c.weight_c + beta_w_p), beta_w_p=matrix(beta_w_p),
+        m_c=friction_matrix(c.mu), stance_lower=lower[:ROWS_PER_FOOT],
+        stance_upper=upper[:ROWS_PER_FOOT])
 
 
 @njit
@@ -112,12 +130,9 @@ def _all_finite(values: NDArray[np.float64]) -> bool:
 
 @njit
 def _acceptable(constants: WBCConstants, u: NDArray[np.float64], foot: int) -> bool:
-    """The acceptance test of ``SingleRigidBodyWBC._accept`` for one stance foot (NaN fails)."""
-    mu, tol = constants.mu, constants.tolerance_n
-    fx, fy, fz, tau = u[4 * foot], u[4 * foot + 1], u[4 * foot + 2], u[4 * foot + 3]
-    return bool(mu * fz - abs(fx) >= -tol and mu * fz - abs(fy) >= -tol
-                and constants.fz_min_n - tol <= fz <= constants.fz_max_n + tol
-                and constants.tau_z_min_nm - tol <= tau <= constants.tau_z_max_nm + tol)
+    """The acceptance test of a stance foot's wrench (:func:`wbc.constraints.wrench_within`)."""
+    return wrench_within(constants.m_c, constants.stance_lower, constants.stance_upper,
+                         constants.tolerance_n, u[4 * foot:4 * foot + 4])
 
 
 @njit
@@ -236,22 +251,16 @@ def wbc_solve(
             for j in range(n):
                 hessian[i, j] = p_full[free[i], free[j]]
             linear[i] = q_full[free[i]]
-        # Per stance foot: four friction faces, f_z low and high, tau_z low and high.
-        rows = np.zeros((2 * n, n))
-        bounds = np.zeros(2 * n)
-        mu = constants.mu
+        # Per stance foot: the rows of M_c with a finite bound, one-sided (at most 12).
+        rows = np.zeros((3 * n, n))
+        bounds = np.zeros(3 * n)
+        m = 0
         for block in range(n // 4):
-            r0, c0 = 8 * block, 4 * block
-            for face in range(4):
-                rows[r0 + face, c0 + 2] = mu
-            rows[r0, c0], rows[r0 + 1, c0] = 1.0, -1.0
-            rows[r0 + 2, c0 + 1], rows[r0 + 3, c0 + 1] = 1.0, -1.0
-            rows[r0 + 4, c0 + 2], bounds[r0 + 4] = 1.0, constants.fz_min_n
-            rows[r0 + 5, c0 + 2], bounds[r0 + 5] = -1.0, -constants.fz_max_n
-            rows[r0 + 6, c0 + 3], bounds[r0 + 6] = 1.0, constants.tau_z_min_nm
-            rows[r0 + 7, c0 + 3], bounds[r0 + 7] = -1.0, -constants.tau_z_max_nm
+            m += one_sided_rows(constants.m_c, constants.stance_lower, constants.stance_upper,
+                                rows, bounds, m, 4 * block)
+        rows, bounds = rows[:m], bounds[:m]
         x = np.empty(n)
-        multipliers = np.empty(2 * n)
+        multipliers = np.empty(m)
         status = solve_dense_qp(hessian, linear, rows, bounds, x, multipliers)
         if status == SOLVED:
             for i in range(n):

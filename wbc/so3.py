@@ -123,9 +123,10 @@ def matrix_to_quat(rotation: ArrayLike) -> NDArray[np.float64]:
 
 def rotation_error(rotation_desired: ArrayLike, rotation_current: ArrayLike) -> NDArray[np.float64]:
     """World-frame orientation error ``(ln(R_d R_cur^T))^vee`` (rad) of the seed's PD law."""
-    r_d = as_rotation("rotation_desired", rotation_desired)
-    r_cur = as_rotation("rotation_current", rotation_current)
-    return _log(r_d @ r_cur.T)
+    out = np.empty(3)
+    orientation_error(as_rotation("rotation_desired", rotation_desired),
+                      as_rotation("rotation_current", rotation_current), out)
+    return out
 
 
 @njit
@@ -205,3 +206,16 @@ def _quat_to_matrix(q: NDArray[np.float64]) -> NDArray[np.float64]:
         [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
         [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
     ])
+
+
+@njit
+def orientation_error(R_desired: NDArray[np.float64], R_current: NDArray[np.float64],
+                      out: NDArray[np.float64]) -> None:
+    """``out = (ln(R_d R_cur^T))^vee`` (rad, world): the seed's orientation error, the kernel of
+    :func:`rotation_error` and of the controller's PD law."""
+    product = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            product[i, j] = (R_desired[i, 0] * R_current[j, 0] + R_desired[i, 1] * R_current[j, 1]
+                             + R_desired[i, 2] * R_current[j, 2])
+    log_so3(product, out)
