@@ -370,59 +370,56 @@ def _rotate_about_y(angle_rad: float, vector: NDArray[np.float64]) -> tuple[floa
 
 
 @njit
+def leg_link_frames(offsets: NDArray[np.float64], q: NDArray[np.float64],
+                    origins: NDArray[np.float64], rotations: NDArray[np.float64]) -> None:
+    """The leg's five link frames in the base frame: origins (5, 3) (m) and rotations
+    (5, 3, 3), hip yaw link, hip roll link, thigh, shank, foot.
+
+    The frames of :func:`foot_pose`: origin ``o_k = o_{k-1} + R_{k-1} offset_k``, orientation
+    ``R_yaw = Rz(q_yaw)``, ``R_roll = R_yaw Rx(q_roll)`` and the pitch links
+    ``R_roll Ry(theta)`` with ``theta`` the sum of the pitch angles above them.
+    """
+    c0, s0 = math.cos(q[0]), math.sin(q[0])
+    c1, s1 = math.cos(q[1]), math.sin(q[1])
+    rotations[0] = 0.0
+    rotations[0, 0, 0], rotations[0, 0, 1] = c0, -s0
+    rotations[0, 1, 0], rotations[0, 1, 1] = s0, c0
+    rotations[0, 2, 2] = 1.0
+    origins[0] = offsets[0]
+    roll = rotations[1]  # R_roll = [e_x e_y e_z]
+    roll[0, 0], roll[1, 0], roll[2, 0] = c0, s0, 0.0
+    roll[0, 1], roll[1, 1], roll[2, 1] = -s0 * c1, c0 * c1, s1
+    roll[0, 2], roll[1, 2], roll[2, 2] = s0 * s1, -c0 * s1, c1
+    theta = 0.0
+    for k in range(1, 5):
+        parent = rotations[k - 1]
+        for i in range(3):
+            origins[k, i] = origins[k - 1, i] + (parent[i, 0] * offsets[k, 0]
+                                                 + parent[i, 1] * offsets[k, 1]
+                                                 + parent[i, 2] * offsets[k, 2])
+        if k == 1:
+            continue
+        theta += q[k]
+        c, s = math.cos(theta), math.sin(theta)
+        for i in range(3):  # R_roll Ry(theta) = [e_x c - e_z s, e_y, e_x s + e_z c]
+            rotations[k, i, 0] = roll[i, 0] * c - roll[i, 2] * s
+            rotations[k, i, 1] = roll[i, 1]
+            rotations[k, i, 2] = roll[i, 0] * s + roll[i, 2] * c
+
+
+@njit
 def leg_link_points(offsets: NDArray[np.float64], points_local: NDArray[np.float64],
                     q: NDArray[np.float64], out: NDArray[np.float64]) -> None:
     """Points fixed in each of the leg's five links, in the base frame (m).
 
     ``points_local`` (5, 3) holds one point per link (hip yaw link, hip roll link, thigh, shank,
-    foot) in that link's frame, such as its centre of mass; ``out`` (5, 3) receives them in the
-    base frame. The link frames are those of :func:`foot_pose`: origin ``o_k = o_{k-1} +
-    R_{k-1} offset_k``, orientation ``R_yaw = Rz(q_yaw)``, ``R_roll = R_yaw Rx(q_roll)`` and the
-    pitch links ``R_roll Ry(theta)`` with ``theta`` the sum of the pitch angles above them.
+    foot) in that link's frame (:func:`leg_link_frames`), such as its centre of mass; ``out``
+    (5, 3) receives them in the base frame.
     """
-    c0, s0 = math.cos(q[0]), math.sin(q[0])
-    c1, s1 = math.cos(q[1]), math.sin(q[1])
-    rotation = np.empty((3, 3))
-    origin = np.empty(3)
-    # Hip yaw link: Rz(q_yaw), at the hip yaw joint.
-    rotation[0, 0], rotation[0, 1], rotation[0, 2] = c0, -s0, 0.0
-    rotation[1, 0], rotation[1, 1], rotation[1, 2] = s0, c0, 0.0
-    rotation[2, 0], rotation[2, 1], rotation[2, 2] = 0.0, 0.0, 1.0
-    origin[:] = offsets[0]
-    _place(origin, rotation, points_local[0], out[0])
-    # Hip roll link: R_roll = [e_x e_y e_z].
-    _advance(origin, rotation, offsets[1])
-    roll = np.empty((3, 3))
-    roll[0, 0], roll[1, 0], roll[2, 0] = c0, s0, 0.0
-    roll[0, 1], roll[1, 1], roll[2, 1] = -s0 * c1, c0 * c1, s1
-    roll[0, 2], roll[1, 2], roll[2, 2] = s0 * s1, -c0 * s1, c1
-    rotation[:, :] = roll
-    _place(origin, rotation, points_local[1], out[1])
-    theta = 0.0
-    for k in range(2, 5):
-        _advance(origin, rotation, offsets[k])
-        theta += q[k]
-        c, s = math.cos(theta), math.sin(theta)
-        for i in range(3):  # R_roll Ry(theta) = [e_x c - e_z s, e_y, e_x s + e_z c]
-            rotation[i, 0] = roll[i, 0] * c - roll[i, 2] * s
-            rotation[i, 1] = roll[i, 1]
-            rotation[i, 2] = roll[i, 0] * s + roll[i, 2] * c
-        _place(origin, rotation, points_local[k], out[k])
-
-
-@njit
-def _advance(origin: NDArray[np.float64], rotation: NDArray[np.float64],
-             offset: NDArray[np.float64]) -> None:
-    """``origin += rotation @ offset``: the next link's origin."""
-    for i in range(3):
-        origin[i] += rotation[i, 0] * offset[0] + rotation[i, 1] * offset[1] \
-            + rotation[i, 2] * offset[2]
-
-
-@njit
-def _place(origin: NDArray[np.float64], rotation: NDArray[np.float64],
-           point: NDArray[np.float64], out: NDArray[np.float64]) -> None:
-    """``out = origin + rotation @ point``."""
-    for i in range(3):
-        out[i] = origin[i] + rotation[i, 0] * point[0] + rotation[i, 1] * point[1] \
-            + rotation[i, 2] * point[2]
+    origins, rotations = np.empty((5, 3)), np.empty((5, 3, 3))
+    leg_link_frames(offsets, q, origins, rotations)
+    for k in range(5):
+        for i in range(3):
+            out[k, i] = origins[k, i] + (rotations[k, i, 0] * points_local[k, 0]
+                                         + rotations[k, i, 1] * points_local[k, 1]
+                                         + rotations[k, i, 2] * points_local[k, 2])
