@@ -1,8 +1,9 @@
 # The two commands of the README: `make demo` (the main job) and `make test`.
 # Both install first; installing again is a no-op when nothing changed.
-# The virtual environment scripts/install.sh makes where the system Python is externally
-# managed (PEP 668), else the python3 on PATH.
-PYTHON ?= $(shell test -x .venv/bin/python && echo .venv/bin/python || echo python3)
+# Everything runs in the project's virtual environment, .venv, which scripts/install.sh makes.
+# `make PYTHON=/path/to/python test` installs into and runs that interpreter instead.
+PYTHON ?= .venv/bin/python
+export PYTHON
 export MUJOCO_GL ?= egl
 
 .PHONY: install demo test lint bench
