@@ -67,7 +67,7 @@ def step_ratio(env_id: str, behaviour: str, steps: int,
 
 
 def survives_push(impulse: np.ndarray) -> bool:
-    env = gym.make("BonnieStand-v0")
+    env = gym.make("BonnieStand-v1")
     obs, _ = env.reset(seed=0)
     policy = ScriptedController("stand")
     for k in range(200):
@@ -90,7 +90,7 @@ def largest_push(direction: np.ndarray, high: float = 20.0, tol: float = 0.25) -
 
 
 def walker(speed: float, seconds: float = 20.0) -> tuple[float, float, float]:
-    env = gym.make("BonnieStand-v0", max_episode_steps=int(seconds * 50))
+    env = gym.make("BonnieStand-v1", max_episode_steps=int(seconds * 50))
     obs, _ = env.reset(seed=0, options={"command": [speed, 0.0, 0.0]})
     policy = ScriptedController("walk")
     start = env.unwrapped.robot.com_position().copy()
@@ -107,8 +107,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=300)
     args = parser.parse_args()
-    for env_id, behaviour in (("BonnieStand-v0", "stand"), ("BonnieStand-v0", "step"),
-                              ("BonnieWalk-v0", "walk")):
+    for env_id, behaviour in (("BonnieStand-v1", "stand"), ("BonnieStand-v1", "step"),
+                              ("BonnieWalk-v1", "walk")):
         for python_loop in (False, True):
             env_time, bare_time = step_ratio(env_id, behaviour, args.steps, python_loop)
             loop = "Python loop, daqp" if python_loop else "compiled loop"

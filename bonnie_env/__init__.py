@@ -1,20 +1,27 @@
 """Bonnie in MuJoCo as Gymnasium environments, with the ``wbc`` controller as the action layer.
 
-``import bonnie_env`` registers:
+``import bonnie_env`` registers (version history in :class:`bonnie_env.env.BonnieEnv`):
 
-- ``BonnieWalk-v0``: track a velocity command (forward -0.3..0.8 m/s, lateral +-0.3 m/s, yaw
+- ``BonnieWalk-v1``: track a velocity command (forward -0.3..0.8 m/s, lateral +-0.3 m/s, yaw
   +-0.8 rad/s, redrawn every 10 s) under pushes and friction, mass and motor randomization;
-- ``BonnieStand-v0``: stand (zero command), no randomization.
+- ``BonnieStand-v1``: stand (zero command), no randomization.
 
-Both end after 1000 policy steps (20 s at 50 Hz).
+Both end after 1000 policy steps (20 s at 50 Hz). It also chooses headless rendering (EGL) when
+there is no display, before MuJoCo loads (:mod:`bonnie_env.headless`).
 """
 
-from gymnasium.envs.registration import register
+from bonnie_env.extras import require_extra
+from bonnie_env.headless import choose_gl_backend
 
-from bonnie_env.env import ACTION_TABLE, BonnieEnv
+choose_gl_backend()  # before the first import of mujoco, which reads MUJOCO_GL once
+require_extra("bonnie_env", "sim", ("mujoco", "gymnasium"))
+
+from gymnasium.envs.registration import register  # noqa: E402  (after the two checks)
+
+from bonnie_env.env import ACTION_TABLE, BonnieEnv  # noqa: E402
 
 register(
-    id="BonnieWalk-v0",
+    id="BonnieWalk-v1",
     entry_point="bonnie_env.env:BonnieEnv",
     max_episode_steps=1000,
     kwargs={
@@ -27,7 +34,7 @@ register(
     },
 )
 register(
-    id="BonnieStand-v0",
+    id="BonnieStand-v1",
     entry_point="bonnie_env.env:BonnieEnv",
     max_episode_steps=1000,
     kwargs={"stand_only": True},

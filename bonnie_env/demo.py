@@ -2,7 +2,7 @@
 
 ``python -m bonnie_env.demo`` runs the scripted controller (standing, a 3 N s push, stepping in
 place, walking), then, when a walking policy is shipped (``models/policies/walk/policy.onnx``),
-that policy on ``BonnieWalk-v0`` through onnxruntime. ``--video out.mp4`` records it offscreen
+that policy on ``BonnieWalk-v1`` through onnxruntime. ``--video out.mp4`` records it offscreen
 (``MUJOCO_GL=egl``); ``--viewer`` opens the MuJoCo viewer.
 """
 
@@ -21,7 +21,7 @@ from bonnie_env.scripted import ScriptedController
 
 def run(video: str | None, viewer: bool, seconds_per_phase: float) -> None:
     render_mode = "human" if viewer else "rgb_array" if video else None
-    env = gym.make("BonnieStand-v0", render_mode=render_mode,
+    env = gym.make("BonnieStand-v1", render_mode=render_mode,
                    max_episode_steps=int(4 * seconds_per_phase * 50) + 10)
     frames = []
     obs, _ = env.reset(seed=0)
@@ -59,11 +59,11 @@ def run(video: str | None, viewer: bool, seconds_per_phase: float) -> None:
 
 def run_policy(path: Path, render_mode: str | None, seconds: float,
                record: bool) -> list[np.ndarray]:
-    """The shipped policy on BonnieWalk-v0 (with its randomization and pushes)."""
+    """The shipped policy on BonnieWalk-v1 (with its randomization and pushes)."""
     from train.deploy import OnnxPolicy
 
     policy = OnnxPolicy(str(path))
-    env = gym.make("BonnieWalk-v0", render_mode=render_mode,
+    env = gym.make("BonnieWalk-v1", render_mode=render_mode,
                    max_episode_steps=int(seconds * 50))
     obs, info = env.reset(seed=0)
     frames, errors = [], []
@@ -74,7 +74,7 @@ def run_policy(path: Path, render_mode: str | None, seconds: float,
             frames.append(env.render())
         if terminated or truncated:
             break
-    print(f"policy     : {info['time_s']:.1f} s on BonnieWalk-v0, fall={info['fall']}, command "
+    print(f"policy     : {info['time_s']:.1f} s on BonnieWalk-v1, fall={info['fall']}, command "
           f"{np.round(info['command'], 2).tolist()}, mean forward error {np.mean(errors):.3f} m/s")
     env.close()
     return frames

@@ -1,6 +1,6 @@
 """``BonnieEnv``: Bonnie in MuJoCo with the single-rigid-body WBC as the action layer.
 
-Registered as ``BonnieWalk-v0`` (velocity tracking with randomization) and ``BonnieStand-v0``
+Registered as ``BonnieWalk-v1`` (velocity tracking with randomization) and ``BonnieStand-v1``
 (zero command, no randomization); see ``bonnie_env/__init__.py``.
 """
 
@@ -105,7 +105,15 @@ class BonnieEnv(gym.Env):
 
     **Arguments** (all keyword, all pass through ``gymnasium.make``): see ``__init__``.
 
-    **Version history**: v0, first release.
+    **Version history**:
+
+    - v1: drawn commands approach their target at ``command_rate_limit`` (from zero at reset;
+      ``info["command_target"]`` is the drawn one), and the reward and ``info`` score the command
+      the step ran with; torsional sole friction (condim 4), yaw gains tuned on the model, and
+      a centre of pressure that may reach 95 % of the foot; mass randomization updates MuJoCo's
+      derived constants, motor strength scales the gear, an unstable simulation costs the fall
+      penalty; the control loop runs compiled (the same trajectories as the Python loop); ``dt``.
+    - v0: first release.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"],
@@ -271,6 +279,14 @@ class BonnieEnv(gym.Env):
         self._command_fixed = False
         self._time_s = 0.0
         self._step_energy_j = 0.0
+
+    @property
+    def dt(self) -> float:
+        """Simulated time of one :meth:`step` (s): one policy step, ``1 / policy_hz``.
+
+        Gymnasium's MuJoCo environments name it the same (``timestep * frame_skip`` there).
+        """
+        return self.policy_dt
 
     # -- episode -------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):

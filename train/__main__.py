@@ -33,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     source.add_argument("--policy", help="run folder, shipped policy folder or model .zip")
     source.add_argument("--onnx", help="an exported policy.onnx")
     source.add_argument("--scripted", choices=["stand", "step", "walk"], help="the baseline")
-    p.add_argument("--env", default="BonnieWalk-v0")
+    p.add_argument("--env", default="BonnieWalk-v1")
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--seconds", type=float, default=20.0, help="episode length (s)")
@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
 
     p = verbs.add_parser("deploy", help="run an ONNX policy with onnxruntime + wbc (no torch)")
     p.add_argument("--onnx", required=True)
-    p.add_argument("--env", default="BonnieWalk-v0")
+    p.add_argument("--env", default="BonnieWalk-v1")
     p.add_argument("--episodes", type=int, default=1)
     p.add_argument("--seed", type=int, default=0)
 

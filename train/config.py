@@ -23,7 +23,7 @@ class EnvConfig:
     Attributes
     ----------
     id
-        Gymnasium id, e.g. ``BonnieWalk-v0``.
+        Gymnasium id, e.g. ``BonnieWalk-v1``.
     kwargs
         Keyword arguments for ``gymnasium.make`` (they override the registered defaults).
     n_envs
@@ -32,7 +32,7 @@ class EnvConfig:
         ``"subproc"`` (one process per environment) or ``"dummy"`` (in-process).
     """
 
-    id: str = "BonnieWalk-v0"
+    id: str = "BonnieWalk-v1"
     kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
     n_envs: int = 2
     vec_env: str = "subproc"

@@ -35,7 +35,7 @@ class OnnxPolicy:
         return self.session.run(None, {self.input_name: batch})[0][0], None
 
 
-def deploy(onnx_path: str, env_id: str = "BonnieWalk-v0", episodes: int = 1,
+def deploy(onnx_path: str, env_id: str = "BonnieWalk-v1", episodes: int = 1,
            seed: int = 0) -> list[tuple[float, bool]]:
     """Run ``episodes`` episodes; returns (duration s, fell) of each and prints them."""
     policy = OnnxPolicy(onnx_path)

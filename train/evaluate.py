@@ -102,7 +102,7 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, trace: Trace | None = N
     )
 
 
-def evaluate(policy: Policy, env_id: str = "BonnieWalk-v0", episodes: int = 10, seed: int = 0,
+def evaluate(policy: Policy, env_id: str = "BonnieWalk-v1", episodes: int = 10, seed: int = 0,
              seconds: float = 20.0, video: str | None = None, plots: str | None = None,
              env_kwargs: dict[str, Any] | None = None) -> list[EpisodeStats]:
     """Run ``episodes`` episodes seeded ``seed, seed + 1, ...``; optionally record the first."""

@@ -3,7 +3,7 @@ algo: ppo
 total_timesteps: 5000000
 seed: 0
 env:
-  id: BonnieWalk-v0
+  id: BonnieWalk-v1
   kwargs: {}
   n_envs: 2
   vec_env: subproc

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import os
 
-# MuJoCo picks its OpenGL backend when it is first imported: EGL renders without a display.
+# MuJoCo picks its OpenGL backend when it is first imported. bonnie_env chooses EGL without a
+# display, but tests/wbc may import mujoco before it when the folders run in another order;
+# test_package.py checks bonnie_env's own choice in a fresh process.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from collections.abc import Callable, Iterator
@@ -13,7 +15,7 @@ from typing import Any
 import gymnasium as gym
 import pytest
 
-import bonnie_env  # noqa: F401  (registers BonnieWalk-v0 and BonnieStand-v0)
+import bonnie_env  # noqa: F401  (registers BonnieWalk-v1 and BonnieStand-v1)
 
 
 @pytest.fixture

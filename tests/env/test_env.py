@@ -32,7 +32,7 @@ from bonnie_env import rewards
 from bonnie_env.env import ACTION_SIZE, action_to_physical
 from bonnie_env.scripted import ScriptedController
 
-STAND, WALK = "BonnieStand-v0", "BonnieWalk-v0"
+STAND, WALK = "BonnieStand-v1", "BonnieWalk-v1"
 POLICY_HZ = 50.0
 TEN_SECONDS = 500  # policy steps at 50 Hz
 REPO = Path(__file__).resolve().parents[2]
@@ -129,7 +129,7 @@ def test_sb3_env_checker_passes(make_env: MakeEnv, env_id: str) -> None:
 
 # -- 2. determinism ------------------------------------------------------------------------------
 def _random_walk_rollout(env: gym.Env, seed: int) -> dict[str, list[Any]]:
-    """50 steps of seeded random actions (half range) on BonnieWalk-v0; marks steps that end
+    """50 steps of seeded random actions (half range) on BonnieWalk-v1; marks steps that end
     while a push acts on the trunk."""
     actions = np.random.default_rng(1234).uniform(-0.5, 0.5, (50, ACTION_SIZE)).astype(np.float32)
     data = env.unwrapped.data
@@ -223,7 +223,7 @@ def test_unknown_reward_term_raises(make_env: MakeEnv) -> None:
                          ids=["nan", "inf", "-inf"])
 def test_non_finite_action_raises_and_leaves_simulation_untouched(
         make_env: MakeEnv, bad: tuple[int, float]) -> None:
-    # BonnieWalk-v0 draws observation noise and pushes from the env's generator: a rejected
+    # BonnieWalk-v1 draws observation noise and pushes from the env's generator: a rejected
     # action must not consume it either, so the run must match a twin that never saw it.
     policy = scripted("step")
     twin = rollout(make_env(WALK), policy, 10, seed=5)
@@ -306,7 +306,7 @@ def test_observation_matches_its_structure(make_env: MakeEnv) -> None:
 
 
 def test_observation_noise_spares_exact_groups(make_env: MakeEnv) -> None:
-    """BonnieWalk-v0's noise perturbs the sensed groups, never command or contact."""
+    """BonnieWalk-v1's noise perturbs the sensed groups, never command or contact."""
     noisy, clean = make_env(WALK), make_env(WALK, observation_noise=0.0)
     obs_noisy, info = noisy.reset(seed=3)
     obs_clean, _ = clean.reset(seed=3)
@@ -660,7 +660,7 @@ def test_randomization_is_seeded_and_reset_restores_nominal(make_env: MakeEnv) -
 
 
 def test_walk_randomization_changes_the_physics(make_env: MakeEnv) -> None:
-    """Same noise-free actions, different seeds: BonnieWalk-v0's draws change the motion."""
+    """Same noise-free actions, different seeds: BonnieWalk-v1's draws change the motion."""
     action = ScriptedController("stand").action
     runs = [rollout(make_env(WALK, observation_noise=0.0, push_interval_s=None), fixed(action),
                     10, seed=seed) for seed in (0, 1)]
@@ -685,7 +685,7 @@ def test_non_editable_install_imports_from_any_directory(make_env: MakeEnv,
     script = textwrap.dedent("""
         import bonnie_env, gymnasium, wbc
         from bonnie_env.robot import model_dir
-        env = gymnasium.make("BonnieStand-v0")
+        env = gymnasium.make("BonnieStand-v1")
         obs, info = env.reset(seed=0)
         env.step(env.action_space.sample())
         print(bonnie_env.__file__)
@@ -756,7 +756,7 @@ def test_command_given_at_reset_holds(make_env: MakeEnv) -> None:
 
 # -- command rate limit -------------------------------------------------------------------------
 def test_drawn_commands_are_rate_limited(make_env: MakeEnv) -> None:
-    env = make_env("BonnieWalk-v0", command_resample_s=1.0, push_interval_s=None)
+    env = make_env("BonnieWalk-v1", command_resample_s=1.0, push_interval_s=None)
     obs, info = env.reset(seed=3)
     raw = env.unwrapped
     limit = raw.command_rate_limit * raw.policy_dt
@@ -777,12 +777,12 @@ def test_drawn_commands_are_rate_limited(make_env: MakeEnv) -> None:
 
 
 def test_rate_limit_off_switches_in_one_step(make_env: MakeEnv) -> None:
-    env = make_env("BonnieWalk-v0", command_rate_limit=None)
+    env = make_env("BonnieWalk-v1", command_rate_limit=None)
     _, info = env.reset(seed=3)
     np.testing.assert_array_equal(info["command"], env.unwrapped._command_target)
     assert np.abs(info["command"]).max() > 0.0
     with pytest.raises(ValueError, match="command_rate_limit"):
-        make_env("BonnieWalk-v0", command_rate_limit=(1.0, 0.0, 1.0))
+        make_env("BonnieWalk-v1", command_rate_limit=(1.0, 0.0, 1.0))
 
 
 def test_set_command_holds_and_ramps(make_env: MakeEnv) -> None:

@@ -24,7 +24,7 @@ MakeEnv = Callable[..., gym.Env]
 
 @pytest.mark.parametrize("behaviour", ["walk", "step"])
 def test_compiled_tick_matches_the_python_tick(make_env: MakeEnv, behaviour: str) -> None:
-    env = make_env("BonnieWalk-v0", push_interval_s=(0.5, 1.0), push_impulse_ns=2.0)
+    env = make_env("BonnieWalk-v1", push_interval_s=(0.5, 1.0), push_impulse_ns=2.0)
     raw = env.unwrapped
     raw._compiled_loop = None  # the Python loop, which calls controller.step at each tick
     obs, _ = env.reset(seed=4)
@@ -68,7 +68,7 @@ def test_compiled_loop_steps_exactly_like_the_python_loop(make_env: MakeEnv) -> 
     loop's trajectory bit for bit: same kernel, same physics calls, same push draws. (The
     Python loop also builds the observation and rewards in Python: equal to round-off.)"""
     frequent_pushes = {"push_interval_s": (0.3, 0.6), "push_impulse_ns": 2.0}
-    fast, slow = (make_env("BonnieWalk-v0", **frequent_pushes) for _ in range(2))
+    fast, slow = (make_env("BonnieWalk-v1", **frequent_pushes) for _ in range(2))
     assert fast.unwrapped._compiled_loop is not None
     slow.unwrapped._compiled_loop = None
     obs_fast, _ = fast.reset(seed=9)
@@ -93,7 +93,7 @@ def test_compiled_loop_steps_exactly_like_the_python_loop(make_env: MakeEnv) -> 
 
 def test_kernel_jacobians_match_mj_jac_site(make_env: MakeEnv) -> None:
     """The soles' Jacobians the kernel computes from xanchor and xaxis are mj_jacSite's."""
-    env = make_env("BonnieWalk-v0")
+    env = make_env("BonnieWalk-v1")
     obs, _ = env.reset(seed=2)
     raw = env.unwrapped
     policy = ScriptedController("walk")
@@ -113,7 +113,7 @@ def test_kernel_jacobians_match_mj_jac_site(make_env: MakeEnv) -> None:
 
 
 def test_compiled_tick_refuses_a_non_finite_state(make_env: MakeEnv) -> None:
-    env = make_env("BonnieStand-v0")
+    env = make_env("BonnieStand-v1")
     env.reset(seed=0)
     raw = env.unwrapped
     raw.data.qvel[7] = np.nan
@@ -129,7 +129,7 @@ def test_compiled_tick_refuses_a_non_finite_state(make_env: MakeEnv) -> None:
 def test_compiled_tick_never_returns_a_non_finite_torque(make_env: MakeEnv) -> None:
     """A NaN gain makes a torque NaN: the kernel zeroes them all and says so (clipping must
     not turn the NaN into a torque limit)."""
-    env = make_env("BonnieStand-v0")
+    env = make_env("BonnieStand-v1")
     env.reset(seed=0)
     controller = env.unwrapped.controller
     gains = controller._gains_array.copy()
@@ -146,7 +146,7 @@ def test_compiled_tick_never_returns_a_non_finite_torque(make_env: MakeEnv) -> N
 
 def test_compiled_observation_and_rewards_match_the_python_ones(make_env: MakeEnv) -> None:
     """bonnie_env.observe against BonnieEnv._observation and _reward_terms, on a pushed walk."""
-    env = make_env("BonnieWalk-v0", push_interval_s=(0.5, 1.0), push_impulse_ns=2.0,
+    env = make_env("BonnieWalk-v1", push_interval_s=(0.5, 1.0), push_impulse_ns=2.0,
                    observation_noise=0.0)
     raw = env.unwrapped
     obs, _ = env.reset(seed=6)

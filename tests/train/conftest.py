@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 from stable_baselines3.common.base_class import BaseAlgorithm
 
-import bonnie_env  # noqa: F401  (registers BonnieWalk-v0 and BonnieStand-v0)
+import bonnie_env  # noqa: F401  (registers BonnieWalk-v1 and BonnieStand-v1)
 from train.config import TrainConfig, load_config
 from train.export import export_onnx
 from train.train import train
@@ -25,7 +25,7 @@ from train.train import train
 
 @pytest.fixture(scope="session")
 def smoke_config() -> TrainConfig:
-    """``train/configs/smoke_ppo.yaml``: 256 PPO steps on BonnieStand-v0, 50-step episodes."""
+    """``train/configs/smoke_ppo.yaml``: 256 PPO steps on BonnieStand-v1, 50-step episodes."""
     return load_config("smoke_ppo")
 
 

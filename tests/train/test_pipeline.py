@@ -39,7 +39,7 @@ from train.export import PARITY_TOLERANCE, export_onnx
 from train.policy import SpaceMismatchError, check_spaces, load_policy
 from train.train import ship, train
 
-STAND = "BonnieStand-v0"
+STAND = "BonnieStand-v1"
 REPO = Path(__file__).resolve().parents[2]
 SmokeRun = tuple[Path, BaseAlgorithm]
 
@@ -63,7 +63,7 @@ def digest(path: Path) -> str:
 
 
 def real_observations(policy: object, count: int, seed: int = 0) -> np.ndarray:
-    """``count`` observations of BonnieStand-v0 driven by ``policy`` (reset at episode ends)."""
+    """``count`` observations of BonnieStand-v1 driven by ``policy`` (reset at episode ends)."""
     env = gym.make(STAND, max_episode_steps=25)
     observation, _ = env.reset(seed=seed)
     out = []

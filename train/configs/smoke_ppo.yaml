@@ -4,7 +4,7 @@ algo: ppo
 total_timesteps: 256
 seed: 0
 env:
-  id: BonnieStand-v0
+  id: BonnieStand-v1
   n_envs: 1
   vec_env: dummy
   kwargs:

@@ -1,10 +1,10 @@
-# PPO on BonnieStand-v0 with pushes: learn to stand and recover (stepping is allowed).
+# PPO on BonnieStand-v1 with pushes: learn to stand and recover (stepping is allowed).
 name: stand_ppo
 algo: ppo
 total_timesteps: 500000
 seed: 0
 env:
-  id: BonnieStand-v0
+  id: BonnieStand-v1
   n_envs: 2
   vec_env: subproc
   kwargs:

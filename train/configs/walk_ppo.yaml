@@ -1,11 +1,11 @@
-# PPO on BonnieWalk-v0 with its default randomization: the shipped walking policy's config.
+# PPO on BonnieWalk-v1 with its default randomization: the shipped walking policy's config.
 # Two environments (this laptop-class machine has two cores); 2 x 1024 steps per update.
 name: walk_ppo
 algo: ppo
 total_timesteps: 5000000
 seed: 0
 env:
-  id: BonnieWalk-v0
+  id: BonnieWalk-v1
   n_envs: 2
   vec_env: subproc
 algo_kwargs:

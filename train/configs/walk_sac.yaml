@@ -1,10 +1,10 @@
-# SAC on BonnieWalk-v0: the off-policy alternative (more sample-efficient, slower per step).
+# SAC on BonnieWalk-v1: the off-policy alternative (more sample-efficient, slower per step).
 name: walk_sac
 algo: sac
 total_timesteps: 1000000
 seed: 0
 env:
-  id: BonnieWalk-v0
+  id: BonnieWalk-v1
   n_envs: 1
   vec_env: dummy
 algo_kwargs:

@@ -1,0 +1,112 @@
+"""What a newcomer meets first: headless rendering without settings, a hint naming the missing
+extra, the registered versions (v0 points to v1) and Gymnasium's ``dt``."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from bonnie_env.headless import choose_gl_backend
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _python(code: str, **env: str) -> subprocess.CompletedProcess[str]:
+    """Run ``code`` in a fresh interpreter from the repository, with DISPLAY, WAYLAND_DISPLAY
+    and MUJOCO_GL removed (and ``env`` added)."""
+    environ = {k: v for k, v in os.environ.items()
+               if k not in ("DISPLAY", "WAYLAND_DISPLAY", "MUJOCO_GL")}
+    environ.update(env, PYTHONPATH=str(REPO))
+    return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], cwd=REPO, env=environ,
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize(("environ", "platform", "chosen"), [
+    ({}, "linux", "egl"),
+    ({"DISPLAY": ":0"}, "linux", None),
+    ({"WAYLAND_DISPLAY": "wayland-0"}, "linux", None),
+    ({"MUJOCO_GL": "osmesa"}, "linux", None),
+    ({}, "darwin", None),
+    ({}, "win32", None),
+])
+def test_egl_is_chosen_only_without_a_display_or_a_setting(
+        environ: dict[str, str], platform: str, chosen: str | None) -> None:
+    before = dict(environ)
+    assert choose_gl_backend(environ, platform) == chosen
+    assert environ.get("MUJOCO_GL") == (chosen or before.get("MUJOCO_GL"))
+    assert {k: v for k, v in environ.items() if k != "MUJOCO_GL"} == {
+        k: v for k, v in before.items() if k != "MUJOCO_GL"}
+
+
+def test_render_works_headless_with_nothing_set() -> None:
+    """``env.render()`` in a process with no display and no MUJOCO_GL: a frame of the robot."""
+    result = _python("""
+        import os
+        import gymnasium as gym
+        import numpy as np
+        import bonnie_env
+        env = gym.make("BonnieStand-v1", render_mode="rgb_array")
+        env.reset(seed=0)
+        frame = env.render()
+        print(os.environ["MUJOCO_GL"], frame.shape, frame.dtype, float(np.std(frame)))
+        env.close()
+    """)
+    assert result.returncode == 0, result.stderr
+    backend, *rest = result.stdout.split()
+    assert backend == "egl"
+    assert " ".join(rest[:4]) == "(240, 320, 3) uint8"
+    assert float(rest[4]) > 1.0  # not a blank image
+
+
+_BLOCK = "import sys\nfor name in {names!r}: sys.modules[name] = None  # import fails\n"
+
+
+@pytest.mark.parametrize(("package", "blocked", "extra", "named"), [
+    ("bonnie_env", ("mujoco",), "sim", "mujoco"),
+    ("bonnie_env", ("gymnasium",), "sim", "gymnasium"),
+    ("train", ("stable_baselines3",), "train", "stable_baselines3"),
+    ("train", ("yaml", "onnxruntime"), "train", "yaml, onnxruntime"),
+    ("train", ("mujoco",), "sim", "mujoco"),  # train needs bonnie_env, whose extra is named
+])
+def test_a_missing_extra_is_named_with_its_install_command(
+        package: str, blocked: tuple[str, ...], extra: str, named: str) -> None:
+    result = _python(_BLOCK.format(names=blocked) + f"import {package}\n")
+    assert result.returncode != 0
+    last = result.stderr.strip().splitlines()[-1]
+    assert last.startswith("bonnie_env.extras.MissingExtra: "), last
+    assert f"needs {named}, from the '{extra}' extra" in last
+    assert f'pip install -e ".[{extra}]"' in last
+
+
+def test_missing_extra_is_a_module_not_found_error() -> None:
+    """Code that catches ``ModuleNotFoundError`` (optional imports) still catches it."""
+    from bonnie_env.extras import MissingExtra, require_extra
+
+    with pytest.raises(ModuleNotFoundError, match=r'pip install -e "\.\[sim\]"') as caught:
+        require_extra("bonnie_env", "sim", ("numpy", "no_such_module_bonnie"))
+    assert isinstance(caught.value, MissingExtra)
+    assert caught.value.name == "no_such_module_bonnie"
+    require_extra("bonnie_env", "sim", ("numpy",))  # present: no error
+
+
+@pytest.mark.parametrize("name", ["BonnieWalk", "BonnieStand"])
+def test_v0_is_gone_and_points_to_v1(name: str) -> None:
+    with (pytest.raises(gym.error.DeprecatedEnv, match=f"Please use `{name}-v1` instead"),
+          pytest.warns(DeprecationWarning, match="upgrading to version `v1`")):
+        gym.make(f"{name}-v0")
+
+
+def test_dt_is_the_simulated_time_of_one_step(make_env) -> None:
+    env = make_env("BonnieStand-v1", policy_hz=25.0)
+    env.reset(seed=0)
+    times = [env.step(np.zeros(env.action_space.shape, np.float32))[4]["time_s"]
+             for _ in range(3)]
+    assert env.unwrapped.dt == pytest.approx(0.04)
+    np.testing.assert_allclose(np.diff([0.0, *times]), env.unwrapped.dt, atol=1e-12)
