@@ -4,7 +4,6 @@
 # `make PYTHON=/path/to/python test` installs into and runs that interpreter instead.
 PYTHON ?= .venv/bin/python
 export PYTHON
-export MUJOCO_GL ?= egl
 
 .PHONY: install demo test lint bench
 

@@ -1,13 +1,15 @@
 """Command line: ``python -m train {train,eval,export,deploy,ship} ...``.
 
-Examples::
+Every verb writes into ``runs/`` (ignored by git) unless told otherwise, except ``ship``, whose
+job is to publish a policy into the tracked ``models/policies/``. Examples::
 
-    python -m train train --config walk_ppo                 # runs/walk_ppo
+    python -m train train --config walk_ppo                 # -> runs/walk_ppo
     python -m train train --run-dir runs/walk_ppo --resume  # continue after Ctrl-C or a kill
     python -m train eval --policy models/policies/walk --episodes 100
     python -m train eval --scripted walk --episodes 100     # the baseline, same table
-    python -m train export --policy runs/walk_ppo --out policy.onnx
+    python -m train export --policy runs/walk_ppo           # -> runs/export/walk_ppo.onnx
     python -m train deploy --onnx models/policies/walk/policy.onnx
+    python -m train ship --run-dir runs/walk_ppo --out models/policies/walk
 """
 
 from __future__ import annotations
@@ -16,9 +18,30 @@ import argparse
 import sys
 from pathlib import Path
 
+#: The docstring's examples, for ``--help``.
+EXAMPLES = "examples (outputs go to runs/, which git ignores; ship writes models/policies/):\n" + \
+    "\n".join("  " + line.strip()
+              for line in (__doc__ or "::").split("::", 1)[1].strip().splitlines())
+EXPORT_FOLDER = Path("runs") / "export"
+
+
+def default_onnx_path(policy: str | Path) -> Path:
+    """Where ``export`` writes without ``--out``: ``runs/export/<name>.onnx``.
+
+    ``<name>`` is the policy folder's name (``walk_ppo`` for ``runs/walk_ppo``), or the model
+    file's stem. Never inside the policy's own folder, which may be a tracked one
+    (``models/policies/walk``, ``examples/runs/walk_ppo``).
+    """
+    policy = Path(policy).resolve()
+    name = policy.stem if policy.suffix == ".zip" else policy.name
+    return EXPORT_FOLDER / f"{name or 'policy'}.onnx"
+
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m train", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m train", formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Train, evaluate, export, deploy and ship Bonnie's walking policies.",
+        epilog=EXAMPLES)
     verbs = parser.add_subparsers(dest="verb", required=True)
 
     p = verbs.add_parser("train", help="train a policy (or resume a run)")
@@ -26,33 +49,39 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--run-dir", help="run folder (default runs/<config name>)")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
     p.add_argument("--total-timesteps", type=int, help="override the config's budget")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar (on a terminal) or progress lines (into a file or pipe)")
 
     p = verbs.add_parser("eval", help="evaluate a policy over seeded episodes")
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument("--policy", help="run folder, shipped policy folder or model .zip")
     source.add_argument("--onnx", help="an exported policy.onnx")
     source.add_argument("--scripted", choices=["stand", "step", "walk"], help="the baseline")
-    p.add_argument("--env", default="BonnieWalk-v1")
-    p.add_argument("--episodes", type=int, default=10)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--seconds", type=float, default=20.0, help="episode length (s)")
-    p.add_argument("--video", help="save the first episode as an mp4")
+    p.add_argument("--env", default="BonnieWalk-v1", help="Gymnasium id (default %(default)s)")
+    p.add_argument("--episodes", type=int, default=10, help="seeded episodes (default 10)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
+    p.add_argument("--seconds", type=float, default=20.0, help="episode length (s, default 20)")
+    p.add_argument("--video", help="save the first episode as an mp4 (e.g. runs/eval.mp4)")
     p.add_argument("--plots", help="save plots of the first episode to this folder")
 
     p = verbs.add_parser("export", help="write a policy to ONNX with normalisation folded in")
-    p.add_argument("--policy", required=True)
-    p.add_argument("--out", required=True)
+    p.add_argument("--policy", required=True, help="run folder, shipped policy folder or .zip")
+    p.add_argument("--out", help=f"ONNX file (default {EXPORT_FOLDER}/<policy name>.onnx)")
 
     p = verbs.add_parser("deploy", help="run an ONNX policy with onnxruntime + wbc (no torch)")
-    p.add_argument("--onnx", required=True)
-    p.add_argument("--env", default="BonnieWalk-v1")
-    p.add_argument("--episodes", type=int, default=1)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--onnx", required=True, help="an exported policy.onnx")
+    p.add_argument("--env", default="BonnieWalk-v1", help="Gymnasium id (default %(default)s)")
+    p.add_argument("--episodes", type=int, default=1, help="episodes (default 1)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
 
-    p = verbs.add_parser("ship", help="copy a run's best policy into models/policies/<name>")
-    p.add_argument("--run-dir", required=True)
-    p.add_argument("--out", required=True)
+    p = verbs.add_parser(
+        "ship", help="publish a run's best policy: copy it into --out, export policy.onnx there",
+        description="Copy a run's best model (else its final one) with its VecNormalize "
+                    "statistics, config.yaml and meta.json into --out, and export policy.onnx "
+                    "there: what make demo and deploy run. --out is usually a tracked folder "
+                    "(models/policies/walk), so the result is meant to be committed.")
+    p.add_argument("--run-dir", required=True, help="the run folder (e.g. runs/walk_ppo)")
+    p.add_argument("--out", required=True, help="destination (e.g. models/policies/walk)")
 
     args = parser.parse_args(argv)
     if args.verb == "train":
@@ -83,12 +112,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.verb == "eval":
         from train.evaluate import evaluate_command
 
+        if args.video:
+            Path(args.video).parent.mkdir(parents=True, exist_ok=True)
         return evaluate_command(args)
     if args.verb == "export":
         from train.export import export_onnx
 
-        worst = export_onnx(args.policy, args.out)
-        print(f"wrote {args.out}; largest difference to SB3 predict: {worst:.2e}")
+        out = Path(args.out) if args.out else default_onnx_path(args.policy)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        worst = export_onnx(args.policy, out)
+        print(f"wrote {out}; largest difference to SB3 predict: {worst:.2e}")
         return 0
     if args.verb == "deploy":
         from train.deploy import deploy

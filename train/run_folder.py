@@ -17,6 +17,7 @@ A shipped policy (``models/policies/<name>``) is the same minus ``checkpoints``,
 
 from __future__ import annotations
 
+import importlib.metadata
 import json
 import platform
 import re
@@ -46,13 +47,15 @@ def code_revision(repo: Path | None = None) -> dict[str, Any]:
 
 
 def versions() -> dict[str, str]:
-    """Versions of Python and the packages a run's results depend on."""
+    """Versions of Python and the packages a run's results depend on.
+
+    Read from the installed distributions' metadata: daqp, for one, has no ``__version__``.
+    """
     out = {"python": platform.python_version()}
     for name in ("numpy", "mujoco", "gymnasium", "stable_baselines3", "torch", "daqp"):
         try:
-            module = __import__(name)
-            out[name] = str(getattr(module, "__version__", "?"))
-        except ImportError:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
             out[name] = "missing"
     return out
 

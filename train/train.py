@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 import shutil
 import signal
+import sys
 import threading
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,7 @@ from train import run_folder
 from train.config import TrainConfig, load_config, save_config
 from train.envs import make_vec_env
 from train.policy import check_spaces
+from train.progress import ProgressLog
 
 ALGORITHM_CLASSES: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
 #: SAC's replay buffer beside the final model (checkpoints keep their own).
@@ -74,6 +76,10 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
 
     On resume the run's own ``config.yaml`` is used (``config`` is ignored), except that
     ``total_timesteps``, when given, extends or shortens its budget.
+
+    ``progress_bar`` shows SB3's bar on a terminal; when stdout is a file or a pipe, where the
+    bar stays blank until the end, it prints a :class:`train.progress.ProgressLog` line per
+    ``checkpoint_every`` steps instead.
 
     Ctrl-C and SIGTERM save the model and statistics (``model.zip``, ``vecnormalize.pkl``) and
     then raise :class:`TrainingInterrupted`; a killed process loses at most
@@ -141,6 +147,10 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
         evaluation,
         _MetaOnCheckpoint(folder, config.checkpoint_every),
     ]
+    if progress_bar and not sys.stdout.isatty():
+        # The bar prints nothing into a file or pipe until the end: a line per checkpoint.
+        progress_bar = False
+        callbacks.append(ProgressLog(config.checkpoint_every, config.total_timesteps, evaluation))
     if config.algo == "sac" and latest is not None:
         if latest[0].name == run_folder.MODEL:
             buffer = folder / REPLAY_BUFFER
