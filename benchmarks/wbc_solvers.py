@@ -21,14 +21,45 @@ Run: ``python benchmarks/wbc_solvers.py [--ticks 2000] [--solvers daqp osqp ...]
 from __future__ import annotations
 
 import argparse
+import ctypes
+import os
 import statistics
+import sys
 import time
+import warnings
 
 import numpy as np
 import quadprog
+from qpsolvers.warnings import SparseConversionWarning
 
 import wbc
 from wbc import so3
+
+# qpsolvers advises sparse matrices for its sparse solvers on their first call; the controller's
+# 8x8 problem is dense by nature, and the advice would land in the middle of the table.
+warnings.filterwarnings("ignore", category=SparseConversionWarning)
+
+
+def silence_highs_banner() -> None:
+    """Construct this process's first ``highspy.Highs`` with stdout pointed at /dev/null.
+
+    HiGHS prints its banner from C++ when the first ``Highs`` object of a process is built,
+    before any option (``output_flag``, ``log_to_console``) can be set; later ones are silent.
+    """
+    try:
+        import highspy
+    except ImportError:
+        return
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            highspy.Highs()
+            ctypes.CDLL(None).fflush(None)  # C's buffered copy goes to /dev/null too
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def make_trajectory(ticks: int, seed: int = 0) -> list[tuple[dict, dict, tuple[bool, bool]]]:
@@ -220,13 +251,16 @@ def run_kernel(ticks: int) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--ticks", type=int, default=2000)
+    parser = argparse.ArgumentParser(
+        description="Time the WBC's solve per QP backend against numpy's 8x8 solve, and check "
+                    "each backend's accuracy against an exact reference.")
+    parser.add_argument("--ticks", type=int, default=2000, help="ticks per backend")
     default = [s for s in ("native", "daqp", "quadprog", "proxqp", "osqp", "qpsolvers:daqp",
                            "qpsolvers:osqp", "piqp", "clarabel", "highs")
                if s in wbc.available_solvers]
-    parser.add_argument("--solvers", nargs="+", default=default)
+    parser.add_argument("--solvers", nargs="+", default=default, help="backends to compare")
     args = parser.parse_args()
+    silence_highs_banner()
     run(args.solvers, args.ticks)
     run_kernel(args.ticks)
 

@@ -3,7 +3,7 @@
 This is how every solver that qpsolvers knows (Clarabel, HiGHS, PIQP, CVXOPT, ...) works through
 ``WBCConfig.solver``. The two-sided rows ``lower <= C x <= upper`` are rewritten as qpsolvers'
 ``G x <= h`` and ``A x = b`` by :func:`wbc.solvers.backend.one_sided_rows`; the previous solution
-is passed as ``initvals``. The conversion and
+is passed as ``initvals`` to the solvers that use it. The conversion and
 qpsolvers' own checks cost tens of microseconds, so the fast solvers have direct backends beside
 this one; the name ``"qpsolvers:NAME"`` forces this path for any of them, for comparison.
 """
@@ -27,6 +27,8 @@ DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
     "osqp": {"eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": False, "max_iter": 10000},
     "proxqp": {"eps_abs": 1e-9, "eps_rel": 0.0, "max_iter": 200},
 }
+#: Solvers that take no warm start: qpsolvers warns on every call that is given one.
+NO_WARM_START = frozenset({"highs"})
 
 
 class QpsolversBackend(QPBackend):
@@ -38,6 +40,7 @@ class QpsolversBackend(QPBackend):
         super().__init__(constraint_matrix, {**DEFAULT_OPTIONS.get(solver, {}), **options})
         self.solver = solver
         self.name = PREFIX + solver
+        self._warm_start = solver not in NO_WARM_START
         self._previous: NDArray[np.float64] | None = None
         # Options reach the solver only in a solve: try them on a 1-variable problem now.
         try:
@@ -65,7 +68,8 @@ class QpsolversBackend(QPBackend):
         try:
             x = qpsolvers.solve_qp(
                 hessian, linear, g, h, a_eq, b_eq,
-                solver=self.solver, initvals=self._previous, **self.options,
+                solver=self.solver, initvals=self._previous if self._warm_start else None,
+                **self.options,
             )
         except Exception as error:
             self._previous = None
