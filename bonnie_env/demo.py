@@ -5,7 +5,8 @@
 (``models/policies/walk/policy.onnx``), that policy on ``BonnieWalk-v1`` through onnxruntime:
 walking forward, then turning, with a 2 N s push in each part. Each part prints how long the
 robot stayed up and how far it went, in SI units. ``--video runs/bonnie.mp4`` records it
-offscreen (EGL, chosen by itself without a display); ``--viewer`` opens the MuJoCo viewer.
+offscreen (EGL, chosen by itself without a display), ``--picture docs/bonnie.png`` saves the
+README's picture (half-way through stepping in place); ``--viewer`` opens the MuJoCo viewer.
 """
 
 from __future__ import annotations
@@ -85,8 +86,10 @@ def kernels_cached() -> bool | None:
 class Recorder:
     """Steps an env with a policy, keeps video frames, and measures a part of the demo."""
 
-    def __init__(self, env: gym.Env, record: bool) -> None:
+    def __init__(self, env: gym.Env, record: bool, picture_part: str | None = None) -> None:
         self.env, self.record, self.frames = env, record, []
+        self.picture_part = picture_part
+        self.picture: NDArray[np.uint8] | None = None
         self.raw = env.unwrapped
         self.time_s = 0.0  # since reset
         self.info: dict = {}
@@ -94,7 +97,7 @@ class Recorder:
 
     def step(self, action: NDArray[np.float32]) -> tuple[NDArray[np.float32], bool, dict]:
         if self._first_step and kernels_cached() is False:
-            print("compiling the control kernels (first run only, about 20-60 s)...", end="",
+            print("compiling the control kernels (first run only, about 20 s)...", end="",
                   flush=True)
             start = time.perf_counter()
             result = self.env.step(action)
@@ -126,6 +129,8 @@ class Recorder:
                 raw.apply_impulse(np.array([*part.push.impulse_ns, 0.0]))
             action = policy.predict(observation)[0]
             observation, ended, info = self.step(action)
+            if part.name == self.picture_part and k == steps // 2:
+                self.picture = self.env.render()
             if part.command is not None:
                 errors.append(abs(info["command"][0] - info["velocity_heading"][0]))
             if (k + 1) % cycle == 0 or ended:
@@ -159,16 +164,18 @@ def _wrap(angle_rad: float) -> float:
     return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def run(video: str | None, viewer: bool, seconds_per_part: float) -> None:
+def run(video: str | None, viewer: bool, seconds_per_part: float,
+        picture: str | None = None) -> None:
     """The scripted parts on BonnieStand-v1, then the shipped policy on BonnieWalk-v1."""
-    render_mode = "human" if viewer else "rgb_array" if video else None
+    render_mode = "human" if viewer else "rgb_array" if video or picture else None
+    size = {"width": 480, "height": 360} if picture else {}
     frames: list[NDArray[np.uint8]] = []
     total = len(SCRIPTED_PARTS) * seconds_per_part
     print(f"scripted controller on BonnieStand-v1 (no randomization), {seconds_per_part:.0f} s "
           f"per part:")
     env = gym.make("BonnieStand-v1", render_mode=render_mode,
-                   max_episode_steps=round(total * 50) + 10)
-    recorder = Recorder(env, bool(video))
+                   max_episode_steps=round(total * 50) + 10, **size)
+    recorder = Recorder(env, bool(video), "step" if picture else None)
     observation, _ = env.reset(seed=0)
     for part in SCRIPTED_PARTS:
         behaviour = "stand" if part.name == "pushed" else part.name
@@ -184,9 +191,15 @@ def run(video: str | None, viewer: bool, seconds_per_part: float) -> None:
     frames += recorder.frames
     policy_file = model_dir() / "policies" / "walk" / "policy.onnx"
     if policy_file.exists():
-        frames += run_policy(policy_file, render_mode, seconds_per_part, bool(video))
+        frames += run_policy(policy_file, render_mode, seconds_per_part, bool(video), size)
     else:
         print(f"no shipped walking policy at {policy_file}: scripted controller only")
+    if picture and recorder.picture is not None:
+        import imageio
+
+        Path(picture).parent.mkdir(parents=True, exist_ok=True)
+        imageio.imwrite(picture, recorder.picture)
+        print(f"picture: {picture} (half-way through stepping in place)")
     if video:
         import imageio
 
@@ -195,8 +208,8 @@ def run(video: str | None, viewer: bool, seconds_per_part: float) -> None:
         print(f"video: {video} ({len(frames)} frames, {len(frames) / 25:.0f} s)")
 
 
-def run_policy(path: Path, render_mode: str | None, seconds_per_part: float,
-               record: bool) -> list[NDArray[np.uint8]]:
+def run_policy(path: Path, render_mode: str | None, seconds_per_part: float, record: bool,
+               size: dict[str, int] | None = None) -> list[NDArray[np.uint8]]:
     """The shipped policy on BonnieWalk-v1: its friction, mass, motor and sensor randomization,
     with the two announced pushes of :data:`POLICY_PARTS` instead of random ones."""
     from train.deploy import OnnxPolicy
@@ -205,7 +218,8 @@ def run_policy(path: Path, render_mode: str | None, seconds_per_part: float,
     print(f"shipped policy ({path.parent.name}) on BonnieWalk-v1 (randomized friction, mass, "
           f"motors, sensor noise):")
     env = gym.make("BonnieWalk-v1", render_mode=render_mode, push_interval_s=None,
-                   max_episode_steps=round(len(POLICY_PARTS) * seconds_per_part * 50) + 10)
+                   max_episode_steps=round(len(POLICY_PARTS) * seconds_per_part * 50) + 10,
+                   **(size or {}))
     recorder = Recorder(env, record)
     observation, _ = env.reset(seed=0)
     for part in POLICY_PARTS:
@@ -224,11 +238,12 @@ def main() -> None:
         description="Run Bonnie in MuJoCo: the scripted controller (stand, a push, stepping, "
                     "walking), then the shipped walking policy; print what happened.")
     parser.add_argument("--video", help="write an mp4 here, e.g. runs/bonnie.mp4 (offscreen)")
+    parser.add_argument("--picture", help="save one 480x360 frame here (docs/bonnie.png)")
     parser.add_argument("--viewer", action="store_true", help="open the MuJoCo viewer")
     parser.add_argument("--seconds", type=float, default=5.0,
                         help="seconds per part (default 5)")
     args = parser.parse_args()
-    run(args.video, args.viewer, args.seconds)
+    run(args.video, args.viewer, args.seconds, args.picture)
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import imageio.v2 as imageio
 import pytest
 
 from bonnie_env.demo import Push, describe_command
@@ -30,12 +31,14 @@ def test_command_carries_units() -> None:
         "command forward 0.50 m/s, lateral -0.10 m/s, yaw 0.25 rad/s")
 
 
-def test_demo_reports_each_part_and_writes_a_video_without_a_display(tmp_path: Path) -> None:
+def test_demo_reports_each_part_and_records_without_a_display(tmp_path: Path) -> None:
     environ = {k: v for k, v in os.environ.items()
                if k not in ("DISPLAY", "WAYLAND_DISPLAY", "MUJOCO_GL")}
     video = tmp_path / "out" / "demo.mp4"  # a folder that does not exist yet
+    picture = tmp_path / "pictures" / "bonnie.png"
     result = subprocess.run(
-        [sys.executable, "-m", "bonnie_env.demo", "--seconds", "1", "--video", str(video)],
+        [sys.executable, "-m", "bonnie_env.demo", "--seconds", "1", "--video", str(video),
+         "--picture", str(picture)],
         cwd=REPO, env={**environ, "PYTHONPATH": str(REPO)}, capture_output=True, text=True,
         timeout=600)
     assert result.returncode == 0, result.stderr
@@ -49,6 +52,8 @@ def test_demo_reports_each_part_and_writes_a_video_without_a_display(tmp_path: P
     assert len(walked) == 3 and all(0.05 < w < 1.0 for w in walked)  # 1 s at 0.2-0.5 m/s
     assert video.stat().st_size > 10_000
     assert f"video: {video} (150 frames" in out
+    frame = imageio.imread(picture)
+    assert frame.shape == (360, 480, 3) and frame.std() > 1.0
 
 
 def test_kernels_cached_tells_a_cold_cache(tmp_path: Path) -> None:
