@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 import bonnie_env  # noqa: F401  (registers the environments)
+from bonnie_env.extras import MissingExtra
 from bonnie_env.robot import model_dir
 from bonnie_env.scripted import ScriptedController
 
@@ -191,7 +192,10 @@ def run(video: str | None, viewer: bool, seconds_per_part: float,
     frames += recorder.frames
     policy_file = model_dir() / "policies" / "walk" / "policy.onnx"
     if policy_file.exists():
-        frames += run_policy(policy_file, render_mode, seconds_per_part, bool(video), size)
+        try:
+            frames += run_policy(policy_file, render_mode, seconds_per_part, bool(video), size)
+        except MissingExtra as missing:  # onnxruntime comes with the train extra
+            print(f"shipped policy skipped: {missing}")
     else:
         print(f"no shipped walking policy at {policy_file}: scripted controller only")
     if picture and recorder.picture is not None:

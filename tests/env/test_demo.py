@@ -77,3 +77,15 @@ print(kernels_cached())
                           env={**environ, "NUMBA_CACHE_DIR": str(tmp_path / "empty")},
                           text=True, timeout=120)
     assert cold.stdout.strip() == "False", cold.stderr
+
+
+def test_demo_without_the_train_extra_runs_the_scripted_part_and_says_why() -> None:
+    code = ("import sys; sys.modules['onnxruntime'] = None; "
+            "sys.argv = ['demo', '--seconds', '0.2']; "
+            "from bonnie_env.demo import main; main()")
+    result = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True,
+                            env={**os.environ, "PYTHONPATH": str(REPO)}, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert "  walk     command forward 0.20 m/s" in result.stdout
+    assert ('shipped policy skipped: train needs onnxruntime, from the \'train\' extra: run '
+            'pip install -e ".[train]"') in result.stdout
