@@ -123,13 +123,16 @@ class Recorder:
         steps = round(seconds / raw.dt)
         cycle = max(1, round(0.5 / raw.dt))  # sample the CoM once per gait cycle: no sway
         start_xy = raw.robot.com_position()[:2].copy()
-        path_m, last_xy, yaw0 = 0.0, start_xy.copy(), _yaw(raw.robot.base_rotation())
+        path_m, last_xy = 0.0, start_xy.copy()
+        turned_rad, last_yaw = 0.0, _yaw(raw.robot.base_rotation())
         ended, errors = False, []
         for k in range(steps):
             if part.push is not None and k == round(part.push.time_s(seconds) / raw.dt):
                 raw.apply_impulse(np.array([*part.push.impulse_ns, 0.0]))
             action = policy.predict(observation)[0]
             observation, ended, info = self.step(action)
+            yaw = _yaw(raw.robot.base_rotation())  # summed per step: turns past 180 deg count
+            turned_rad, last_yaw = turned_rad + _wrap(yaw - last_yaw), yaw
             if part.name == self.picture_part and k == steps // 2:
                 self.picture = self.env.render()
             if part.command is not None:
@@ -141,7 +144,7 @@ class Recorder:
                 break
         up_s = self.time_s - start_s
         moved = raw.robot.com_position()[:2] - start_xy
-        turned = math.degrees(_wrap(_yaw(raw.robot.base_rotation()) - yaw0))
+        turned = math.degrees(turned_rad)
         words = [f"{part.name:8s}"]
         if part.command is not None:
             words.append(describe_command(part.command) + ";")
