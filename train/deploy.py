@@ -17,7 +17,7 @@ import bonnie_env  # noqa: F401  (registers the environments)
 from wbc.locomotion.onnx_policy import OnnxPolicy
 
 
-def deploy(onnx_path: str, env_id: str = "BonnieWalk-v0", episodes: int = 1,
+def deploy(onnx_path: str, env_id: str = "BonnieWalk-v1", episodes: int = 1,
            seed: int = 0) -> list[tuple[float, bool]]:
     """Run ``episodes`` episodes; returns (duration s, fell) of each and prints them."""
     policy = OnnxPolicy(onnx_path)

@@ -8,7 +8,8 @@ the code of the day to it:
 - per policy step: observation, reward and ``qpos``;
 - per control tick (the first :data:`TICKS_RECORDED`): the controller's inputs (``qpos``,
   ``qvel``, its memory by name, the command by name) and the torque it sent, so a tick can be
-  replayed from the same state whatever the code's internal layout.
+  replayed from the same state whatever the code's internal layout. (A lift-off point is
+  recorded as it stands in memory; before a leg's first swing it is never read.)
 
 Scenarios are built from :class:`bonnie_env.BonnieEnv` and explicit keyword arguments (not
 registered ids), so a renamed or re-versioned id does not change them.
@@ -69,10 +70,12 @@ def make_env(kwargs: dict[str, Any]) -> Any:
     return BonnieEnv(**kwargs)
 
 
-def run(name: str, tick_hook: Callable[[Any], None] | None = None) -> dict[str, np.ndarray]:
-    """Run scenario ``name``; ``tick_hook(env)`` is called before each recorded tick."""
+def run(name: str, on_env: Callable[[Any], None] | None = None) -> dict[str, np.ndarray]:
+    """Run scenario ``name``; ``on_env(env)`` is called once the environment is built."""
     kwargs, policy_name, seed, steps = SCENARIOS[name]
     env = make_env(kwargs)
+    if on_env is not None:
+        on_env(env)
     policy = make_policy(policy_name)
     observation, _ = env.reset(seed=seed)
     observations, rewards, qpos = [observation], [], [env.data.qpos.copy()]
@@ -90,53 +93,51 @@ def run(name: str, tick_hook: Callable[[Any], None] | None = None) -> dict[str, 
 
 def record() -> dict[str, np.ndarray]:
     """Every scenario on today's code, with the first ticks' inputs and torques."""
-    from bonnie_env import tick
-
     out: dict[str, np.ndarray] = {}
-    original = tick.control_loop
     for name in SCENARIOS:
         ticks: list[dict[str, np.ndarray]] = []
 
-        def one_at_a_time(model, data, count, substeps, push, push_force, qfrc, dofs, totals,
-                          head, tail, dt, outputs, ctrl, xfrc, _ticks=ticks):
-            # The same loop, one tick per call: identical arithmetic, and the state before each
-            # tick (after mj_step1, which leaves qpos and qvel as they are) is observable.
-            done = 0
-            for _ in range(count):
-                memory, command, qpos_, qvel_ = head[2], head[0], tail[0], tail[1]
-                record_tick = len(_ticks) < TICKS_RECORDED
-                if record_tick:
-                    entry = {"qpos": qpos_.copy(), "qvel": qvel_.copy(),
-                             "memory": memory.copy(), "command": command.copy()}
-                code, ran = original(model, data, 1, substeps, push, push_force, qfrc, dofs,
-                                     totals, head, tail, dt, outputs, ctrl, xfrc)
-                if record_tick:
-                    entry["torque"] = ctrl.copy()
-                    _ticks.append(entry)
-                done += ran
-                if code != 1:
-                    return code, done
-            return 1, done
+        def one_tick_at_a_time(env: Any, _ticks: list = ticks) -> None:
+            # The same compiled loop, one tick per call: identical arithmetic, and the state
+            # before each tick (after mj_step1, which leaves qpos and qvel as they are) is
+            # observable. (A test tool may reach into the environment; nothing else does.)
+            original = env._compiled_loop
 
-        tick.control_loop = one_at_a_time
-        try:
-            result = run(name)
-        finally:
-            tick.control_loop = original
+            def loop(model, data, count, substeps, push, qfrc, qvel, dofs, totals, arguments,
+                     dt, outputs, ctrl, xfrc):
+                done = 0
+                for _ in range(count):
+                    memory = env.controller.memory
+                    keep = len(_ticks) < TICKS_RECORDED
+                    if keep:
+                        entry = {"qpos": env.data.qpos.copy(), "qvel": env.data.qvel.copy(),
+                                 "command": np.concatenate([np.ravel(field) for field in
+                                                            arguments[3]]),
+                                 **{f: np.array(getattr(memory, m)) for f, m in _MEMORY.items()}}
+                    code, ran = original(model, data, 1, substeps, push, qfrc, qvel, dofs,
+                                         totals, arguments, dt, outputs, ctrl, xfrc)
+                    if keep:
+                        entry["torque"] = ctrl.copy()
+                        _ticks.append(entry)
+                    done += ran
+                    if code != 1:
+                        return code, done
+                return 1, done
+
+            env._compiled_loop = loop
+
+        result = run(name, one_tick_at_a_time)
         for key, value in result.items():
             out[f"{name}/{key}"] = value
-        memory = np.array([t["memory"] for t in ticks])
-        out[f"{name}/tick_qpos"] = np.array([t["qpos"] for t in ticks])
-        out[f"{name}/tick_qvel"] = np.array([t["qvel"] for t in ticks])
-        out[f"{name}/tick_command"] = np.array([t["command"] for t in ticks])
-        out[f"{name}/tick_torque"] = np.array([t["torque"] for t in ticks])
-        # Memory by name (the slots of the action layer of the day, bonnie_env.tick).
-        out[f"{name}/tick_heading"] = memory[:, tick.HEADING]
-        out[f"{name}/tick_phase"] = memory[:, tick.PHASE]
-        out[f"{name}/tick_was_stance"] = memory[:, tick.WAS_STANCE:tick.WAS_STANCE + 2]
-        out[f"{name}/tick_liftoff"] = memory[:, tick.LIFTOFF:tick.LIFTOFF + 6].reshape(-1, 2, 3)
-        out[f"{name}/tick_u_prev"] = memory[:, tick.U_PREV:tick.U_PREV + 8]
+        for key in ("qpos", "qvel", "command", "torque", *_MEMORY):
+            values = np.array([t[key] for t in ticks])
+            out[f"{name}/tick_{key}"] = values[:, 0] if key in ("heading", "phase") else values
     return out
+
+
+#: Recorded memory field -> the field of ``wbc.locomotion.Memory`` it is.
+_MEMORY = {"heading": "heading_rad", "phase": "phase", "was_stance": "was_stance",
+           "liftoff": "liftoff_world_m", "u_prev": "u_prev"}
 
 
 if __name__ == "__main__":

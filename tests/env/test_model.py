@@ -260,7 +260,7 @@ def test_another_model_of_the_same_topology_is_read_and_walks(tmp_path) -> None:
                                 f'name="{side}_foot" pos="0 0 -0.24"')
         return text.replace('qpos="0 0 0.5361 1 0 0 0', 'qpos="0 0 0.5537 1 0 0 0')
 
-    env = gym.make("BonnieStand-v0", xml_file=_variant(tmp_path, longer_shanks))
+    env = gym.make("BonnieStand-v1", xml_file=_variant(tmp_path, longer_shanks))
     raw = env.unwrapped
     np.testing.assert_allclose(raw.description.legs[0].p_ankle_shank_m, [0, 0, -0.24])
     obs, _ = env.reset(seed=0)

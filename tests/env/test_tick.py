@@ -47,7 +47,7 @@ def _walk(env: gym.Env, seed: int, steps: int, behaviour: str = "walk"):
 def test_leg_kinematics_match_mujoco(make_env: MakeEnv) -> None:
     """Sole points, world Jacobians (leg columns) and sole velocities from the encoders against
     MuJoCo's site_xpos, mj_jacSite and mj_objectVelocity, along a pushed walk."""
-    env = make_env("BonnieWalk-v0", push_interval_s=(0.5, 1.0), push_impulse_ns=2.0)
+    env = make_env("BonnieWalk-v1", push_interval_s=(0.5, 1.0), push_impulse_ns=2.0)
     raw = env.unwrapped
     record = raw.controller.robot_record
     feet, jac = np.zeros((2, 3)), np.zeros((2, 6, 5))
@@ -75,7 +75,7 @@ def test_daqp_between_the_compiled_halves_sends_the_native_torques(make_env: Mak
     """At every tick of a pushed walk and of stepping in place (all three stance patterns), the
     action layer with DAQP (prepare, DAQP, finish) gives the native tick's torques and
     wrenches from the same state and memory."""
-    env = make_env("BonnieWalk-v0", push_interval_s=(0.5, 1.0), push_impulse_ns=2.0,
+    env = make_env("BonnieWalk-v1", push_interval_s=(0.5, 1.0), push_impulse_ns=2.0,
                    compiled_loop=False)  # the Python loop calls controller.step at each tick
     raw = env.unwrapped
     native = raw.controller
@@ -108,9 +108,9 @@ def test_daqp_between_the_compiled_halves_sends_the_native_torques(make_env: Mak
 def test_daqp_env_steps_the_native_trajectory(make_env: MakeEnv) -> None:
     """``gym.make(..., wbc_config=replace(cfg, solver="daqp"))`` walks the native trajectory to
     round-off: the action layer is the same code, only the QP solver differs."""
-    native = make_env("BonnieWalk-v0")
+    native = make_env("BonnieWalk-v1")
     config = dataclasses.replace(native.unwrapped.controller.config, solver="daqp")
-    daqp = make_env("BonnieWalk-v0", wbc_config=config)
+    daqp = make_env("BonnieWalk-v1", wbc_config=config)
     assert daqp.unwrapped._compiled_loop is None
     obs_n, _ = native.reset(seed=5)
     obs_d, _ = daqp.reset(seed=5)
@@ -132,8 +132,8 @@ def test_compiled_loop_steps_exactly_like_the_python_loop(make_env: MakeEnv) -> 
     """Whole policy steps in one compiled call (MuJoCo called from numba) give the Python
     loop's trajectory bit for bit: same kernels, same physics calls, same push draws."""
     frequent_pushes = {"push_interval_s": (0.3, 0.6), "push_impulse_ns": 2.0}
-    fast = make_env("BonnieWalk-v0", **frequent_pushes)
-    slow = make_env("BonnieWalk-v0", compiled_loop=False, **frequent_pushes)
+    fast = make_env("BonnieWalk-v1", **frequent_pushes)
+    slow = make_env("BonnieWalk-v1", compiled_loop=False, **frequent_pushes)
     assert fast.unwrapped._compiled_loop is not None and slow.unwrapped._compiled_loop is None
     obs_fast, _ = fast.reset(seed=9)
     obs_slow, _ = slow.reset(seed=9)
@@ -179,7 +179,7 @@ def test_the_uncompiled_source_replays_recorded_ticks() -> None:
 
 
 def test_a_non_finite_state_is_refused_with_zero_torques(make_env: MakeEnv) -> None:
-    env = make_env("BonnieStand-v0")
+    env = make_env("BonnieStand-v1")
     env.reset(seed=0)
     raw = env.unwrapped
     raw.controller.torque[:] = 3.0
@@ -196,7 +196,7 @@ def test_a_non_finite_state_is_refused_with_zero_torques(make_env: MakeEnv) -> N
 def test_a_non_finite_torque_is_never_sent(make_env: MakeEnv) -> None:
     """A NaN gain makes a torque NaN: the tick zeroes them all and says so (clipping must not
     turn the NaN into a torque limit)."""
-    env = make_env("BonnieStand-v0")
+    env = make_env("BonnieStand-v1")
     env.reset(seed=0)
     controller = env.unwrapped.controller
     gains = LocomotionGains()._replace(cop_kp=np.nan)

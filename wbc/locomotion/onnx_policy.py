@@ -33,7 +33,8 @@ class OnnxPolicy:
         try:
             import onnxruntime
         except ImportError as error:
-            raise ImportError("OnnxPolicy needs onnxruntime: pip install -e \".[deploy]\"") \
+            raise ImportError("OnnxPolicy needs onnxruntime, from the 'deploy' extra: run pip "
+                              "install -e \".[deploy]\" (the 'train' extra includes it)") \
                 from error
         if not Path(path).is_file():
             raise FileNotFoundError(f"no ONNX policy at {path}")
