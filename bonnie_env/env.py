@@ -25,7 +25,6 @@ from bonnie_env.pushes import PushProcess
 from bonnie_env.randomization import DomainRandomization
 from bonnie_env.rendering import RENDER_MODES, SceneRenderer
 from bonnie_env.robot import BonnieModel
-from bonnie_env.wbc_config import default_wbc_config
 from wbc import InvalidInput, WBCConfig, kernels
 from wbc.locomotion import (
     ACTION_SIZE,
@@ -41,6 +40,7 @@ from wbc.locomotion import (
 from wbc.locomotion.action import standing_action
 from wbc.locomotion.observation import check_observe, noise_scales, observe
 from wbc.locomotion.tick import NON_FINITE_TORQUE
+from wbc.locomotion.wbc_config import default_wbc_config
 
 __all__ = ["ACTION_SIZE", "ACTION_TABLE", "BonnieEnv", "action_to_physical", "physical_to_action"]
 
@@ -187,7 +187,8 @@ class BonnieEnv(gym.Env):
             Gains of the action layer outside the QP.
         wbc_config
             The WBC's configuration; default
-            :func:`bonnie_env.wbc_config.default_wbc_config` (this model's mass and inertia).
+            :func:`wbc.locomotion.default_wbc_config` of the model's description (its mass and
+            composite inertia).
         xml_file
             Another MJCF scene of Bonnie's topology (the robot description is read from it);
             default ``models/scene.xml``.
@@ -238,7 +239,7 @@ class BonnieEnv(gym.Env):
 
         #: The robot as the action layer knows it, read from the MJCF.
         self.description = self.robot.description()
-        config = default_wbc_config(self.robot) if wbc_config is None else wbc_config
+        config = default_wbc_config(self.description) if wbc_config is None else wbc_config
         self.controller = LocomotionController(self.description, config, gains)
         self._weight_n = config.mass_times_gravity_n
         #: The action layer's input: views of MjData (the simulator's sensors).

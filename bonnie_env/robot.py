@@ -138,17 +138,20 @@ class BonnieModel:
                              "a symmetric ctrlrange (the torques are written as ctrl)")
         stand = m.key("stand").qpos[self.joint_qpos]
         links = [[m.body(f"{side}_{name}") for name in LEG_BODIES] for side in SIDES]
-        if not all(np.allclose(b.iquat, [1.0, 0.0, 0.0, 0.0]) for leg in links for b in leg) \
-                or m.nbody != 2 + sum(len(leg) for leg in links):
-            raise ValueError("model: the legs' inertial frames must be unrotated, and the robot "
-                             "must be the base and its two five-link legs")
         base = m.body("base")
+        bodies = [base, *(b for leg in links for b in leg)]
+        if not all(np.allclose(b.iquat, [1.0, 0.0, 0.0, 0.0]) for b in bodies) \
+                or m.nbody != 1 + len(bodies):
+            raise ValueError("model: the bodies' inertial frames must be unrotated, and the "
+                             "robot must be the base and its two five-link legs")
         return RobotDescription(
             legs=(legs[0], legs[1]), toe_m=ends[0][0], heel_m=ends[0][1],
             torque_limit_nm=self.torque_limit, q_stand_rad=stand,
             trunk_mass_kg=float(base.mass[0]), trunk_com_base_m=base.ipos.copy(),
+            trunk_inertia_kgm2=base.inertia.copy(),
             link_masses_kg=np.array([[b.mass[0] for b in leg] for leg in links]),
-            link_coms_m=np.array([[b.ipos for b in leg] for leg in links]))
+            link_coms_m=np.array([[b.ipos for b in leg] for leg in links]),
+            link_inertias_kgm2=np.array([[b.inertia for b in leg] for leg in links]))
 
     def state_views(self) -> State:
         """The action layer's input as views of ``MjData`` (no copies: each reads the current
@@ -190,19 +193,3 @@ class BonnieModel:
                 return True
         return False
 
-    def composite_inertia_body(self) -> NDArray[np.float64]:
-        """Whole-robot rotational inertia about its CoM in the base frame (kg m^2), current pose.
-
-        Sums each body's inertia moved to the CoM (parallel-axis theorem); used to give the
-        WBC the model's own ``I_b`` at the standing pose.
-        """
-        m, d = self.model, self.data
-        com = self.com_position()
-        total = np.zeros((3, 3))
-        for body in range(1, m.nbody):
-            rotation = d.ximat[body].reshape(3, 3)
-            inertia = rotation @ np.diag(m.body_inertia[body]) @ rotation.T
-            r = d.xipos[body] - com
-            total += inertia + m.body_mass[body] * (r @ r * np.eye(3) - np.outer(r, r))
-        base = self.base_rotation()
-        return base.T @ total @ base

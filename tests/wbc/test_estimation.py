@@ -31,8 +31,9 @@ def robot() -> RobotDescription:
     coms = np.array([[0, 0, -0.015], [0, 0, -0.015], [0, 0, -0.07], [0, 0, -0.09],
                      [0.015, 0, -0.03]])
     return RobotDescription((LegGeometry.bonnie_right(), LegGeometry.bonnie_left()), 0.09, 0.06,
-                            np.full(10, 33.5), STAND_Q, 8.5, [0, 0, 0.08],
-                            np.tile(masses, (2, 1)), np.tile(coms, (2, 1, 1)))
+                            np.full(10, 33.5), STAND_Q, 8.5, [0, 0, 0.08], [0.1, 0.1, 0.015],
+                            np.tile(masses, (2, 1)), np.tile(coms, (2, 1, 1)),
+                            np.full((2, 5, 3), 1e-3))
 
 
 def _standing_reading(rng: np.random.Generator):

@@ -26,7 +26,6 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from wbc.estimation.com import com_in_base, com_rate_in_base
 from wbc.estimation.records import (
     ENCODER_REJECTED,
     IMU_HELD,
@@ -42,6 +41,7 @@ from wbc.jit import njit
 from wbc.kernels import _all_finite
 from wbc.kinematics import leg_kinematics
 from wbc.locomotion.records import RobotRecord
+from wbc.mass_properties import com_in_base, com_rate_in_base
 
 #: Return code of :func:`estimator_step` when the IMU has been bad for too long.
 IMU_FAILED = -30

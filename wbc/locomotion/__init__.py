@@ -41,6 +41,7 @@ from wbc.locomotion.records import (
     State,
 )
 from wbc.locomotion.robot import JOINT_NAMES, SIDES, RobotDescription
+from wbc.locomotion.wbc_config import default_wbc_config
 
 __all__ = [
     "ACTION_SIZE",
@@ -62,6 +63,7 @@ __all__ = [
     "action_to_physical",
     "check_gains",
     "command_from_action",
+    "default_wbc_config",
     "make_command",
     "make_state",
     "observation_structure",

@@ -33,6 +33,7 @@ from wbc.locomotion.records import (
     new_outputs,
 )
 from wbc.locomotion.robot import JOINT_NAMES, RobotDescription
+from wbc.locomotion.wbc_config import default_wbc_config
 from wbc.result import WBCStatus
 from wbc.solvers import NATIVE
 
@@ -97,7 +98,8 @@ class LocomotionController:
     robot
         The robot's dimensions and limits.
     wbc_config
-        The WBC's configuration (mass, inertia, gains, bounds, solver).
+        The WBC's configuration (mass, inertia, gains, bounds, solver); default
+        :func:`wbc.locomotion.default_wbc_config` of ``robot``.
     gains
         Gains outside the QP.
 
@@ -114,7 +116,7 @@ class LocomotionController:
         if not isinstance(robot, RobotDescription):
             raise InvalidInput(f"robot: expected a RobotDescription, got {type(robot).__name__}")
         self._robot = robot
-        self._config = WBCConfig() if wbc_config is None else wbc_config
+        self._config = default_wbc_config(robot) if wbc_config is None else wbc_config
         self._gains = check_gains(LocomotionGains() if gains is None else gains)
         self.wbc = SingleRigidBodyWBC(self._config)
         self._robot_record = robot.record()

@@ -170,8 +170,9 @@ class RobotRecord(NamedTuple):
         Sole point to toe and to heel along the foot (m).
     torque_limit_nm
         (10,) symmetric torque limit of each joint (N m).
-    trunk_mass_kg, trunk_com_base_m, link_masses_kg, link_coms_m
-        The mass distribution (:class:`wbc.locomotion.RobotDescription`), for the CoM.
+    trunk_mass_kg, trunk_com_base_m, trunk_inertia_kgm2, link_masses_kg, link_coms_m, \
+    link_inertias_kgm2
+        The mass distribution (:class:`wbc.locomotion.RobotDescription`).
     """
 
     leg_offsets: NDArray[np.float64]
@@ -180,8 +181,10 @@ class RobotRecord(NamedTuple):
     torque_limit_nm: NDArray[np.float64]
     trunk_mass_kg: float
     trunk_com_base_m: NDArray[np.float64]
+    trunk_inertia_kgm2: NDArray[np.float64]
     link_masses_kg: NDArray[np.float64]
     link_coms_m: NDArray[np.float64]
+    link_inertias_kgm2: NDArray[np.float64]
 
 
 class Outputs(NamedTuple):

@@ -39,11 +39,13 @@ class RobotDescription:
         (10,) each joint's torque limit (N m), :data:`JOINT_NAMES` order.
     q_stand_rad
         (10,) joint angles of the standing pose (rad): the observation's zero.
-    trunk_mass_kg, trunk_com_base_m
-        The trunk's (base body's) mass (kg) and centre of mass in the base frame (3,) (m).
-    link_masses_kg, link_coms_m
-        (2, 5) each leg link's mass (kg) and (2, 5, 3) its centre of mass in its own frame (m):
-        hip yaw link, hip roll link, thigh, shank, foot (the frames of ``wbc.kinematics``).
+    trunk_mass_kg, trunk_com_base_m, trunk_inertia_kgm2
+        The trunk's (base body's) mass (kg), centre of mass in the base frame (3,) (m), and
+        principal inertia about it (3,) (kg m^2, principal axes along the base frame's).
+    link_masses_kg, link_coms_m, link_inertias_kgm2
+        (2, 5) each leg link's mass (kg), (2, 5, 3) its centre of mass in its own frame (m) and
+        (2, 5, 3) its principal inertia (kg m^2, axes along the link frame's): hip yaw link,
+        hip roll link, thigh, shank, foot (the frames of ``wbc.kinematics``).
     """
 
     legs: tuple[LegGeometry, LegGeometry]
@@ -53,8 +55,10 @@ class RobotDescription:
     q_stand_rad: NDArray[np.float64]
     trunk_mass_kg: float
     trunk_com_base_m: NDArray[np.float64]
+    trunk_inertia_kgm2: NDArray[np.float64]
     link_masses_kg: NDArray[np.float64]
     link_coms_m: NDArray[np.float64]
+    link_inertias_kgm2: NDArray[np.float64]
 
     def __post_init__(self) -> None:
         if (len(self.legs) != 2
@@ -64,13 +68,15 @@ class RobotDescription:
             object.__setattr__(self, name, as_scalar(name, getattr(self, name), minimum=0.0,
                                                      strict=True))
         shapes = {"torque_limit_nm": (len(JOINT_NAMES),), "q_stand_rad": (len(JOINT_NAMES),),
-                  "trunk_com_base_m": (3,), "link_masses_kg": (2, 5), "link_coms_m": (2, 5, 3)}
+                  "trunk_com_base_m": (3,), "trunk_inertia_kgm2": (3,), "link_masses_kg": (2, 5),
+                  "link_coms_m": (2, 5, 3), "link_inertias_kgm2": (2, 5, 3)}
         for name, shape in shapes.items():
             array = as_array(name, getattr(self, name), shape).copy()
             array.setflags(write=False)
             object.__setattr__(self, name, array)
-        if not (self.link_masses_kg >= 0.0).all():
-            raise InvalidInput(f"link_masses_kg: must be >= 0, got {self.link_masses_kg.tolist()}")
+        for name in ("link_masses_kg", "trunk_inertia_kgm2", "link_inertias_kgm2"):
+            if not (getattr(self, name) >= 0.0).all():
+                raise InvalidInput(f"{name}: must be >= 0, got {getattr(self, name).tolist()}")
         if not (self.torque_limit_nm > 0.0).all():
             raise InvalidInput(f"torque_limit_nm: must be positive, got "
                                f"{self.torque_limit_nm.tolist()}")
@@ -86,7 +92,8 @@ class RobotDescription:
         return RobotRecord(np.array([leg.offsets for leg in self.legs]), float(self.toe_m),
                            float(self.heel_m), np.array(self.torque_limit_nm),
                            float(self.trunk_mass_kg), np.array(self.trunk_com_base_m),
-                           np.array(self.link_masses_kg), np.array(self.link_coms_m))
+                           np.array(self.trunk_inertia_kgm2), np.array(self.link_masses_kg),
+                           np.array(self.link_coms_m), np.array(self.link_inertias_kgm2))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (lists and floats) for JSON; :meth:`from_dict` reads it back."""
@@ -97,8 +104,10 @@ class RobotDescription:
             "torque_limit_nm": self.torque_limit_nm.tolist(),
             "q_stand_rad": self.q_stand_rad.tolist(), "trunk_mass_kg": self.trunk_mass_kg,
             "trunk_com_base_m": self.trunk_com_base_m.tolist(),
+            "trunk_inertia_kgm2": self.trunk_inertia_kgm2.tolist(),
             "link_masses_kg": self.link_masses_kg.tolist(),
             "link_coms_m": self.link_coms_m.tolist(),
+            "link_inertias_kgm2": self.link_inertias_kgm2.tolist(),
         }
 
     @classmethod
@@ -112,7 +121,9 @@ class RobotDescription:
                        torque_limit_nm=data["torque_limit_nm"], q_stand_rad=data["q_stand_rad"],
                        trunk_mass_kg=data["trunk_mass_kg"],
                        trunk_com_base_m=data["trunk_com_base_m"],
-                       link_masses_kg=data["link_masses_kg"], link_coms_m=data["link_coms_m"])
+                       trunk_inertia_kgm2=data["trunk_inertia_kgm2"],
+                       link_masses_kg=data["link_masses_kg"], link_coms_m=data["link_coms_m"],
+                       link_inertias_kgm2=data["link_inertias_kgm2"])
         except (KeyError, TypeError) as error:
             raise InvalidInput(f"robot description: missing or malformed field ({error})") from None
 
