@@ -375,14 +375,11 @@ class BonnieEnv(gym.Env):
             self._velocity_heading[:] = 0.0
         else:
             observation = self._observe()
-            slip = rewards.measure(self.state, self.controller.heading_rad, self._foot_contact,
-                                   self._feet, self._jacobians, self._velocity_heading,
-                                   self._gravity_body)
-            delta = action - previous
-            inputs = rewards.RewardInputs(
-                step_command, self._velocity_heading, self._gravity_body,
-                float(self.state.p_com_world_m[2]), self.controller.gains.com_height_m, power_w,
-                float(delta @ delta), slip, residual, float(fall))
+            inputs = rewards.inputs(self.state, self.controller.heading_rad, self._foot_contact,
+                                    self._feet, self._jacobians, step_command,
+                                    self.controller.gains.com_height_m, power_w, action,
+                                    previous, residual, fall)
+            self._velocity_heading[:] = inputs.velocity_heading
             terms = rewards.weighted_terms(inputs, self.reward_weights)
         reward = float(sum(terms.values()))
         terminated = unstable or fall

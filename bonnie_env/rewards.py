@@ -1,11 +1,12 @@
 """The reward: one small function per term, its weight beside it, all in this file.
 
-After each policy step :func:`reward_inputs` (compiled) measures what the terms need from the
-simulation into a :class:`RewardInputs`; each term is then a plain function of it, and
-:data:`TERMS` maps its name to its default weight and function. The environment multiplies each
-raw term by its weight (override with the ``reward_weights`` keyword), reports every weighted term
-in ``info`` as ``reward_<name>``, and returns their sum. Adding a term is one function and one
-line of :data:`TERMS` (and a field of :class:`RewardInputs` if it needs a new quantity).
+After each policy step :func:`inputs` gathers what the terms need into a :class:`RewardInputs`
+(the simulation's side measured by the compiled :func:`measure`); each term is then a plain
+function of it, and :data:`TERMS` maps its name to its default weight and function. The
+environment multiplies each raw term by its weight (override with the ``reward_weights``
+keyword), reports every weighted term in ``info`` as ``reward_<name>``, and returns their sum.
+Adding a term is one function and one line of :data:`TERMS`, in this file (and a field of
+:class:`RewardInputs`, filled in :func:`inputs`, if it needs a new quantity).
 """
 
 from __future__ import annotations
@@ -143,6 +144,22 @@ TERMS: dict[str, Term] = {
 }
 #: Default weights, by name.
 DEFAULT_WEIGHTS: dict[str, float] = {name: term.weight for name, term in TERMS.items()}
+
+
+def inputs(state: State, heading_rad: float, foot_contact: NDArray[np.float64],
+           p_foot_world_m: NDArray[np.float64], jacobian_world: NDArray[np.float64],
+           step_command: NDArray[np.float64], height_target_m: float, power_w: float,
+           action: NDArray[np.float64], previous_action: NDArray[np.float64],
+           wbc_residual: float, fell: bool) -> RewardInputs:
+    """What the terms are computed from, after a policy step (see :class:`RewardInputs`);
+    ``p_foot_world_m`` and ``jacobian_world`` are the legs' kinematics at ``state``."""
+    velocity_heading, gravity_body = np.empty(3), np.empty(3)
+    slip = measure(state, heading_rad, foot_contact, p_foot_world_m, jacobian_world,
+                   velocity_heading, gravity_body)
+    delta = action - previous_action
+    return RewardInputs(step_command, velocity_heading, gravity_body,
+                        float(state.p_com_world_m[2]), height_target_m, power_w,
+                        float(delta @ delta), slip, wbc_residual, float(fell))
 
 
 def weighted_terms(x: RewardInputs, weights: dict[str, float]) -> dict[str, float]:
