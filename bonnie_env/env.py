@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from bonnie_env import observe, rewards, tick
+from bonnie_env import copying, observe, rewards, tick, validation
 from bonnie_env.low_level import Command, LowLevelController, LowLevelGains
 from bonnie_env.robot import JOINT_NAMES, BonnieModel
 from bonnie_env.tick import RESIDUAL, STATUS
@@ -171,6 +171,10 @@ class BonnieEnv(gym.Env):
         render_mode, width, height
             ``"human"`` (passive viewer) or ``"rgb_array"`` (offscreen frames of this size).
         """
+        # Every argument, as given: checked before anything is built, and what a copy of the
+        # env is rebuilt from (bonnie_env.copying).
+        self._init_kwargs = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
+        validation.env_arguments(self._init_kwargs)
         if min(policy_hz, control_hz, sim_hz) <= 0:
             raise ValueError(
                 f"rates must be positive: sim_hz {sim_hz}, control_hz {control_hz}, "
@@ -272,8 +276,14 @@ class BonnieEnv(gym.Env):
         self._time_s = 0.0
         self._step_energy_j = 0.0
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Copies and pickles are rebuilt from the arguments and the state (``copying``)."""
+        return copying.reduce(self)
+
     # -- episode -------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if options and "command" in options:
+            options = {**options, "command": validation.command(options["command"])}
         super().reset(seed=seed)
         rng = self.np_random
         m, d = self.model, self.data
@@ -323,9 +333,7 @@ class BonnieEnv(gym.Env):
         With ``ramp`` the command approaches it at ``command_rate_limit``; without, it switches
         at the next step. No command is drawn after this until the next ``reset``.
         """
-        target = np.asarray(command, dtype=float).reshape(3)
-        if not np.isfinite(target).all():
-            raise ValueError(f"command: expected three finite numbers, got {target.tolist()}")
+        target = validation.command(command)
         self._command_target = target
         self._command_fixed = True
         if not ramp or self.command_rate_limit is None:
@@ -334,12 +342,7 @@ class BonnieEnv(gym.Env):
     def step(self, action: Any):
         if self._needs_reset:
             raise RuntimeError("BonnieEnv.step: call reset() first (after termination too)")
-        action = np.asarray(action, dtype=float)
-        if action.shape != (ACTION_SIZE,):
-            raise ValueError(f"action: expected shape ({ACTION_SIZE},), got {action.shape}")
-        if not np.isfinite(action).all():
-            raise ValueError(f"action: contains NaN or inf: {action.tolist()}")
-        action = np.clip(action, -1.0, 1.0)
+        action = np.clip(validation.action(action, ACTION_SIZE), -1.0, 1.0)
         self._queue.append(action)
         applied = self._queue.popleft()
         command = self._command_from_action(applied)
