@@ -148,6 +148,13 @@ class WBCConfig:
             )
         store("solver_options", types.MappingProxyType(dict(self.solver_options)))
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Copies and pickles are rebuilt through the constructor (and so validated again):
+        the read-only options mapping itself cannot be pickled."""
+        values = {field.name: getattr(self, field.name) for field in dataclasses.fields(self)}
+        values["solver_options"] = dict(self.solver_options)
+        return (_rebuild, (type(self), values))
+
     @property
     def mass_times_gravity_n(self) -> float:
         """Weight ``m |g|`` of the robot (N)."""
@@ -164,3 +171,8 @@ class WBCConfig:
                 value = dict(value)
             out[field.name] = value
         return out
+
+
+def _rebuild(cls: type[WBCConfig], values: dict[str, Any]) -> WBCConfig:
+    """Unpickle a :class:`WBCConfig` (see ``WBCConfig.__reduce__``)."""
+    return cls(**values)

@@ -108,6 +108,14 @@ class SingleRigidBodyWBC:
         self._kernel_arrays = kernels.pack_config(c)
         self._native = native
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Copies and pickles are rebuilt from the config, with ``u_prev``.
+
+        The backend's own workspace (DAQP's working set, OSQP's iterates) lives in C and is not
+        copied: the copy sets up its backend again on its first solve.
+        """
+        return (_rebuild, (type(self), self.config, self._u_prev.copy()))
+
     @property
     def u_prev(self) -> NDArray[np.float64]:
         """The last ``u`` sent (a copy); zeros after construction or :meth:`reset`."""
@@ -218,3 +226,11 @@ class SingleRigidBodyWBC:
             if fz_high == 0.0:
                 u[start:start + 4] = 0.0
         return u
+
+
+def _rebuild(cls: type[SingleRigidBodyWBC], config: WBCConfig,
+             u_prev: NDArray[np.float64]) -> SingleRigidBodyWBC:
+    """Unpickle a :class:`SingleRigidBodyWBC` (see ``SingleRigidBodyWBC.__reduce__``)."""
+    controller = cls(config)
+    controller.reset(u_prev=u_prev)
+    return controller

@@ -1,0 +1,103 @@
+"""Copies and pickles of a :class:`bonnie_env.BonnieEnv`: rebuilt, never shared.
+
+An env holds raw addresses of its ``MjModel`` and ``MjData`` (the compiled loop's arguments)
+and numpy views into their memory. Copying those copies pointers to the original's memory: the
+copy would step the original, and in another process it would crash. So a copy is built the
+way the original was, from its constructor arguments (:class:`BonnieEnv` keeps them), and then
+given the original's state:
+
+- the model fields an episode randomizes (friction, trunk mass and inertia, motor gears),
+  then MuJoCo's derived constants (``mj_setConst``);
+- the whole ``MjData`` (``mj_copyData`` from a pickled copy, so contacts, warnings and warm
+  starts come along);
+- the plain attributes of the env and of its controller (episode clock, command, pushes,
+  random generator, action queue, the controller's memory and outputs), copied into the new
+  env's own arrays where it has them, so that its views keep pointing at its own memory.
+
+The copy continues exactly as the original would (the tests hold it to bit-for-bit equal
+observations). An external QP backend's warm start (``solver="daqp"``, ...) is not copied; the
+copy's first tick sets it up again. A live viewer or renderer is not copied either: the copy
+opens its own when it renders.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+from typing import Any
+
+import mujoco
+import numpy as np
+
+#: Attributes that the constructor rebuilds and that must not be taken from the original.
+_REBUILT_ENV = frozenset({
+    "_init_kwargs", "robot", "model", "data", "controller", "_renderer", "_viewer",
+    "_compiled_loop", "_model_address", "_data_address", "_observe_views", "_xfrc_base",
+    "observation_space", "action_space", "_joint_dofs",
+})
+_REBUILT_CONTROLLER = frozenset({
+    "robot", "config", "gains", "wbc", "views", "_head", "_tail", "_wbc_arrays", "_jacobians",
+    "_liftoff", "_command_key",
+})
+_RANDOMIZED_MODEL_FIELDS = ("geom_friction", "body_mass", "body_inertia", "actuator_gear")
+_PLAIN = (bool, int, float, str, type(None), np.ndarray, np.generic, np.random.Generator,
+          collections.deque, dict, list)
+
+
+def _plain_state(obj: Any, rebuilt: frozenset[str]) -> dict[str, Any]:
+    """The attributes of ``obj`` that carry state and hold no MuJoCo memory."""
+    return {name: value for name, value in vars(obj).items()
+            if name not in rebuilt and (isinstance(value, _PLAIN)
+                                        or dataclasses.is_dataclass(value)
+                                        or _is_array_tuple(value))}
+
+
+def _is_array_tuple(value: Any) -> bool:
+    return isinstance(value, tuple) and bool(value) and all(
+        isinstance(v, np.ndarray) for v in value)
+
+
+def _assign(obj: Any, name: str, value: Any) -> None:
+    """Set ``obj.name`` to ``value``, writing into ``obj``'s own array where it has one: other
+    attributes (and compiled-call argument tuples) may hold views of it."""
+    current = getattr(obj, name, None)
+    if (isinstance(current, np.ndarray) and isinstance(value, np.ndarray)
+            and current.shape == value.shape and current.flags.writeable):
+        current[...] = value
+    elif _is_array_tuple(current) and _is_array_tuple(value) and len(current) == len(value):
+        for mine, theirs in zip(current, value, strict=True):
+            mine[...] = theirs
+    else:
+        setattr(obj, name, value)
+
+
+def reduce(env: Any) -> tuple[Any, ...]:
+    """``__reduce__`` of a :class:`BonnieEnv`: rebuild from arguments, then restore state."""
+    controller = env.controller
+    state = {
+        "env": _plain_state(env, _REBUILT_ENV),
+        "controller": _plain_state(controller, _REBUILT_CONTROLLER),
+        "u_prev": controller.wbc.u_prev,
+        "model": {field: getattr(env.model, field).copy() for field in _RANDOMIZED_MODEL_FIELDS},
+        # MjData pickles by value (MuJoCo's bindings copy its buffers).
+        "data": env.data,
+    }
+    return (restore, (type(env), env._init_kwargs, state))
+
+
+def restore(cls: type, kwargs: dict[str, Any], state: dict[str, Any]) -> Any:
+    """Build ``cls(**kwargs)`` and give it ``state`` (see :func:`reduce`)."""
+    env = cls(**kwargs)
+    for field, value in state["model"].items():
+        getattr(env.model, field)[...] = value
+    # Derived constants (subtree masses) follow the randomized masses, as in reset; mj_setConst
+    # rewrites qpos, so the data is copied after it.
+    mujoco.mj_setConst(env.model, env.data)
+    mujoco.mj_copyData(env.data, env.model, state["data"])
+    for name, value in state["env"].items():
+        _assign(env, name, value)
+    controller = env.controller
+    for name, value in state["controller"].items():
+        _assign(controller, name, value)
+    controller.wbc.reset(u_prev=state["u_prev"])
+    return env
