@@ -8,6 +8,8 @@ them here, so that the numerical kernels behind it can assume clean data. Each f
 from __future__ import annotations
 
 import math
+import numbers
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -19,6 +21,34 @@ from wbc.exceptions import InvalidInput
 ROTATION_TOLERANCE = 1e-5
 
 
+def to_float_array(name: str, value: Any) -> NDArray[np.float64]:
+    """Convert ``value`` to a new float64 array, refusing what ``np.array(value, float)`` would
+    quietly accept or turn into another exception.
+
+    Strings (``"0.5"`` would parse), complex numbers (the imaginary part would be dropped) and
+    bools are refused; a Python int beyond float range (``OverflowError`` in numpy) and an
+    int64 beyond 2**1023 raise :class:`InvalidInput` like any other non-finite value. Shape and
+    finiteness are the caller's checks.
+    """
+    if isinstance(value, np.ndarray):
+        raw = value
+    else:
+        try:
+            raw = np.asarray(value)
+        except (TypeError, ValueError, OverflowError) as error:
+            raise InvalidInput(f"{name}: cannot convert to a float array ({error})") from None
+    kind = raw.dtype.kind
+    if kind == "O":
+        items = raw.ravel().tolist()
+        for item in items:  # Python ints beyond int64 and mixed sequences land here
+            as_scalar(name, item)
+        return np.array(items, dtype=float).reshape(raw.shape)
+    if kind not in "fiu":
+        raise InvalidInput(f"{name}: cannot convert to a float array: expected real numbers, "
+                           f"got {raw.dtype} ({value!r})")
+    return np.array(raw, dtype=float)
+
+
 def as_array(name: str, value: ArrayLike, shape: tuple[int, ...]) -> NDArray[np.float64]:
     """Convert ``value`` to a float64 array of exactly ``shape`` with finite entries.
 
@@ -27,10 +57,7 @@ def as_array(name: str, value: ArrayLike, shape: tuple[int, ...]) -> NDArray[np.
     InvalidInput
         If the value cannot be converted, has another shape, or holds NaN or inf.
     """
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise InvalidInput(f"{name}: cannot convert to a float array ({error})") from None
+    array = to_float_array(name, value)
     if array.shape != shape:
         raise InvalidInput(f"{name}: expected shape {shape}, got {array.shape}")
     if not np.isfinite(array).all():
@@ -49,8 +76,12 @@ def as_scalar(name: str, value: float, *, minimum: float | None = None,
     strict
         If true the bound is exclusive (``value > minimum``).
     """
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise InvalidInput(f"{name}: expected a real number, got {value!r}")
     try:
         number = float(value)
+    except OverflowError:
+        raise InvalidInput(f"{name}: {value!r} is too large for a float") from None
     except (TypeError, ValueError):
         raise InvalidInput(f"{name}: expected a real number, got {value!r}") from None
     if not math.isfinite(number):
@@ -71,10 +102,7 @@ def as_gain(name: str, value: ArrayLike, size: int = 3) -> NDArray[np.float64]:
     because a gain or weight with a negative direction destabilises the loop or makes the QP
     non-convex.
     """
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise InvalidInput(f"{name}: cannot convert to a float array ({error})") from None
+    array = to_float_array(name, value)
     if array.ndim == 0:
         matrix = float(array) * np.eye(size)
     elif array.shape == (size,):

@@ -21,6 +21,31 @@ from wbc.exceptions import InvalidInput, SolverNotAvailable
 UNBOUNDED = 1e20
 
 
+#: Physical ranges of the configuration: (field, largest magnitude, unit). Wide enough for any
+#: legged robot a single rigid body describes, and narrow enough that the acceptance tolerance
+#: of a solution (1e-6 of ``max(fz_max_n, m |g|)``, so at most 0.1 N) still means something:
+#: with a mass of 1e21 kg it was 1e16 N, and answers far outside the bounds counted as solved.
+LIMITS: dict[str, tuple[float, str]] = {
+    "mass_kg": (1e3, "kg"),
+    "inertia_body_kgm2": (1e3, "kg m^2"),
+    "gravity_mps2": (100.0, "m/s^2"),
+    "mu": (10.0, ""),
+    "fz_min_n": (1e5, "N"),
+    "fz_max_n": (1e5, "N"),
+    "tau_z_min_nm": (1e4, "N m"),
+    "tau_z_max_nm": (1e4, "N m"),
+    "k_xp": (1e6, "1/s^2"),
+    "k_xd": (1e4, "1/s"),
+    "k_wp": (1e6, "1/s^2"),
+    "k_wd": (1e4, "1/s"),
+    "weight_s": (1e8, ""),
+    "alpha": (1e6, ""),
+    "weight_c": (1e8, ""),
+    "beta": (1e6, ""),
+    "weight_p": (1e8, ""),
+}
+
+
 def _default(value: Any) -> Any:
     return dataclasses.field(default_factory=lambda: np.array(value, dtype=float))
 
@@ -68,7 +93,12 @@ class WBCConfig:
         Name of the QP backend; see :data:`wbc.solvers.available_solvers`. The default, DAQP, was
         chosen by measurement (``benchmarks/wbc_solvers.py``, README "Choice of solver").
     solver_options
-        Keyword options passed to the backend (e.g. ``{"eps_abs": 1e-8}`` for OSQP).
+        Keyword options passed to the backend (e.g. ``{"eps_abs": 1e-8}`` for OSQP); checked
+        when the controller builds its backend.
+
+    Every number must be finite and within :data:`LIMITS` (magnitudes: mass 1e3 kg, inertia
+    1e3 kg m^2, gravity 100 m/s^2, mu 10, forces 1e5 N, moments 1e4 N m, gains 1e6, weights
+    1e8); a violation raises :class:`InvalidInput` naming the field.
     """
 
     mass_kg: float = 13.9
@@ -135,6 +165,11 @@ class WBCConfig:
                 "alpha, weight_c, beta, weight_p: alpha W_c + beta W_p must be positive definite "
                 f"for a strictly convex QP (smallest eigenvalue {smallest:.3g})"
             )
+        for name, (limit, unit) in LIMITS.items():
+            largest = float(np.abs(getattr(self, name)).max())
+            if not largest <= limit:
+                raise InvalidInput(f"{name}: |{name}| must be <= {limit:g} {unit}".rstrip()
+                                   + f", got {largest:g} (see wbc.config.LIMITS)")
         from wbc.solvers import available_solvers  # deferred: solvers imports this module
 
         if not isinstance(self.solver, str) or self.solver not in available_solvers:

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from wbc._checks import check_rotation
+from wbc._checks import check_rotation, to_float_array
 from wbc.exceptions import InvalidInput
 
 _IDENTITY = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
@@ -50,12 +50,7 @@ def _freeze(obj: object, fields: tuple[tuple[str, tuple[int, ...]], ...]) -> Non
         if known is not None and value in (_IDENTITY, _ZERO3):
             array, flat = known
         else:
-            try:
-                array = np.array(value, dtype=float)
-            except (TypeError, ValueError) as error:
-                raise InvalidInput(
-                    f"{type(obj).__name__}.{name}: cannot convert to a float array ({error})"
-                ) from None
+            array = to_float_array(f"{type(obj).__name__}.{name}", value)
             if array.shape != shape:
                 raise InvalidInput(
                     f"{type(obj).__name__}.{name}: expected shape {shape}, got {array.shape}"

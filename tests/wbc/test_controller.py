@@ -785,7 +785,7 @@ def test_hard_reference_needs_several_active_constraints(quarter_state: wbc.Rigi
     assert report.n_active_inequalities >= 3
 
 
-@pytest.mark.parametrize(("name", "options"), [("daqp", {"iter_limit": 1}),
+@pytest.mark.parametrize(("name", "options"), [("daqp", {"iter_limit": 2}),
                                                ("osqp", {"max_iter": 1}),
                                                ("proxqp", {"max_iter": 1})])
 def test_real_solver_failure_falls_back(name: str, options: dict,

@@ -13,11 +13,15 @@ from its previous call, and raises :class:`wbc.exceptions.SolverFailure` for eve
 from __future__ import annotations
 
 import abc
+import math
+import numbers
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from wbc.exceptions import InvalidInput
 
 
 class QPBackend(abc.ABC):
@@ -36,7 +40,7 @@ class QPBackend(abc.ABC):
 
     def __init__(self, constraint_matrix: NDArray[np.float64], options: Mapping[str, Any]) -> None:
         self.constraint_matrix = np.array(constraint_matrix, dtype=float)
-        self.options = dict(options)
+        self.options = check_option_values(self.name, options)
 
     def prepare_bounds(self, lower: NDArray[np.float64], upper: NDArray[np.float64]) -> Any:
         """Convert one set of bounds, shape (m,) each, to what :meth:`solve` takes."""
@@ -56,6 +60,31 @@ class QPBackend(abc.ABC):
 
     def reset(self) -> None:  # noqa: B027 - a no-op is the right default for stateless backends
         """Forget any warm-start information."""
+
+
+def check_option_values(solver: str, options: Mapping[str, Any]) -> dict[str, Any]:
+    """A copy of ``options`` whose names are strings and whose values are plain settings.
+
+    Solvers take numbers, bools, strings and ``None``; anything else, and NaN, is a mistake
+    that most of them would pass on silently (OSQP accepted ``rho=nan``) and that would then
+    send every tick to the fallback.
+
+    Raises
+    ------
+    InvalidInput
+        Naming the option.
+    """
+    out = {}
+    for key, value in dict(options).items():
+        if not isinstance(key, str):
+            raise InvalidInput(f"solver_options: {solver} option names are strings, got {key!r}")
+        plain = value is None or isinstance(value, bool | str | numbers.Real)
+        if not plain or (isinstance(value, numbers.Real) and not isinstance(value, bool)
+                         and isinstance(value, float) and math.isnan(value)):
+            raise InvalidInput(f"solver_options[{key!r}]: {solver} takes a number, bool or "
+                               f"string, got {value!r}")
+        out[key] = value
+    return out
 
 
 def one_sided_rows(

@@ -34,10 +34,42 @@ class DAQPBackend(QPBackend):
         unknown = sorted(set(self.options) - set(daqp.Model().settings))
         if unknown:
             raise InvalidInput(f"solver_options: daqp has no settings {unknown}")
+        bad = sorted(key for key, value in self.options.items()
+                     if isinstance(value, bool | str) or value is None)
+        if bad:
+            raise InvalidInput(f"solver_options: daqp's settings are numbers, not {bad}")
+        negative = sorted(key for key, value in self.options.items()
+                          if key.endswith("_tol") and value < 0)
+        if negative:
+            raise InvalidInput(f"solver_options: daqp's tolerances must be >= 0: {negative}")
         self._model: daqp.Model | None = None
+        self._check_on_a_test_problem()
         self._sense = np.zeros(self.constraint_matrix.shape[0], dtype=np.int32)
 
         self._bounds_set: Any = None
+
+    def _check_on_a_test_problem(self) -> None:
+        """Solve ``min 1/2 |x|^2 + 0.01 1^T x`` within ``-1 <= C x <= 1`` with the options.
+
+        DAQP takes any number for any setting (a negative tolerance, a negative iteration
+        limit) and reports the failure only when it solves: without this check such options
+        would send every control tick to the fallback.
+        """
+        n = self.constraint_matrix.shape[1]
+        rows = self.constraint_matrix.shape[0]
+        model = daqp.Model()
+        try:
+            if self.options:
+                model.settings = dict(self.options)
+            flag, _ = model.setup(np.eye(n), np.full(n, 0.01), self.constraint_matrix,
+                                  np.ones(rows), -np.ones(rows), np.zeros(rows, dtype=np.int32))
+            x, _, flag, _ = model.solve() if flag >= 0 else (None, None, flag, None)
+        except Exception as error:
+            raise InvalidInput(f"solver_options: daqp rejected {self.options}: "
+                               f"{type(error).__name__}: {error}") from error
+        if flag < 1 or not np.isfinite(x).all():
+            raise InvalidInput(f"solver_options: with {self.options} daqp fails a small test "
+                               f"problem (exit flag {flag})")
 
     def reset(self) -> None:
         self._model = None

@@ -56,8 +56,9 @@ class OSQPBackend(QPBackend):
         one = sparse.csc_matrix(np.ones((1, 1)))
         try:
             osqp.OSQP().setup(one, np.zeros(1), one, np.zeros(1), np.ones(1), **self.options)
-        except (TypeError, ValueError) as error:
-            raise InvalidInput(f"solver_options: osqp rejected {self.options}: {error}") from None
+        except Exception as error:  # osqp raises TypeError, ValueError and OSQPException
+            raise InvalidInput(f"solver_options: osqp rejected {self.options}: "
+                               f"{type(error).__name__}: {error}") from error
 
     def reset(self) -> None:
         self._solver = None
