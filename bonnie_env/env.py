@@ -226,6 +226,7 @@ class BonnieEnv(gym.Env):
         # The compiled loop (numba and the native solver): whole policy steps in one call.
         self._compiled_loop = tick.control_loop if self.controller.compiled else None
         self._model_address, self._data_address = self.model._address, self.data._address
+        self._loop_options = validation.loop_options(self.model)
         self._totals = np.zeros(3)
         self._push_state = np.zeros(2)
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.robot.stand_key)
@@ -348,7 +349,8 @@ class BonnieEnv(gym.Env):
         command = self._command_from_action(applied)
 
         d, m = self.data, self.model
-        if self._compiled_loop is not None:
+        if (self._compiled_loop is not None
+                and validation.loop_options(m) == self._loop_options):
             energy, residual_sum, unstable, reason = self._run_ticks_compiled(command)
         else:
             energy, residual_sum, unstable, reason = self._run_ticks_python(command)

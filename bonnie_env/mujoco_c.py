@@ -10,10 +10,19 @@ platforms MuJoCo supports.
 
 One difference from the Python calls: the bindings turn a MuJoCo *error* (``mju_error``: a
 model that cannot be simulated, an exhausted memory arena) into ``mujoco.FatalError``; called
-from compiled code, MuJoCo's default handler prints it and ends the process. Errors are not
-reachable with the shipped model (bad states raise MuJoCo *warnings*, which the environment
-checks after every step and reports as unstable), but a user model with a too small
-``<size memory>`` would hit it; ``BonnieEnv._compiled_loop = None`` selects the Python loop.
+from compiled code, MuJoCo's default handler prints it and ends the process (a SubprocVecEnv
+worker dies without a Python error). No handler can be installed from here that would return
+to Python: MuJoCo's error callback must not return, and an exception thrown through the
+compiled frames would abort. So errors are prevented instead. Bad states, NaN or huge forces,
+torques and timesteps raise MuJoCo *warnings*, not errors (tried: NaN and 1e300 in qpos,
+ctrl and xfrc_applied, zero and negative masses, negative and NaN timesteps); the environment
+checks warnings after every step and reports them as unstable. What did raise an error was
+a changed ``model.opt``: an unknown ``solver``, ``enableflags`` that need another integrator.
+The environment therefore runs the compiled loop only while the options of
+:func:`bonnie_env.validation.loop_options` are those it was built with, and steps from Python
+(where the error is a ``mujoco.FatalError``) otherwise. The model's sizes (``<size memory>``)
+are the shipped file's; ``BonnieEnv._compiled_loop = None`` selects the Python loop for any
+other experiment.
 
 :data:`AVAILABLE` is False when numba is disabled, or the library or the addresses cannot be
 found (another ``mujoco`` build); the environment then steps from Python, with the same result.

@@ -174,3 +174,21 @@ def env_arguments(arguments: Mapping[str, Any]) -> None:
 def action(value: Any, size: int) -> NDArray[np.float64]:
     """A policy action: ``size`` finite real numbers (not yet clipped)."""
     return real_array("action", value, (size,))
+
+
+#: The ``MjModel.opt`` fields whose values decide whether ``mj_step`` can end in ``mju_error``
+#: (an unknown ``solver`` does; so do ``enableflags`` that need another integrator).
+_LOOP_OPTIONS = ("solver", "integrator", "cone", "jacobian", "enableflags", "disableflags",
+                 "timestep")
+
+
+def loop_options(model: Any) -> tuple[Any, ...]:
+    """The simulator options the compiled loop was built and checked with.
+
+    :class:`bonnie_env.BonnieEnv` runs its compiled loop only while these equal their values
+    at construction. MuJoCo ends the process on ``mju_error`` when called from compiled code
+    (``bonnie_env.mujoco_c``); a changed option sends the step through the Python loop, where
+    the bindings turn such an error into ``mujoco.FatalError``.
+    """
+    opt = model.opt
+    return tuple(getattr(opt, name) for name in _LOOP_OPTIONS)

@@ -137,3 +137,15 @@ def test_python_int_actions_are_numbers(make_env: Callable[..., gym.Env]) -> Non
     env.reset(seed=0)
     observation, *_ = env.step([0] * 11)
     assert np.isfinite(observation).all()
+
+
+def test_a_mujoco_error_is_a_python_exception(make_env: Callable[..., gym.Env]) -> None:
+    # An unknown constraint solver is an mju_error in mj_step; from the compiled loop it ended
+    # the process. The env now steps such a model from Python, where the bindings raise.
+    import mujoco
+
+    env = make_env("BonnieStand-v0")
+    env.reset(seed=0)
+    env.unwrapped.model.opt.solver = 9
+    with pytest.raises(mujoco.FatalError, match="solver"):
+        env.step(np.zeros(11))
