@@ -16,6 +16,9 @@ import argparse
 import sys
 from pathlib import Path
 
+_TRUST = ("also load old folders' pickled files (a crafted pickle runs code: only for files "
+          "you trust)")
+
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m train", description=__doc__.splitlines()[0])
@@ -39,10 +42,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seconds", type=float, default=20.0, help="episode length (s)")
     p.add_argument("--video", help="save the first episode as an mp4")
     p.add_argument("--plots", help="save plots of the first episode to this folder")
+    p.add_argument("--trust-pickle", action="store_true", help=_TRUST)
 
     p = verbs.add_parser("export", help="write a policy to ONNX with normalisation folded in")
     p.add_argument("--policy", required=True)
     p.add_argument("--out", required=True)
+    p.add_argument("--trust-pickle", action="store_true", help=_TRUST)
+
+    p = verbs.add_parser("convert", help="rewrite an old (pickled) folder pickle-free")
+    p.add_argument("--policy", required=True, help="run folder or shipped policy folder")
+    p.add_argument("--trust-pickle", action="store_true", required=True, help=_TRUST)
 
     p = verbs.add_parser("deploy", help="run an ONNX policy with onnxruntime + wbc (no torch)")
     p.add_argument("--onnx", required=True)
@@ -84,10 +93,15 @@ def main(argv: list[str] | None = None) -> int:
         from train.evaluate import evaluate_command
 
         return evaluate_command(args)
+    if args.verb == "convert":
+        from train.convert import convert
+
+        print(f"converted {convert(args.policy)}")
+        return 0
     if args.verb == "export":
         from train.export import export_onnx
 
-        worst = export_onnx(args.policy, args.out)
+        worst = export_onnx(args.policy, args.out, trust_pickle=args.trust_pickle)
         print(f"wrote {args.out}; largest difference to SB3 predict: {worst:.2e}")
         return 0
     if args.verb == "deploy":

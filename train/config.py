@@ -12,6 +12,8 @@ from typing import Any
 
 import yaml
 
+from train import atomic
+
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 ALGORITHMS = ("ppo", "sac")
 
@@ -38,6 +40,7 @@ class EnvConfig:
     vec_env: str = "subproc"
 
     def __post_init__(self) -> None:
+        check_env_id(self.id, "env.id")
         if self.n_envs < 1:
             raise ValueError(f"env.n_envs: must be >= 1, got {self.n_envs}")
         if self.vec_env not in ("subproc", "dummy"):
@@ -98,6 +101,24 @@ class TrainConfig:
         return dataclasses.asdict(self)
 
 
+def check_env_id(env_id: Any, field: str = "env") -> str:
+    """``env_id`` if it names a registered Gymnasium environment, else ``ValueError``.
+
+    ``gymnasium.make("module:Name")`` imports ``module`` first, so an id from a config file
+    could run code; ids here must be registered ones (``bonnie_env`` registers its own).
+    """
+    import gymnasium
+
+    import bonnie_env  # noqa: F401  (registers BonnieWalk-v0 and BonnieStand-v0)
+
+    if not isinstance(env_id, str) or ":" in env_id or env_id not in gymnasium.registry:
+        bonnie = sorted(name for name in gymnasium.registry if name.startswith("Bonnie"))
+        raise ValueError(f"{field}: {env_id!r} is not a registered environment id (a "
+                         f"'module:Name' id is refused: it would import the module); "
+                         f"registered here: {bonnie} and Gymnasium's own")
+    return env_id
+
+
 def from_dict(data: dict[str, Any]) -> TrainConfig:
     """Build a :class:`TrainConfig` from plain data; unknown keys raise ``ValueError``."""
     data = dict(data)
@@ -125,7 +146,10 @@ def load_config(path: str | Path) -> TrainConfig:
     if not path.exists() and (CONFIG_DIR / f"{path}.yaml").exists():
         path = CONFIG_DIR / f"{path}.yaml"
     with open(path) as handle:
-        return from_dict(yaml.safe_load(handle))
+        data = yaml.safe_load(handle)
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: expected a mapping of config keys, got {type(data).__name__}")
+    return from_dict(data)
 
 
 def save_config(config: TrainConfig, path: str | Path) -> None:
@@ -139,5 +163,4 @@ def save_config(config: TrainConfig, path: str | Path) -> None:
             return [plain(v) for v in value]
         return value
 
-    with open(path, "w") as handle:
-        yaml.safe_dump(plain(config.to_dict()), handle, sort_keys=False)
+    atomic.write_text(path, yaml.safe_dump(plain(config.to_dict()), sort_keys=False))

@@ -9,6 +9,7 @@ observation goes in and the action in [-1, 1] comes out.
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -21,7 +22,13 @@ import bonnie_env  # noqa: F401  (registers the environments)
 class OnnxPolicy:
     """``predict(observation) -> (action, None)`` from an exported ``policy.onnx``."""
 
-    def __init__(self, path: str) -> None:
+    def __init__(self, path: str, verify: bool = True) -> None:
+        """``verify``: if the file's folder has a manifest, the file must match it."""
+        from train import manifest
+
+        folder = Path(path).parent
+        if verify and (folder / manifest.MANIFEST).exists():  # a shipped policy
+            manifest.check(folder, path)
         options = onnxruntime.SessionOptions()
         options.intra_op_num_threads = 1  # a 128x128 MLP gains nothing from threads
         self.session = onnxruntime.InferenceSession(str(path), options,
@@ -38,8 +45,10 @@ class OnnxPolicy:
 def deploy(onnx_path: str, env_id: str = "BonnieWalk-v0", episodes: int = 1,
            seed: int = 0) -> list[tuple[float, bool]]:
     """Run ``episodes`` episodes; returns (duration s, fell) of each and prints them."""
+    from train.config import check_env_id
+
     policy = OnnxPolicy(onnx_path)
-    env = gym.make(env_id)
+    env = gym.make(check_env_id(env_id, "env"))
     out = []
     for episode in range(episodes):
         observation, _ = env.reset(seed=seed + episode)

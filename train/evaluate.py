@@ -198,6 +198,9 @@ def save_plots(trace: Trace, folder: Path) -> None:
 
 def evaluate_command(args: argparse.Namespace) -> int:
     """``python -m train eval``: load what was asked for and print the table."""
+    from train.config import check_env_id
+
+    check_env_id(args.env, "--env")
     if args.scripted:
         from bonnie_env.scripted import ScriptedController
 
@@ -212,7 +215,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
         from train.policy import load_policy
 
         probe = gym.make(args.env)
-        policy = load_policy(args.policy, probe)
+        policy = load_policy(args.policy, probe, trust_pickle=args.trust_pickle)
         probe.close()
         name = f"policy {args.policy}"
     stats = evaluate(policy, args.env, args.episodes, args.seed, args.seconds, args.video,

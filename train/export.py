@@ -16,6 +16,7 @@ import numpy as np
 import torch
 from stable_baselines3 import PPO, SAC
 
+from train import atomic
 from train.policy import TrainedPolicy, load_policy
 
 PARITY_TOLERANCE = 1e-5
@@ -51,22 +52,24 @@ class _NormalizedActor(torch.nn.Module):
         return torch.clamp(action, -1.0, 1.0)
 
 
-def export_onnx(policy_path: str | Path, out: str | Path, check: bool = True) -> float:
-    """Write ``out``; return the largest action difference to SB3's ``predict`` (checked)."""
-    policy = load_policy(policy_path)
+def export_onnx(policy_path: str | Path, out: str | Path, check: bool = True,
+                trust_pickle: bool = False) -> float:
+    """Write ``out`` (atomically); return the largest action difference to SB3's ``predict``
+    (checked). ``trust_pickle``: see :func:`train.policy.load_policy`."""
+    policy = load_policy(policy_path, trust_pickle=trust_pickle)
     module = _NormalizedActor(policy).eval()
     size = policy.obs_mean.shape[0]
     dummy = torch.zeros(1, size)
     # The TorchScript exporter (dynamo=False): the torch.export-based one needs onnxscript, an
     # extra dependency, to export a two-layer MLP.
-    torch.onnx.export(module, (dummy,), str(out), input_names=["observation"],
-                      output_names=["action"], dynamic_axes={"observation": {0: "batch"}},
-                      opset_version=17, dynamo=False)
+    atomic.write_with(out, lambda handle: torch.onnx.export(
+        module, (dummy,), handle, input_names=["observation"], output_names=["action"],
+        dynamic_axes={"observation": {0: "batch"}}, opset_version=17, dynamo=False))
     if not check:
         return float("nan")
     from train.deploy import OnnxPolicy
 
-    onnx_policy = OnnxPolicy(str(out))
+    onnx_policy = OnnxPolicy(str(out), verify=False)  # just written, not yet recorded
     rng = np.random.default_rng(0)
     samples = [policy.obs_mean + np.sqrt(policy.obs_var) * rng.normal(size=size) * scale
                for scale in (0.0, 0.5, 1.0, 3.0, 20.0) for _ in range(20)]

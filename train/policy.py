@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import pickle
 from pathlib import Path
 from typing import Any
 
@@ -13,7 +12,7 @@ from numpy.typing import NDArray
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 
-from train import run_folder
+from train import manifest, normalization, run_folder, safe_load
 from train.config import TrainConfig, load_config
 
 
@@ -22,14 +21,15 @@ class SpaceMismatchError(ValueError):
 
 
 def check_spaces(model: BaseAlgorithm, env: gym.Env | Any) -> None:
-    """Raise :class:`SpaceMismatchError` unless ``model`` was trained on ``env``'s spaces."""
+    """Raise :class:`SpaceMismatchError` unless ``model`` was trained on ``env``'s spaces.
+
+    The spaces must be of the same type and equal: shape, dtype and bounds of a ``Box``,
+    ``n`` of a ``Discrete``, ``nvec`` of a ``MultiDiscrete`` (comparing shapes only let a
+    ``MultiDiscrete`` env pass for a ``Box`` model).
+    """
     for kind in ("observation_space", "action_space"):
         expected, actual = getattr(model, kind), getattr(env, kind)
-        if expected.shape != actual.shape or (
-            isinstance(expected, gym.spaces.Box) and not (
-                np.allclose(expected.low, actual.low) and np.allclose(expected.high, actual.high)
-            )
-        ):
+        if type(expected) is not type(actual) or expected != actual:
             raise SpaceMismatchError(
                 f"{kind} mismatch: the model was trained with {expected} but the environment "
                 f"has {actual}. Was it trained on another environment or version?"
@@ -63,28 +63,45 @@ class TrainedPolicy:
         return action, None
 
 
-def load_policy(path: str | Path, env: gym.Env | None = None) -> TrainedPolicy:
+def load_policy(path: str | Path, env: gym.Env | None = None,
+                trust_pickle: bool = False) -> TrainedPolicy:
     """Load a run folder, a shipped policy folder or a model ``.zip`` with its statistics.
+
+    Nothing is unpickled (``train.safe_load``, ``train.normalization``), and the files must
+    match the folder's ``manifest.json``. ``trust_pickle`` loads folders written before that
+    (``vecnormalize.pkl``, SB3's own unpickling, no manifest): only for files you trust, since
+    unpickling a crafted file runs its code.
 
     Raises
     ------
     SpaceMismatchError
         If ``env`` is given and its spaces differ from the model's.
+    train.manifest.ManifestError
+        If the manifest is missing or a file's digest differs from it.
+    train.safe_load.UnsafeModelError
+        If the model file holds a pickled object that cannot be rebuilt without unpickling.
     """
-    model_path, stats_path = run_folder.policy_files(Path(path))
-    folder = model_path.parent if model_path.parent.name not in ("best", "checkpoints") else (
-        model_path.parent.parent)
-    config = load_config(folder / run_folder.CONFIG) if (folder / run_folder.CONFIG).exists() \
-        else None
+    model_path, stats_path = run_folder.policy_files(Path(path), trust_pickle=trust_pickle)
+    folder = run_folder.manifest_folder(model_path)
+    config_path = folder / run_folder.CONFIG
+    if not trust_pickle and config_path.exists():
+        manifest.check(folder, config_path)
+    config = load_config(config_path) if config_path.exists() else None
     algo = {"ppo": PPO, "sac": SAC}[config.algo if config else "ppo"]
     # One observation at a time through a 128x128 MLP: torch's thread pool only costs here,
     # and next to simulator processes its spinning threads slowed inference 50-fold (measured:
     # 28 ms per predict with 2 threads on a loaded 2-core machine).
     torch.set_num_threads(1)
-    model = algo.load(str(model_path), device="cpu")
-    with open(stats_path, "rb") as handle:
-        stats = pickle.load(handle)
+    if trust_pickle and safe_load.serialized_keys(safe_load.read_data(model_path)):
+        model = algo.load(str(model_path), device="cpu")
+        stats = (normalization.from_legacy_pickle(stats_path) if stats_path.suffix == ".pkl"
+                 else normalization.load(stats_path))
+    else:
+        model = safe_load.load_model(model_path, algo, config.algo_kwargs if config else {},
+                                     device="cpu")
+        stats = (normalization.from_legacy_pickle(stats_path) if stats_path.suffix == ".pkl"
+                 else normalization.load(stats_path))
     if env is not None:
         check_spaces(model, env)
-    return TrainedPolicy(model, stats.obs_rms.mean.copy(), stats.obs_rms.var.copy(),
-                         float(stats.clip_obs), float(stats.epsilon), config)
+    return TrainedPolicy(model, stats["obs_mean"].copy(), stats["obs_var"].copy(),
+                         float(stats["clip_obs"]), float(stats["epsilon"]), config)

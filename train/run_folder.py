@@ -5,14 +5,20 @@ Layout::
     runs/<name>/
       config.yaml          resolved TrainConfig the run was started with
       meta.json            seed, code revision (and whether the tree was dirty), versions, steps
-      checkpoints/         model_<steps>_steps.zip + model_vecnormalize_<steps>_steps.pkl
-      best/                best_model.zip + vecnormalize.pkl (best evaluation so far)
+      manifest.json        sha256 of every file below (train.manifest)
+      checkpoints/         model_<steps>_steps.zip + model_vecnormalize_<steps>_steps.npz
+                           (+ model_replay_buffer_<steps>_steps.npz for SAC)
+      best/                best_model.zip + vecnormalize.npz (best evaluation so far)
+      eval/                evaluations.npz (every evaluation: steps, returns, lengths)
       tb/                  TensorBoard logs
       model.zip            final (or last interrupted) model
-      vecnormalize.pkl     its observation/reward statistics
+      vecnormalize.npz     its observation/reward statistics
 
-A shipped policy (``models/policies/<name>``) is the same minus ``checkpoints``, ``best`` and
-``tb``, plus ``policy.onnx``.
+A shipped policy (``models/policies/<name>``) is the same minus ``checkpoints``, ``best``,
+``eval`` and ``tb``, plus ``policy.onnx``. No file is a pickle (``train.safe_load``,
+``train.normalization``); every file is written atomically (``train.atomic``) and then
+recorded in the manifest, and a model and its statistics are used only if both match it.
+Folders from before (``vecnormalize.pkl``, no manifest) load only with ``trust_pickle``.
 """
 
 from __future__ import annotations
@@ -21,13 +27,19 @@ import json
 import platform
 import re
 import subprocess
+import zipfile
 from pathlib import Path
 from typing import Any
 
+from train import atomic, manifest, normalization
+
 MODEL = "model.zip"
-VECNORMALIZE = "vecnormalize.pkl"
+VECNORMALIZE = "vecnormalize.npz"
+LEGACY_VECNORMALIZE = "vecnormalize.pkl"
 CONFIG = "config.yaml"
 META = "meta.json"
+EVALUATIONS = "eval/evaluations.npz"
+BEST_MODEL = "best/best_model.zip"
 _CHECKPOINT = re.compile(r"model_(\d+)_steps\.zip$")
 
 
@@ -58,71 +70,153 @@ def versions() -> dict[str, str]:
 
 
 def write_meta(folder: Path, **fields: Any) -> None:
-    """Merge ``fields`` into ``meta.json``."""
-    path = folder / META
-    meta = json.loads(path.read_text()) if path.exists() else {}
+    """Merge ``fields`` into ``meta.json`` (atomically, then recorded in the manifest)."""
+    folder = Path(folder)
+    meta = read_meta(folder)
     meta.update(fields)
-    path.write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+    atomic.write_text(folder / META, json.dumps(meta, indent=2, sort_keys=True) + "\n")
+    manifest.record(folder, folder / META)
 
 
 def read_meta(folder: Path) -> dict[str, Any]:
+    """``meta.json`` of ``folder`` (empty if there is none).
+
+    Raises
+    ------
+    ValueError
+        If the file is not a JSON object.
+    """
     path = Path(folder) / META
-    return json.loads(path.read_text()) if path.exists() else {}
+    if not path.exists():
+        return {}
+    try:
+        meta = json.loads(path.read_text())
+    except (ValueError, UnicodeDecodeError) as error:
+        raise ValueError(f"{path}: not valid JSON ({error})") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{path}: expected a JSON object")
+    return meta
+
+
+def checkpoint_files(folder: Path, steps: int) -> tuple[Path, Path, Path]:
+    """``(model, statistics, replay buffer)`` of the checkpoint at ``steps``."""
+    checkpoints = Path(folder) / "checkpoints"
+    return (checkpoints / f"model_{steps}_steps.zip",
+            checkpoints / f"model_vecnormalize_{steps}_steps.npz",
+            checkpoints / f"model_replay_buffer_{steps}_steps.npz")
+
+
+def model_timesteps(path: Path) -> int | None:
+    """``num_timesteps`` recorded in a model zip (read as JSON), or ``None`` if unreadable."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            if archive.testzip() is not None or "policy.pth" not in archive.namelist():
+                return None
+            steps = json.loads(archive.read("data")).get("num_timesteps")
+    except (zipfile.BadZipFile, OSError, KeyError, ValueError, UnicodeDecodeError):
+        return None
+    return steps if isinstance(steps, int) and not isinstance(steps, bool) else None
+
+
+def valid_pair(folder: Path, model: Path, stats: Path, steps: int | None = None) -> bool:
+    """Whether ``model`` and ``stats`` are complete, listed in the manifest with their digests,
+    and (with ``steps``) saved at that step count.
+
+    Truncated, empty, half-written and foreign files all fail this; a caller then falls back
+    to an earlier save.
+    """
+    if not (manifest.matches(folder, model) and manifest.matches(folder, stats)):
+        return False
+    saved = model_timesteps(model)
+    if saved is None or (steps is not None and saved != steps):
+        return False
+    try:
+        stats_steps = normalization.load(stats).get("timesteps")
+    except normalization.StatisticsError:
+        return False
+    return stats_steps is None or stats_steps == saved
 
 
 def latest_checkpoint(folder: Path) -> tuple[Path, Path, int] | None:
-    """``(model, vecnormalize, steps)`` of the newest complete checkpoint, or ``None``.
+    """``(model, vecnormalize, steps)`` of the newest valid checkpoint, or ``None``.
 
-    A checkpoint counts only if both files exist: a process killed while writing one leaves
-    the previous checkpoint as the latest.
+    A checkpoint counts only if :func:`valid_pair`: a process killed while writing one, or a
+    file damaged since, leaves the previous checkpoint as the latest.
     """
     candidates = []
     for path in (Path(folder) / "checkpoints").glob("model_*_steps.zip"):
         match = _CHECKPOINT.search(path.name)
-        if match is None:
-            continue
-        steps = int(match.group(1))
-        stats = path.with_name(f"model_vecnormalize_{steps}_steps.pkl")
-        if stats.exists():
-            candidates.append((steps, path, stats))
-    if not candidates:
-        return None
-    steps, model, stats = max(candidates)
-    return model, stats, steps
+        if match is not None:
+            candidates.append(int(match.group(1)))
+    for steps in sorted(candidates, reverse=True):
+        model, stats, _ = checkpoint_files(folder, steps)
+        if valid_pair(folder, model, stats, steps):
+            return model, stats, steps
+    return None
 
 
 def resume_point(folder: Path) -> tuple[Path, Path, int] | None:
-    """Where to resume: the newest complete checkpoint, or the final save if it is newer.
+    """Where to resume: the newest valid checkpoint, or the final save if it is valid and newer.
 
-    Ctrl-C and SIGTERM save ``model.zip`` and ``vecnormalize.pkl`` at the step they stopped,
-    which can be up to a checkpoint interval past the last checkpoint.
+    Ctrl-C and SIGTERM save ``model.zip`` and ``vecnormalize.npz`` at the step they stopped,
+    which can be up to a checkpoint interval past the last checkpoint. The step count of the
+    final save is read from the model file itself.
     """
     folder = Path(folder)
     latest = latest_checkpoint(folder)
     final, stats = folder / MODEL, folder / VECNORMALIZE
-    # "saved_timesteps" is written only with model.zip; "timesteps" also follows checkpoints.
-    steps = int(read_meta(folder).get("saved_timesteps", -1))
-    if final.exists() and stats.exists() and steps >= 0 and (latest is None or steps > latest[2]):
-        return final, stats, steps
+    if final.exists() and stats.exists() and valid_pair(folder, final, stats):
+        steps = model_timesteps(final)
+        if steps is not None and (latest is None or steps > latest[2]):
+            return final, stats, steps
     return latest
 
 
-def policy_files(path: Path) -> tuple[Path, Path]:
-    """Model and ``VecNormalize`` files of a run folder or shipped policy folder.
+def manifest_folder(model: Path) -> Path:
+    """The folder whose manifest covers ``model``: a checkpoint's or best model's run folder."""
+    parent = model.parent
+    return parent.parent if parent.name in ("best", "checkpoints") else parent
 
-    A run folder's final model is preferred; else its best; else its latest checkpoint.
+
+def policy_files(path: Path, trust_pickle: bool = False) -> tuple[Path, Path]:
+    """Model and ``VecNormalize`` files of a run folder, shipped policy folder or model zip.
+
+    A folder's final model is preferred; else its best; else its latest checkpoint. Without
+    ``trust_pickle`` only valid pairs (:func:`valid_pair`) count; with it, old folders'
+    ``vecnormalize.pkl`` count too and nothing is checked.
+
+    Raises
+    ------
+    FileNotFoundError
+        If there is no such pair.
+    train.manifest.ManifestError
+        If the files exist but the manifest is missing or does not match.
     """
     path = Path(path)
     if path.is_file() and path.suffix == ".zip":
         match = _CHECKPOINT.search(path.name)  # a checkpoint's statistics carry its step count
-        stats = path.with_name(f"model_vecnormalize_{match.group(1)}_steps.pkl" if match
-                               else VECNORMALIZE)
-        return path, stats
-    for model, stats in ((path / MODEL, path / VECNORMALIZE),
-                         (path / "best" / "best_model.zip", path / "best" / VECNORMALIZE)):
-        if model.exists() and stats.exists():
+        name = f"model_vecnormalize_{match.group(1)}_steps" if match else "vecnormalize"
+        pairs = [(path, path.with_name(f"{name}.npz"))]
+        if trust_pickle:
+            pairs.append((path, path.with_name(f"{name}.pkl")))
+    else:
+        pairs = [(path / MODEL, path / VECNORMALIZE),
+                 (path / BEST_MODEL, path / "best" / VECNORMALIZE)]
+        latest = latest_checkpoint(path) if not trust_pickle else None
+        if latest is not None:
+            pairs.append((latest[0], latest[1]))
+        if trust_pickle:
+            pairs += [(path / MODEL, path / LEGACY_VECNORMALIZE),
+                      (path / BEST_MODEL, path / "best" / LEGACY_VECNORMALIZE)]
+    existing = [(model, stats) for model, stats in pairs if model.exists() and stats.exists()]
+    if trust_pickle and existing:
+        return existing[0]
+    for model, stats in existing:
+        if valid_pair(manifest_folder(model), model, stats):
             return model, stats
-    latest = latest_checkpoint(path)
-    if latest is not None:
-        return latest[0], latest[1]
-    raise FileNotFoundError(f"{path}: no model.zip + vecnormalize.pkl, best/ or checkpoint")
+    if existing:
+        model, stats = existing[0]
+        manifest.check(manifest_folder(model), model, stats)  # raises, naming the problem
+        raise manifest.ManifestError(f"{model}, {stats}: incomplete or saved at different "
+                                     f"steps")
+    raise FileNotFoundError(f"{path}: no model.zip + vecnormalize.npz, best/ or checkpoint")

@@ -1,12 +1,17 @@
 """Train a policy with Stable-Baselines3: configs in, a run folder out; resumable.
 
 ``python -m train train --config walk_ppo [--run-dir runs/walk_ppo] [--resume]``
+
+Every file of the run folder is written atomically and recorded in its manifest
+(``train.run_folder``); nothing is pickled. A process killed at any moment (SIGKILL included)
+loses at most one checkpoint interval: ``--resume`` continues from the newest save that is
+complete, and a folder killed before its first checkpoint starts again from its config.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import shutil
+import io
 import signal
 import threading
 from pathlib import Path
@@ -15,17 +20,19 @@ from typing import Any
 import numpy as np
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize
 
-from train import run_folder
+from train import atomic, manifest, normalization, replay_buffer, run_folder, safe_load
 from train.config import TrainConfig, load_config, save_config
 from train.envs import make_vec_env
 from train.policy import check_spaces
 
 ALGORITHM_CLASSES: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
 #: SAC's replay buffer beside the final model (checkpoints keep their own).
-REPLAY_BUFFER = "replay_buffer.pkl"
+REPLAY_BUFFER = "replay_buffer.npz"
+#: Where SB3's EvalCallback writes its own (non-atomic) copy of the evaluations; never read.
+_SB3_EVAL_SCRATCH = "eval/sb3"
 
 
 class TrainingInterrupted(KeyboardInterrupt):
@@ -36,150 +43,233 @@ class TrainingInterrupted(KeyboardInterrupt):
         self.signum = signum
 
 
-class _SaveStatsOnBest(BaseCallback):
-    """Writes the training ``VecNormalize`` statistics next to each new best model."""
+def save_model(model: BaseAlgorithm, path: Path, folder: Path) -> None:
+    """``model.save`` into ``path`` without its pickled entries (``safe_load``), atomically,
+    then record it in ``folder``'s manifest."""
+    buffer = io.BytesIO()
+    model.save(buffer)
+    atomic.write_bytes(path, safe_load.without_pickles(buffer.getvalue()))
+    manifest.record(folder, path)
 
-    def __init__(self, folder: Path) -> None:
+
+def save_statistics(env: VecNormalize, path: Path, folder: Path, timesteps: int) -> None:
+    """The ``VecNormalize`` statistics (``.npz``) atomically, then in the manifest."""
+    normalization.save(env, path, timesteps)
+    manifest.record(folder, path)
+
+
+class _Checkpoint(BaseCallback):
+    """Every ``every`` steps: statistics, replay buffer (SAC), then model, each atomic and in
+    the manifest, then ``meta.json``. The model comes last: a checkpoint without it (or with
+    a model whose step count differs from its statistics') is never used."""
+
+    def __init__(self, folder: Path, every: int, env: VecNormalize, sac: bool) -> None:
         super().__init__()
-        self.folder = folder
-
-    def _on_step(self) -> bool:
-        env = self.model.get_vec_normalize_env()
-        if env is not None:
-            env.save(str(self.folder / run_folder.VECNORMALIZE))
-        return True
-
-
-class _MetaOnCheckpoint(BaseCallback):
-    """Records the step count in ``meta.json`` as checkpoints are written."""
-
-    def __init__(self, folder: Path, every: int) -> None:
-        super().__init__()
-        self.folder, self.every, self._last = folder, every, 0
+        self.folder, self.every, self.env, self.sac = folder, every, env, sac
+        self._last = 0
 
     def _on_training_start(self) -> None:
         self._last = self.num_timesteps  # a resumed run counts from where it stands
 
     def _on_step(self) -> bool:
         if self.num_timesteps - self._last >= self.every:
-            self._last = self.num_timesteps
-            run_folder.write_meta(self.folder, timesteps=int(self.num_timesteps))
+            self._last = steps = int(self.num_timesteps)
+            model_path, stats_path, buffer_path = run_folder.checkpoint_files(self.folder, steps)
+            save_statistics(self.env, stats_path, self.folder, steps)
+            if self.sac:
+                replay_buffer.save(self.model.replay_buffer, buffer_path)
+                manifest.record(self.folder, buffer_path)
+            save_model(self.model, model_path, self.folder)
+            run_folder.write_meta(self.folder, timesteps=steps)
+        return True
+
+
+class _SaveBest(BaseCallback):
+    """On a new best evaluation: ``best/`` statistics and model, atomic and in the manifest."""
+
+    def __init__(self, folder: Path, env: VecNormalize) -> None:
+        super().__init__()
+        self.folder, self.env = folder, env
+
+    def _on_step(self) -> bool:
+        steps = int(self.model.num_timesteps)
+        save_statistics(self.env, self.folder / "best" / run_folder.VECNORMALIZE, self.folder,
+                        steps)
+        save_model(self.model, self.folder / run_folder.BEST_MODEL, self.folder)
+        return True
+
+
+class _SaveEvaluations(BaseCallback):
+    """After each evaluation: ``eval/evaluations.npz`` from the EvalCallback's history."""
+
+    def __init__(self, folder: Path) -> None:
+        super().__init__()
+        self.folder = folder
+
+    def _on_step(self) -> bool:
+        evaluation = self.parent
+        assert isinstance(evaluation, EvalCallback)  # set by EvalCallback itself
+        path = self.folder / run_folder.EVALUATIONS
+        arrays = {"timesteps": np.array(evaluation.evaluations_timesteps, dtype=np.int64),
+                  "results": np.array(evaluation.evaluations_results, dtype=float),
+                  "ep_lengths": np.array(evaluation.evaluations_length, dtype=np.int64)}
+        atomic.write_with(path, lambda handle: np.savez(handle, **arrays))
+        manifest.record(self.folder, path)
         return True
 
 
 def train(config: TrainConfig, folder: str | Path, resume: bool = False,
           progress_bar: bool = True, verbose: int = 0,
           total_timesteps: int | None = None) -> BaseAlgorithm:
-    """Train ``config`` into ``folder``; with ``resume``, continue from its last checkpoint.
+    """Train ``config`` into ``folder``; with ``resume``, continue from its last valid save.
 
     On resume the run's own ``config.yaml`` is used (``config`` is ignored), except that
-    ``total_timesteps``, when given, extends or shortens its budget.
+    ``total_timesteps``, when given, extends or shortens its budget. A folder with a config
+    but no valid save (killed before its first checkpoint) starts again from that config.
 
-    Ctrl-C and SIGTERM save the model and statistics (``model.zip``, ``vecnormalize.pkl``) and
-    then raise :class:`TrainingInterrupted`; a killed process loses at most
-    ``checkpoint_every`` steps.
+    Ctrl-C and SIGTERM save the model and statistics (``model.zip``, ``vecnormalize.npz``) and
+    then raise :class:`TrainingInterrupted`; the handler is in place before the environments
+    start, so a signal during start-up also ends in a clean, resumable folder. A killed
+    process loses at most ``checkpoint_every`` steps.
 
     Raises
     ------
     FileExistsError
         If ``folder`` already holds a run and ``resume`` is false.
     FileNotFoundError
-        If ``resume`` is true and ``folder`` has no checkpoint.
+        If ``resume`` is true and ``folder`` has no ``config.yaml``.
     """
     folder = Path(folder)
-    if resume:
-        config = load_config(folder / run_folder.CONFIG)  # the run's own config, not a new one
-        if total_timesteps is not None:
-            config = dataclasses.replace(config, total_timesteps=total_timesteps)
-            run_folder.write_meta(folder, total_timesteps=total_timesteps)
-        latest = run_folder.resume_point(folder)
-        if latest is None:
-            raise FileNotFoundError(f"{folder}: nothing to resume (no complete checkpoint)")
-        # Each resume records the code it ran: the environment may have changed in between.
-        resumes = run_folder.read_meta(folder).get("resumes", [])
-        resumes.append({"at_timesteps": latest[2], "code": run_folder.code_revision()})
-        run_folder.write_meta(folder, resumes=resumes)
-    else:
-        if (folder / run_folder.CONFIG).exists():
-            raise FileExistsError(f"{folder} already holds a run: pass --resume or another dir")
-        folder.mkdir(parents=True, exist_ok=True)
-        save_config(config, folder / run_folder.CONFIG)
-        run_folder.write_meta(folder, seed=config.seed, code=run_folder.code_revision(),
-                              versions=run_folder.versions(), timesteps=0)
-        latest = None
-
-    algo_class = ALGORITHM_CLASSES[config.algo]
-    gamma = float(config.algo_kwargs.get("gamma", 0.99))
-    venv = make_vec_env(config.env, config.seed)
-    eval_env = make_vec_env(config.env, config.seed + 10_000, n_envs=1)
-    if latest is None:
-        env = VecNormalize(venv, norm_obs=True, norm_reward=config.normalize_reward, gamma=gamma)
-        model = algo_class("MlpPolicy", env, seed=config.seed, verbose=verbose,
-                           tensorboard_log=str(folder / "tb"),
-                           policy_kwargs=dict(config.policy_kwargs), **config.algo_kwargs)
-    else:
-        model_path, stats_path, _ = latest
-        env = VecNormalize.load(str(stats_path), venv)
-        env.training = True
-        model = algo_class.load(str(model_path), tensorboard_log=str(folder / "tb"))
-        check_spaces(model, env)  # our message, before SB3's own in set_env
-        model.set_env(env)
-    eval_env = VecNormalize(eval_env, training=False, norm_obs=True, norm_reward=False)
-
-    n = config.env.n_envs
-    best = folder / "best"
-    evaluation = EvalCallback(eval_env, n_eval_episodes=config.eval_episodes,
-                              eval_freq=max(1, config.eval_every // n),
-                              best_model_save_path=str(best), log_path=str(folder / "eval"),
-                              deterministic=True, callback_on_new_best=_SaveStatsOnBest(best))
-    if latest is not None:
-        _restore_evaluations(evaluation, folder / "eval" / "evaluations.npz")
-    callbacks: list[BaseCallback] = [
-        CheckpointCallback(save_freq=max(1, config.checkpoint_every // n),
-                           save_path=str(folder / "checkpoints"), name_prefix="model",
-                           save_vecnormalize=True, save_replay_buffer=config.algo == "sac"),
-        evaluation,
-        _MetaOnCheckpoint(folder, config.checkpoint_every),
-    ]
-    if config.algo == "sac" and latest is not None:
-        if latest[0].name == run_folder.MODEL:
-            buffer = folder / REPLAY_BUFFER
-        else:
-            buffer = latest[0].with_name(latest[0].name.replace("model_", "model_replay_buffer_")
-                                         .replace(".zip", ".pkl"))
-        if buffer.exists():
-            model.load_replay_buffer(str(buffer))
-    remaining = config.total_timesteps - model.num_timesteps
-    stopped_by: int | None = None
-    # Ctrl-C and SIGTERM (a scheduler's kill) both end in the save below. A process started in
-    # the background by a shell has SIGINT ignored, so the handler is installed explicitly.
     previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-    if threading.current_thread() is threading.main_thread():
+    main_thread = threading.current_thread() is threading.main_thread()
+    # Ctrl-C and SIGTERM (a scheduler's kill) both end in the save below. A process started in
+    # the background by a shell has SIGINT ignored, so the handler is installed explicitly,
+    # and before anything is built: a signal during start-up must not kill the process halfway.
+    if main_thread:
         signal.signal(signal.SIGINT, _interrupt)
         signal.signal(signal.SIGTERM, _interrupt)
+    envs: list[Any] = []
+    model: BaseAlgorithm | None = None
+    env: VecNormalize | None = None
+    stopped_by: int | None = None
     try:
+        config, latest = _prepare_folder(config, folder, resume, total_timesteps)
+        model, env, callbacks = _build(config, folder, latest, envs)
+        remaining = config.total_timesteps - model.num_timesteps
         if remaining > 0:
             model.learn(total_timesteps=remaining, callback=callbacks,
                         reset_num_timesteps=latest is None, progress_bar=progress_bar,
                         tb_log_name="run")
     except KeyboardInterrupt as error:
-        print(f"interrupted at {model.num_timesteps} steps: saving {folder}")
         stopped_by = getattr(error, "signum", signal.SIGINT)
+        print(f"interrupted at {model.num_timesteps if model else 0} steps: saving {folder}")
     finally:
-        if threading.current_thread() is threading.main_thread():
+        if main_thread:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
-        model.save(str(folder / run_folder.MODEL))
-        env.save(str(folder / run_folder.VECNORMALIZE))
-        if config.algo == "sac":
-            model.save_replay_buffer(str(folder / REPLAY_BUFFER))
-        run_folder.write_meta(folder, timesteps=int(model.num_timesteps),
-                              saved_timesteps=int(model.num_timesteps))
-        for vec_env in (env, eval_env):
+        if model is not None and env is not None:
+            _final_save(model, env, folder, config.algo == "sac")
+        for vec_env in envs:
             _close(vec_env)
     if stopped_by is not None:
         raise TrainingInterrupted(int(stopped_by))
+    assert model is not None  # learn returned, so the model was built
     return model
+
+
+def _prepare_folder(config: TrainConfig, folder: Path, resume: bool,
+                    total_timesteps: int | None,
+                    ) -> tuple[TrainConfig, tuple[Path, Path, int] | None]:
+    """Write a new run's config and metadata, or read a resumed one's; find the resume point."""
+    if resume:
+        if not (folder / run_folder.CONFIG).exists():
+            raise FileNotFoundError(f"{folder}: nothing to resume (no {run_folder.CONFIG})")
+        if manifest.read(folder) is None and any(folder.rglob("*.pkl")):
+            raise manifest.ManifestError(
+                f"{folder}: a run folder from before policy files went pickle-free (no "
+                f"manifest.json): convert it first with `python -m train convert --policy "
+                f"{folder} --trust-pickle` if you trust where its files came from")
+        config = load_config(folder / run_folder.CONFIG)  # the run's own config, not a new one
+        if total_timesteps is not None:
+            config = dataclasses.replace(config, total_timesteps=total_timesteps)
+            run_folder.write_meta(folder, total_timesteps=total_timesteps)
+        latest = run_folder.resume_point(folder)
+        # Each resume records the code it ran: the environment may have changed in between.
+        resumes = run_folder.read_meta(folder).get("resumes", [])
+        resumes.append({"at_timesteps": latest[2] if latest else 0,
+                        "code": run_folder.code_revision()})
+        run_folder.write_meta(folder, resumes=resumes)
+        if latest is None:
+            print(f"{folder}: no complete save yet; starting again from its config")
+        return config, latest
+    if (folder / run_folder.CONFIG).exists():
+        raise FileExistsError(f"{folder} already holds a run: pass --resume (it continues, or "
+                              f"starts again from its config if nothing was saved) or another "
+                              f"--run-dir")
+    folder.mkdir(parents=True, exist_ok=True)
+    save_config(config, folder / run_folder.CONFIG)
+    manifest.record(folder, folder / run_folder.CONFIG)
+    run_folder.write_meta(folder, seed=config.seed, code=run_folder.code_revision(),
+                          versions=run_folder.versions(), timesteps=0)
+    return config, None
+
+
+def _build(config: TrainConfig, folder: Path, latest: tuple[Path, Path, int] | None,
+           envs: list[Any]) -> tuple[BaseAlgorithm, VecNormalize, list[BaseCallback]]:
+    """Environments, the model (new or loaded) and the callbacks; ``envs`` collects what to
+    close, as it is built."""
+    algo_class = ALGORITHM_CLASSES[config.algo]
+    gamma = float(config.algo_kwargs.get("gamma", 0.99))
+    venv = make_vec_env(config.env, config.seed)
+    envs.append(venv)
+    eval_venv = make_vec_env(config.env, config.seed + 10_000, n_envs=1)
+    envs.append(eval_venv)
+    if latest is None:
+        env = VecNormalize(venv, norm_obs=True, norm_reward=config.normalize_reward, gamma=gamma)
+        model = algo_class("MlpPolicy", env, seed=config.seed, verbose=0,
+                           tensorboard_log=str(folder / "tb"),
+                           policy_kwargs=dict(config.policy_kwargs), **config.algo_kwargs)
+    else:
+        model_path, stats_path, _ = latest
+        env = normalization.wrap(venv, normalization.load(stats_path), training=True)
+        model = safe_load.load_model(model_path, algo_class, config.algo_kwargs,
+                                     tensorboard_log=str(folder / "tb"))
+        check_spaces(model, env)  # our message, before SB3's own in set_env
+        model.set_env(env)
+    envs[0] = env
+    eval_env = VecNormalize(eval_venv, training=False, norm_obs=True, norm_reward=False)
+    envs[1] = eval_env
+
+    n = config.env.n_envs
+    evaluation = EvalCallback(eval_env, n_eval_episodes=config.eval_episodes,
+                              eval_freq=max(1, config.eval_every // n),
+                              log_path=str(folder / _SB3_EVAL_SCRATCH), deterministic=True,
+                              callback_on_new_best=_SaveBest(folder, env),
+                              callback_after_eval=_SaveEvaluations(folder))
+    if latest is not None:
+        _restore_evaluations(evaluation, folder)
+    sac = config.algo == "sac"
+    if sac and latest is not None:
+        buffer = (folder / REPLAY_BUFFER if latest[0].name == run_folder.MODEL
+                  else run_folder.checkpoint_files(folder, latest[2])[2])
+        if manifest.matches(folder, buffer):
+            replay_buffer.load(model.replay_buffer, buffer)
+    callbacks: list[BaseCallback] = [
+        _Checkpoint(folder, config.checkpoint_every, env, sac),
+        evaluation,
+    ]
+    return model, env, callbacks
+
+
+def _final_save(model: BaseAlgorithm, env: VecNormalize, folder: Path, sac: bool) -> None:
+    """``model.zip`` with its statistics (and SAC's buffer), then the step count in meta."""
+    steps = int(model.num_timesteps)
+    save_statistics(env, folder / run_folder.VECNORMALIZE, folder, steps)
+    if sac:
+        replay_buffer.save(model.replay_buffer, folder / REPLAY_BUFFER)
+        manifest.record(folder, folder / REPLAY_BUFFER)
+    save_model(model, folder / run_folder.MODEL, folder)
+    run_folder.write_meta(folder, timesteps=steps, saved_timesteps=steps)
 
 
 def _close(vec_env: Any) -> None:
@@ -209,42 +299,58 @@ def _interrupt(signum: int, frame: object) -> None:
     raise error
 
 
-def _restore_evaluations(callback: EvalCallback, path: Path) -> None:
+def _restore_evaluations(callback: EvalCallback, folder: Path) -> None:
     """Give a resumed run's EvalCallback its history and best score.
 
     Without this the first evaluation after a resume would count as a new best (and replace
-    ``best/``) however poor, and ``evaluations.npz`` would lose the earlier evaluations.
+    ``best/``) however poor, and ``evaluations.npz`` would lose the earlier evaluations. A
+    history that does not match the manifest (or is unreadable) is not used.
     """
-    if not path.exists():
+    path = folder / run_folder.EVALUATIONS
+    if not manifest.matches(folder, path):
         return
-    history = np.load(path)
-    callback.evaluations_timesteps = list(history["timesteps"])
-    callback.evaluations_results = [list(r) for r in history["results"]]
-    callback.evaluations_length = [list(r) for r in history["ep_lengths"]]
-    if len(history["results"]):
-        callback.best_mean_reward = float(np.max(np.mean(history["results"], axis=1)))
+    try:
+        with np.load(path, allow_pickle=False) as history:
+            timesteps, results = history["timesteps"], history["results"]
+            lengths = history["ep_lengths"]
+    except (OSError, ValueError, KeyError):
+        return
+    callback.evaluations_timesteps = [int(t) for t in timesteps]
+    callback.evaluations_results = [list(r) for r in results]
+    callback.evaluations_length = [list(r) for r in lengths]
+    if len(results):
+        callback.best_mean_reward = float(np.max(np.mean(results, axis=1)))
 
 
 def ship(folder: str | Path, destination: str | Path, use_best: bool = True) -> Path:
     """Copy a run's policy (best or final) with its config and metadata to ``destination``,
-    and export it there as ``policy.onnx`` (what the deployment loop and the demo run)."""
+    export it there as ``policy.onnx`` (what the deployment loop and the demo run), and write
+    the destination's manifest. Only files that match the run's manifest are copied."""
     folder, destination = Path(folder), Path(destination)
+    best = (folder / run_folder.BEST_MODEL, folder / "best" / run_folder.VECNORMALIZE)
+    if use_best and best[0].exists() and run_folder.valid_pair(folder, *best):
+        model, stats = best
+    else:
+        model, stats = run_folder.policy_files(folder)
+    manifest.check(folder, model, stats, folder / run_folder.CONFIG, folder / run_folder.META)
     destination.mkdir(parents=True, exist_ok=True)
-    model, stats = ((folder / "best" / "best_model.zip", folder / "best" / run_folder.VECNORMALIZE)
-                    if use_best and (folder / "best" / "best_model.zip").exists()
-                    else run_folder.policy_files(folder))
-    shutil.copy(model, destination / run_folder.MODEL)
-    shutil.copy(stats, destination / run_folder.VECNORMALIZE)
-    for name in (run_folder.CONFIG, run_folder.META):
-        shutil.copy(folder / name, destination / name)
-    history = folder / "eval" / "evaluations.npz"
-    if model.parent.name == "best" and history.exists():
-        evaluations = np.load(history)
-        best = int(np.argmax(evaluations["results"].mean(axis=1)))
-        run_folder.write_meta(destination, policy="best evaluation",
-                              policy_timesteps=int(evaluations["timesteps"][best]))
+    for source, name in ((model, run_folder.MODEL), (stats, run_folder.VECNORMALIZE),
+                         (folder / run_folder.CONFIG, run_folder.CONFIG),
+                         (folder / run_folder.META, run_folder.META)):
+        atomic.write_bytes(destination / name, source.read_bytes())
+        manifest.record(destination, destination / name)
+    history = folder / run_folder.EVALUATIONS
+    if model.parent.name == "best" and manifest.matches(folder, history):
+        with np.load(history, allow_pickle=False) as evaluations:
+            best_index = int(np.argmax(evaluations["results"].mean(axis=1)))
+            steps = int(evaluations["timesteps"][best_index])
+        run_folder.write_meta(destination, policy="best evaluation", policy_timesteps=steps)
     from train.export import export_onnx
 
-    export_onnx(destination, destination / "policy.onnx")
+    onnx = destination / "policy.onnx"
+    export_onnx(destination, onnx)
+    manifest.record(destination, onnx)
     return destination
 
+
+__all__ = ["TrainingInterrupted", "ship", "train"]

@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import os
-import pickle
 import re
 import shutil
 import subprocess
@@ -27,17 +26,18 @@ import torch
 import yaml
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 from bonnie_env.env import ACTION_SIZE
 from bonnie_env.scripted import ScriptedController
-from train import run_folder
+from train import manifest, normalization, run_folder
 from train.__main__ import main
 from train.config import CONFIG_DIR, EnvConfig, TrainConfig, from_dict, load_config, save_config
 from train.deploy import OnnxPolicy
 from train.evaluate import evaluate, format_table
 from train.export import PARITY_TOLERANCE, export_onnx
 from train.policy import SpaceMismatchError, check_spaces, load_policy
-from train.train import ship, train
+from train.train import save_model, ship, train
 
 STAND = "BonnieStand-v0"
 REPO = Path(__file__).resolve().parents[2]
@@ -47,8 +47,8 @@ SmokeRun = tuple[Path, BaseAlgorithm]
 # -- helpers -------------------------------------------------------------------------------------
 def checkpoint_steps(folder: Path) -> dict[str, set[int]]:
     """Step counts of the checkpoint files, by kind (model zip, statistics, replay buffer)."""
-    kinds = {"model": r"model_(\d+)_steps\.zip", "stats": r"model_vecnormalize_(\d+)_steps\.pkl",
-             "buffer": r"model_replay_buffer_(\d+)_steps\.pkl"}
+    kinds = {"model": r"model_(\d+)_steps\.zip", "stats": r"model_vecnormalize_(\d+)_steps\.npz",
+             "buffer": r"model_replay_buffer_(\d+)_steps\.npz"}
     out: dict[str, set[int]] = {kind: set() for kind in kinds}
     for path in (folder / "checkpoints").iterdir():
         for kind, pattern in kinds.items():
@@ -108,8 +108,10 @@ class _WiderActions(gym.ActionWrapper):
 def test_smoke_run_folder_holds_everything(smoke_run: SmokeRun, smoke_config: TrainConfig) -> None:
     folder, model = smoke_run
     assert model.num_timesteps == smoke_config.total_timesteps == 256
-    for name in (run_folder.MODEL, run_folder.VECNORMALIZE, run_folder.CONFIG, run_folder.META):
+    for name in (run_folder.MODEL, run_folder.VECNORMALIZE, run_folder.CONFIG, run_folder.META,
+                 manifest.MANIFEST):
         assert (folder / name).is_file(), name
+    assert not list(folder.rglob("*.pkl"))  # nothing pickled
     assert (folder / "best" / "best_model.zip").is_file()
     assert (folder / "best" / run_folder.VECNORMALIZE).is_file()
 
@@ -166,9 +168,9 @@ def test_load_policy_from_a_checkpoint_or_best_zip(smoke_run: SmokeRun,
     assert checkpoint.model.num_timesteps == 128
     assert checkpoint.config == smoke_config  # found two levels up
     # Its own statistics (at 128 steps), not the final ones.
-    with open(folder / "checkpoints" / "model_vecnormalize_128_steps.pkl", "rb") as handle:
-        stats = pickle.load(handle)
-    np.testing.assert_array_equal(checkpoint.obs_mean, stats.obs_rms.mean)
+    stats = normalization.load(folder / "checkpoints" / "model_vecnormalize_128_steps.npz")
+    assert stats["timesteps"] == 128
+    np.testing.assert_array_equal(checkpoint.obs_mean, stats["obs_mean"])
     assert not np.allclose(checkpoint.obs_mean, final.obs_mean)
     best = load_policy(folder / "best" / "best_model.zip")
     assert best.config == smoke_config
@@ -179,7 +181,7 @@ def test_ship_copies_the_best_policy(smoke_run: SmokeRun, tmp_path: Path) -> Non
     out = ship(folder, tmp_path / "shipped")
     assert {p.name for p in out.iterdir()} == {run_folder.MODEL, run_folder.VECNORMALIZE,
                                                run_folder.CONFIG, run_folder.META,
-                                               "policy.onnx"}
+                                               "policy.onnx", manifest.MANIFEST}
     best = folder / "best"
     assert digest(out / run_folder.MODEL) == digest(best / "best_model.zip")
     assert digest(out / run_folder.VECNORMALIZE) == digest(best / run_folder.VECNORMALIZE)
@@ -252,6 +254,7 @@ def test_resume_keeps_the_evaluation_history_and_best(smoke_config: TrainConfig,
     # Make the earlier best unbeatable: a resumed evaluation must not replace best/.
     np.savez(folder / "eval" / "evaluations.npz", timesteps=before["timesteps"],
              results=before["results"] + 1e6, ep_lengths=before["ep_lengths"])
+    manifest.record(folder, folder / "eval" / "evaluations.npz")
     best_digest = digest(best_file)
     train(config, folder, resume=True, total_timesteps=192, progress_bar=False)
     after = np.load(folder / "eval" / "evaluations.npz")
@@ -286,7 +289,8 @@ def test_sigterm_saves_and_the_run_resumes(smoke_config: TrainConfig, tmp_path: 
             assert time.monotonic() < deadline, "no checkpoint within 120 s"
             time.sleep(0.5)
         process.send_signal(signal.SIGTERM)
-        assert process.wait(timeout=60) == 128 + signal.SIGTERM  # saved, then reported
+        code = process.wait(timeout=60)
+        assert code == 128 + signal.SIGTERM, process.stderr.read().decode()[-3000:]
     finally:
         if process.poll() is None:
             process.kill()
@@ -300,29 +304,44 @@ def test_sigterm_saves_and_the_run_resumes(smoke_config: TrainConfig, tmp_path: 
     assert resumed.num_timesteps >= steps + 64
 
 
-def test_resume_needs_a_checkpoint(smoke_config: TrainConfig, tmp_path: Path) -> None:
+def test_a_folder_without_a_save_starts_again_from_its_config(smoke_config: TrainConfig,
+                                                             tmp_path: Path) -> None:
+    """A run killed before its first checkpoint used to be stuck: --resume found nothing and a
+    fresh start raised FileExistsError. --resume now starts it again from its config."""
     folder = tmp_path / "run"
     folder.mkdir()
     save_config(smoke_config, folder / run_folder.CONFIG)
+    manifest.record(folder, folder / run_folder.CONFIG)
+    model = train(smoke_config, folder, resume=True, total_timesteps=64, progress_bar=False)
+    assert model.num_timesteps == 64 and model._num_timesteps_at_start == 0
+    assert run_folder.resume_point(folder)[2] == 64
+    with pytest.raises(FileExistsError, match="--resume"):
+        train(smoke_config, folder, progress_bar=False)
     with pytest.raises(FileNotFoundError, match="nothing to resume"):
-        train(smoke_config, folder, resume=True, progress_bar=False)
+        train(smoke_config, tmp_path / "empty", resume=True, progress_bar=False)
     with pytest.raises(SystemExit):
         main(["train", "--resume"])  # --resume needs --run-dir
 
 
-def test_latest_checkpoint_needs_both_files(tmp_path: Path) -> None:
-    checkpoints = tmp_path / "checkpoints"
-    checkpoints.mkdir()
-    assert run_folder.latest_checkpoint(tmp_path) is None
-    for steps in (900, 1000, 1100):
-        (checkpoints / f"model_{steps}_steps.zip").touch()
-    for steps in (900, 1000):  # 1100 was being written when the process died
-        (checkpoints / f"model_vecnormalize_{steps}_steps.pkl").touch()
-    (checkpoints / "model_final_steps.zip").touch()
-    model, stats, steps = run_folder.latest_checkpoint(tmp_path)
-    assert steps == 1000  # by number: "900" sorts after "1000" as text
-    assert model == checkpoints / "model_1000_steps.zip"
-    assert stats == checkpoints / "model_vecnormalize_1000_steps.pkl"
+def test_latest_checkpoint_skips_damaged_ones(smoke_run: SmokeRun, tmp_path: Path) -> None:
+    folder = tmp_path / "run"
+    shutil.copytree(smoke_run[0], folder)
+    assert run_folder.latest_checkpoint(folder)[2] == 256
+    model, stats, _ = run_folder.checkpoint_files(folder, 256)
+    for damage in (lambda: stats.write_bytes(b""),  # empty (killed at the start of a write)
+                   lambda: stats.write_bytes(stats.read_bytes()[:100]),  # truncated
+                   lambda: model.write_bytes(model.read_bytes()[:-50]),
+                   lambda: manifest.forget(folder, model)):  # written, never recorded
+        backup = {p: p.read_bytes() for p in (model, stats, folder / manifest.MANIFEST)}
+        damage()
+        latest = run_folder.latest_checkpoint(folder)
+        assert latest is not None and latest[2] == 128  # the one before
+        assert latest[0] == run_folder.checkpoint_files(folder, 128)[0]
+        for path, content in backup.items():
+            path.write_bytes(content)
+    assert run_folder.latest_checkpoint(folder)[2] == 256
+    (folder / "checkpoints" / "model_900_steps.zip").touch()  # not a model: skipped
+    assert run_folder.latest_checkpoint(folder)[2] == 256
 
 
 def test_killed_run_resumes_from_latest_complete_checkpoint(smoke_run: SmokeRun,
@@ -332,7 +351,7 @@ def test_killed_run_resumes_from_latest_complete_checkpoint(smoke_run: SmokeRun,
     # A kill: no final model, and the last checkpoint's statistics were never written.
     (folder / run_folder.MODEL).unlink()
     (folder / run_folder.VECNORMALIZE).unlink()
-    (folder / "checkpoints" / "model_vecnormalize_256_steps.pkl").unlink()
+    (folder / "checkpoints" / "model_vecnormalize_256_steps.npz").unlink()
     latest = run_folder.latest_checkpoint(folder)
     assert latest is not None and latest[2] == 128
 
@@ -385,8 +404,9 @@ def test_onnx_matches_predict_on_real_observations(smoke_run: SmokeRun,
     assert np.ptp(observations, axis=0).max() > 0.01  # a trajectory, not one state 50 times
 
     # The policy's normalisation is VecNormalize's, read from the same statistics.
-    with open(folder / run_folder.VECNORMALIZE, "rb") as handle:
-        vecnormalize = pickle.load(handle)
+    vecnormalize = normalization.wrap(DummyVecEnv([lambda: gym.make(STAND)]),
+                                      normalization.load(folder / run_folder.VECNORMALIZE),
+                                      training=False)
     np.testing.assert_allclose(policy.normalize(observations),
                                vecnormalize.normalize_obs(observations), atol=1e-6)
 
@@ -411,10 +431,11 @@ def test_onnx_clips_actions(smoke_run: SmokeRun, smoke_onnx: tuple[Path, float],
     folder.mkdir()
     for name in (run_folder.CONFIG, run_folder.VECNORMALIZE):
         shutil.copy(smoke_run[0] / name, folder / name)
-    model = PPO.load(str(smoke_run[0] / run_folder.MODEL), device="cpu")
+        manifest.record(folder, folder / name)
+    model = load_policy(smoke_run[0]).model
     with torch.no_grad():
         model.policy.action_net.weight.mul_(1000.0)
-    model.save(str(folder / run_folder.MODEL))
+    save_model(model, folder / run_folder.MODEL, folder)
     export_onnx(folder, tmp_path / "loud.onnx", check=False)
     loud, policy = OnnxPolicy(str(tmp_path / "loud.onnx")), load_policy(folder)
     saturated = 0
