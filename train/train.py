@@ -333,6 +333,9 @@ def ship(folder: str | Path, destination: str | Path, use_best: bool = True) -> 
     else:
         model, stats = run_folder.policy_files(folder)
     manifest.check(folder, model, stats, folder / run_folder.CONFIG, folder / run_folder.META)
+    from train.policy import load_policy
+
+    load_policy(model)  # refuses a file it cannot load safely before anything is copied
     destination.mkdir(parents=True, exist_ok=True)
     for source, name in ((model, run_folder.MODEL), (stats, run_folder.VECNORMALIZE),
                          (folder / run_folder.CONFIG, run_folder.CONFIG),
