@@ -1,0 +1,155 @@
+"""Real SIGKILLs, during each kind of file write and at random moments: the run folder stays
+readable, and ``--resume`` finishes the run from the newest complete save.
+
+The killed trainer is a subprocess running ``python -m train train``; for the write-kills it
+writes half of the chosen file's temporary copy and then SIGKILLs itself, as a process killed
+in the middle of ``write`` would leave it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from train import manifest, run_folder
+from train.policy import load_policy
+from train.train import train
+
+REPO = Path(__file__).resolve().parents[2]
+EVERY = 64
+TOTAL = 192
+CONFIG = {
+    "name": "kill", "algo": "ppo", "total_timesteps": TOTAL, "seed": 0,
+    "env": {"id": "BonnieStand-v0", "n_envs": 1, "vec_env": "dummy",
+            "kwargs": {"max_episode_steps": 20}},
+    "algo_kwargs": {"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+    "policy_kwargs": {"net_arch": [16, 16]},
+    "checkpoint_every": EVERY, "eval_every": EVERY, "eval_episodes": 1,
+}
+#: The child: ``python -c RUNNER PATTERN NTH ARGV...``; kills itself in the NTH write of a file
+#: whose path matches PATTERN (none: runs normally), or sends itself SIGTERM when the
+#: environments are being built (PATTERN ``startup``).
+RUNNER = """
+import os, re, signal, sys
+from pathlib import Path
+from train import atomic
+import train.train as trainer
+from train.__main__ import main
+pattern, nth = sys.argv[1], int(sys.argv[2])
+original_write, original_envs = atomic.write_bytes, trainer.make_vec_env
+seen = 0
+def write_bytes(path, data):
+    global seen
+    path = Path(path)
+    if pattern not in ("", "startup") and re.search(pattern, path.as_posix()):
+        seen += 1
+        if seen == nth:
+            temporary = path.with_name(f".{path.name}{atomic.TEMPORARY_MARK}{os.getpid()}")
+            with open(temporary, "wb") as handle:
+                handle.write(data[: len(data) // 2])
+            os.kill(os.getpid(), signal.SIGKILL)
+    original_write(path, data)
+def make_vec_env(*args, **kwargs):
+    if pattern == "startup":
+        os.kill(os.getpid(), signal.SIGTERM)
+    return original_envs(*args, **kwargs)
+atomic.write_bytes = write_bytes
+trainer.make_vec_env = make_vec_env
+sys.exit(main(sys.argv[3:]))
+"""
+
+
+def _start(tmp_path: Path, pattern: str = "", nth: int = 1) -> tuple[subprocess.Popen, Path]:
+    config = tmp_path / "kill.yaml"
+    config.write_text(yaml.safe_dump(CONFIG))
+    folder = tmp_path / "run"
+    process = subprocess.Popen(
+        [sys.executable, "-c", RUNNER, pattern, str(nth), "train", "--config", str(config),
+         "--run-dir", str(folder), "--no-progress"],
+        cwd=REPO, env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")},
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    return process, folder
+
+
+def _assert_readable(folder: Path) -> None:
+    """Every JSON and YAML file parses; every file the manifest vouches for loads."""
+    for name in (run_folder.META, manifest.MANIFEST):
+        if (folder / name).exists():
+            assert isinstance(json.loads((folder / name).read_text()), dict), name
+    if (folder / run_folder.CONFIG).exists():
+        assert yaml.safe_load((folder / run_folder.CONFIG).read_text())["name"] == "kill"
+    history = folder / run_folder.EVALUATIONS
+    if manifest.matches(folder, history):
+        with np.load(history, allow_pickle=False) as data:
+            assert len(data["timesteps"]) == len(data["results"])
+
+
+def _resume_and_finish(folder: Path) -> None:
+    model = train(None, folder, resume=True, progress_bar=False)  # type: ignore[arg-type]
+    assert model.num_timesteps >= TOTAL
+    assert run_folder.resume_point(folder)[2] == model.num_timesteps
+    assert load_policy(folder).model.num_timesteps == model.num_timesteps
+
+
+@pytest.mark.parametrize(("pattern", "nth", "kept"), [
+    (r"checkpoints/model_\d+_steps\.zip$", 2, EVERY),  # the second checkpoint's model
+    (r"model_vecnormalize_\d+_steps\.npz$", 2, EVERY),  # ... its statistics
+    (r"/meta\.json$", 3, 0),
+    (r"/manifest\.json$", 6, 0),
+    (r"eval/evaluations\.npz$", 2, EVERY),
+    (r"best/best_model\.zip$", 1, 0),
+    (r"run/model\.zip$", 1, TOTAL - EVERY),  # the final save
+])
+def test_a_kill_during_a_write_loses_at_most_one_interval(tmp_path: Path, pattern: str,
+                                                          nth: int, kept: int) -> None:
+    process, folder = _start(tmp_path, pattern, nth)
+    assert process.wait(timeout=240) == -signal.SIGKILL, process.stderr.read().decode()[-2000:]
+    assert list(folder.rglob(".*.tmp-*")), "the kill left no half-written file"
+    _assert_readable(folder)
+    point = run_folder.resume_point(folder)
+    assert (point[2] if point else 0) >= kept
+    _resume_and_finish(folder)
+
+
+def test_a_kill_while_the_config_is_written_leaves_a_fresh_start(tmp_path: Path) -> None:
+    process, folder = _start(tmp_path, r"/config\.yaml$", 1)
+    assert process.wait(timeout=240) == -signal.SIGKILL
+    assert not (folder / run_folder.CONFIG).exists()
+    process, folder = _start(tmp_path)  # no FileExistsError: there is no run yet
+    assert process.wait(timeout=240) == 0, process.stderr.read().decode()[-2000:]
+    assert run_folder.resume_point(folder)[2] == TOTAL
+
+
+def test_sigterm_during_start_up_leaves_a_resumable_folder(tmp_path: Path) -> None:
+    process, folder = _start(tmp_path, "startup")
+    assert process.wait(timeout=240) == 128 + signal.SIGTERM, process.stderr.read().decode()
+    assert (folder / run_folder.CONFIG).exists() and run_folder.resume_point(folder) is None
+    _resume_and_finish(folder)  # starts again from the config
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_sigkill_at_a_random_moment(tmp_path: Path, seed: int) -> None:
+    process, folder = _start(tmp_path)
+    # Here the child trained from about 6 s after its start and finished at about 9 s.
+    deadline = time.monotonic() + random.Random(seed).uniform(5.0, 9.0)
+    while time.monotonic() < deadline and process.poll() is None:
+        time.sleep(0.05)
+    before = run_folder.latest_checkpoint(folder) if folder.exists() else None
+    process.kill()
+    process.wait(timeout=60)
+    _assert_readable(folder)
+    point = run_folder.resume_point(folder) if folder.exists() else None
+    if before is not None:  # nothing that was complete before the kill is lost
+        assert point is not None and point[2] >= before[2]
+    if (folder / run_folder.CONFIG).exists():
+        _resume_and_finish(folder)
