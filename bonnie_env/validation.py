@@ -26,12 +26,15 @@ command ``wz``             -4 .. 4 rad/s                     more than a turn pe
 ``action_latency_steps``   integer 0 .. 1000
 ``reward_weights``         finite, ``|w| <= 1e6``
 ``width``, ``height``      integer 1 .. 8192 pixels
+``gains``                  a ``LowLevelGains`` of finite numbers, ``|g| <= 1e6``
+``wbc_config``             a ``wbc.WBCConfig`` (which checks its own ranges)
 action                     11 finite real numbers            clipped to [-1, 1] afterwards
 =========================  ================================  =====================================
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 from collections.abc import Mapping
@@ -169,6 +172,18 @@ def env_arguments(arguments: Mapping[str, Any]) -> None:
         real(f"reward_weights[{term!r}]", weight, -1e6, 1e6)
     integer("width", a["width"], 1, 8192)
     integer("height", a["height"], 1, 8192)
+    from bonnie_env.low_level import LowLevelGains  # deferred: low_level imports the env's deps
+    from wbc import WBCConfig
+
+    gains = a["gains"]
+    if gains is not None:
+        if not isinstance(gains, LowLevelGains):
+            raise ValueError(f"gains: expected a LowLevelGains, got {type(gains).__name__}")
+        for field in dataclasses.fields(gains):
+            real(f"gains.{field.name}", getattr(gains, field.name), -1e6, 1e6)
+    if a["wbc_config"] is not None and not isinstance(a["wbc_config"], WBCConfig):
+        raise ValueError(f"wbc_config: expected a wbc.WBCConfig, got "
+                         f"{type(a['wbc_config']).__name__}")
 
 
 def action(value: Any, size: int) -> NDArray[np.float64]:

@@ -41,6 +41,10 @@ class EnvConfig:
 
     def __post_init__(self) -> None:
         check_env_id(self.id, "env.id")
+        if isinstance(self.n_envs, bool) or not isinstance(self.n_envs, int):
+            raise ValueError(f"env.n_envs: expected an integer, got {self.n_envs!r}")
+        if not isinstance(self.kwargs, dict):
+            raise ValueError(f"env.kwargs: expected a mapping, got {type(self.kwargs).__name__}")
         if self.n_envs < 1:
             raise ValueError(f"env.n_envs: must be >= 1, got {self.n_envs}")
         if self.vec_env not in ("subproc", "dummy"):
@@ -92,6 +96,11 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.algo not in ALGORITHMS:
             raise ValueError(f"algo: expected one of {ALGORITHMS}, got {self.algo!r}")
+        for name in ("total_timesteps", "checkpoint_every", "eval_every", "eval_episodes",
+                     "seed"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ValueError(f"{name}: expected an integer, got {value!r}")
         for name in ("total_timesteps", "checkpoint_every", "eval_every", "eval_episodes"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: must be >= 1, got {getattr(self, name)}")
@@ -127,6 +136,11 @@ def from_dict(data: dict[str, Any]) -> TrainConfig:
     if unknown:
         raise ValueError(f"config: unknown keys {sorted(unknown)}; known: {sorted(known)}")
     env = data.pop("env", {}) or {}
+    if not isinstance(env, dict):
+        raise ValueError(f"config.env: expected a mapping, got {type(env).__name__}")
+    if not isinstance(env.get("kwargs", {}) or {}, dict):
+        raise ValueError(f"config.env.kwargs: expected a mapping, got "
+                         f"{type(env['kwargs']).__name__}")
     env_known = {f.name for f in dataclasses.fields(EnvConfig)}
     if set(env) - env_known:
         raise ValueError(f"config.env: unknown keys {sorted(set(env) - env_known)}")

@@ -149,3 +149,16 @@ def test_a_mujoco_error_is_a_python_exception(make_env: Callable[..., gym.Env]) 
     env.unwrapped.model.opt.solver = 9
     with pytest.raises(mujoco.FatalError, match="solver"):
         env.step(np.zeros(11))
+
+
+def test_gains_and_config_are_checked(make_env: Callable[..., gym.Env]) -> None:
+    import dataclasses
+
+    from bonnie_env.low_level import LowLevelGains
+
+    with pytest.raises(ValueError, match=r"gains\.cop_kp"):
+        make_env("BonnieStand-v0", gains=dataclasses.replace(LowLevelGains(), cop_kp=10**400))
+    with pytest.raises(ValueError, match="gains"):
+        make_env("BonnieStand-v0", gains={"cop_kp": 1.0})
+    with pytest.raises(ValueError, match="wbc_config"):
+        make_env("BonnieStand-v0", wbc_config={"mass_kg": 13.9})

@@ -288,3 +288,17 @@ def test_vecnormalize_statistics_round_trip(tmp_path: Path) -> None:
     observations = np.random.default_rng(1).normal(size=(4, 54))
     np.testing.assert_array_equal(again.normalize_obs(observations),
                                   venv.normalize_obs(observations))
+
+
+@pytest.mark.parametrize(("data", "field"), [
+    ({"name": "x", "total_timesteps": 1e39}, "total_timesteps"),
+    ({"name": "x", "seed": "0"}, "seed"),
+    ({"name": "x", "env": {"n_envs": True}}, "n_envs"),
+    ({"name": "x", "env": {"kwargs": [1, 2]}}, "kwargs"),
+    ({"name": "x", "env": {"id": "os:system"}}, "env.id"),
+])
+def test_config_types_are_checked(data: dict, field: str) -> None:
+    from train.config import from_dict
+
+    with pytest.raises(ValueError, match=field):
+        from_dict(data)
