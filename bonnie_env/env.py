@@ -537,7 +537,7 @@ class BonnieEnv(gym.Env):
 
     def apply_impulse(self, impulse_world_ns: NDArray[np.float64]) -> None:
         """Push the trunk with a horizontal impulse (N s, world) over ``push_duration_s``."""
-        self._push_force = np.asarray(impulse_world_ns, dtype=float) / (
+        self._push_force = validation.impulse(impulse_world_ns) / (
             self._push_steps * self.model.opt.timestep)
         self._push_steps_left = self._push_steps
         self._push_active = True

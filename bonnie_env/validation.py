@@ -28,6 +28,7 @@ command ``wz``             -4 .. 4 rad/s                     more than a turn pe
 ``width``, ``height``      integer 1 .. 8192 pixels
 ``gains``                  a ``LowLevelGains`` of finite numbers, ``|g| <= 1e6``
 ``wbc_config``             a ``wbc.WBCConfig`` (which checks its own ranges)
+``apply_impulse``          each component -100 .. 100 N s
 action                     11 finite real numbers            clipped to [-1, 1] afterwards
 =========================  ================================  =====================================
 """
@@ -184,6 +185,15 @@ def env_arguments(arguments: Mapping[str, Any]) -> None:
     if a["wbc_config"] is not None and not isinstance(a["wbc_config"], WBCConfig):
         raise ValueError(f"wbc_config: expected a wbc.WBCConfig, got "
                          f"{type(a['wbc_config']).__name__}")
+
+
+def impulse(value: Any) -> NDArray[np.float64]:
+    """A push ``[px, py, pz]`` (N s, world), each component within ``push_impulse_ns``'s
+    100 N s."""
+    array = real_array("impulse_world_ns", value, (3,))
+    for i, component in enumerate(array.tolist()):
+        real(f"impulse_world_ns[{i}]", component, -100.0, 100.0)
+    return array
 
 
 def action(value: Any, size: int) -> NDArray[np.float64]:

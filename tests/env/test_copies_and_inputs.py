@@ -162,3 +162,12 @@ def test_gains_and_config_are_checked(make_env: Callable[..., gym.Env]) -> None:
         make_env("BonnieStand-v0", gains={"cop_kp": 1.0})
     with pytest.raises(ValueError, match="wbc_config"):
         make_env("BonnieStand-v0", wbc_config={"mass_kg": 13.9})
+
+
+@pytest.mark.parametrize("impulse", [[1e39, 0, 0], [float("nan"), 0, 0], [0, 0], ["1", 0, 0]])
+def test_bad_impulses_raise(impulse: list, make_env: Callable[..., gym.Env]) -> None:
+    env = make_env("BonnieStand-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="impulse_world_ns"):
+        env.unwrapped.apply_impulse(impulse)
+    assert not env.unwrapped._push_active
