@@ -107,8 +107,9 @@ class _SaveEvaluations(BaseCallback):
         self.folder = folder
 
     def _on_step(self) -> bool:
-        evaluation = self.parent
-        assert isinstance(evaluation, EvalCallback)  # set by EvalCallback itself
+        evaluation = self.parent  # set by the EvalCallback this runs after
+        if not isinstance(evaluation, EvalCallback):
+            raise TypeError("_SaveEvaluations must be an EvalCallback's callback_after_eval")
         path = self.folder / run_folder.EVALUATIONS
         arrays = {"timesteps": np.array(evaluation.evaluations_timesteps, dtype=np.int64),
                   "results": np.array(evaluation.evaluations_results, dtype=float),
@@ -171,9 +172,8 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
             _final_save(model, env, folder, config.algo == "sac")
         for vec_env in envs:
             _close(vec_env)
-    if stopped_by is not None:
-        raise TrainingInterrupted(int(stopped_by))
-    assert model is not None  # learn returned, so the model was built
+    if stopped_by is not None or model is None:
+        raise TrainingInterrupted(int(stopped_by or signal.SIGINT))
     return model
 
 
