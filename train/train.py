@@ -141,14 +141,22 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
         If ``resume`` is true and ``folder`` has no ``config.yaml``.
     """
     folder = Path(folder)
+    received: list[int] = []
+
+    def interrupt(signum: int, frame: object) -> None:
+        received.append(signum)
+        error = KeyboardInterrupt(f"signal {signum}")
+        error.signum = signum  # type: ignore[attr-defined]
+        raise error
+
     previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
     main_thread = threading.current_thread() is threading.main_thread()
     # Ctrl-C and SIGTERM (a scheduler's kill) both end in the save below. A process started in
     # the background by a shell has SIGINT ignored, so the handler is installed explicitly,
     # and before anything is built: a signal during start-up must not kill the process halfway.
     if main_thread:
-        signal.signal(signal.SIGINT, _interrupt)
-        signal.signal(signal.SIGTERM, _interrupt)
+        signal.signal(signal.SIGINT, interrupt)
+        signal.signal(signal.SIGTERM, interrupt)
     envs: list[Any] = []
     model: BaseAlgorithm | None = None
     env: VecNormalize | None = None
@@ -161,6 +169,13 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
             model.learn(total_timesteps=remaining, callback=callbacks,
                         reset_num_timesteps=latest is None, progress_bar=progress_bar,
                         tb_log_name="run")
+    except Exception:
+        # A library that catches the interrupt and raises its own error instead still ends
+        # in the save below, as an interrupt.
+        if not received:
+            raise
+        stopped_by = received[0]
+        print(f"interrupted at {model.num_timesteps if model else 0} steps: saving {folder}")
     except KeyboardInterrupt as error:
         stopped_by = getattr(error, "signum", signal.SIGINT)
         print(f"interrupted at {model.num_timesteps if model else 0} steps: saving {folder}")
@@ -291,12 +306,6 @@ def _close(vec_env: Any) -> None:
     for process in getattr(inner, "processes", []):
         if process.is_alive():
             process.terminate()
-
-
-def _interrupt(signum: int, frame: object) -> None:
-    error = KeyboardInterrupt(f"signal {signum}")
-    error.signum = signum  # type: ignore[attr-defined]
-    raise error
 
 
 def _restore_evaluations(callback: EvalCallback, folder: Path) -> None:
