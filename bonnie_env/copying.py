@@ -23,6 +23,7 @@ opens its own when it renders.
 from __future__ import annotations
 
 import collections
+import copy
 import dataclasses
 from typing import Any
 
@@ -86,7 +87,12 @@ def reduce(env: Any) -> tuple[Any, ...]:
 
 
 def restore(cls: type, kwargs: dict[str, Any], state: dict[str, Any]) -> Any:
-    """Build ``cls(**kwargs)`` and give it ``state`` (see :func:`reduce`)."""
+    """Build ``cls(**kwargs)`` and give it ``state`` (see :func:`reduce`).
+
+    ``state`` is copied first: ``copy.copy`` hands over the original's own objects (its random
+    generator, its action queue), and a copy must not share them.
+    """
+    state = copy.deepcopy(state)
     env = cls(**kwargs)
     for field, value in state["model"].items():
         getattr(env.model, field)[...] = value

@@ -15,6 +15,7 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 from bonnie_env import validation
 
 COPIES: dict[str, Callable[[gym.Env], gym.Env]] = {
+    "copy": lambda env: copy.copy(env.unwrapped),
     "deepcopy": copy.deepcopy,
     "pickle": lambda env: pickle.loads(pickle.dumps(env)),
     "cloudpickle": lambda env: cloudpickle.loads(cloudpickle.dumps(env)),
