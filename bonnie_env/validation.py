@@ -44,6 +44,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from bonnie_env.low_level import LowLevelGains
+from wbc import WBCConfig
+
 #: Physical ranges of a velocity command ``[vx, vy, wz]`` (m/s, m/s, rad/s, heading frame).
 COMMAND_LIMITS: dict[str, tuple[float, float]] = {
     "vx": (-2.0, 2.0), "vy": (-1.0, 1.0), "wz": (-4.0, 4.0),
@@ -173,9 +176,6 @@ def env_arguments(arguments: Mapping[str, Any]) -> None:
         real(f"reward_weights[{term!r}]", weight, -1e6, 1e6)
     integer("width", a["width"], 1, 8192)
     integer("height", a["height"], 1, 8192)
-    from bonnie_env.low_level import LowLevelGains  # deferred: low_level imports the env's deps
-    from wbc import WBCConfig
-
     gains = a["gains"]
     if gains is not None:
         if not isinstance(gains, LowLevelGains):
