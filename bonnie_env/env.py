@@ -103,7 +103,12 @@ class BonnieEnv(gym.Env):
     the rate-limited command: the observation the next step's, the reward and ``info`` the one
     the step ran with.
 
-    **Arguments** (all keyword, all pass through ``gymnasium.make``): see ``__init__``.
+    **Arguments** (all keyword, all pass through ``gymnasium.make``): see ``__init__``; their
+    ranges, and those of commands, actions and impulses, are :mod:`bonnie_env.validation`'s
+    (a value outside raises ``ValueError`` naming it, before any state changes).
+
+    **Copies**: ``copy.deepcopy``, ``pickle`` and ``cloudpickle`` give an independent env that
+    continues exactly as the original would (:mod:`bonnie_env.copying`).
 
     **Version history**: v0, first release.
     """
