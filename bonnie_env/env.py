@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from bonnie_env import loop, mujoco_c, rewards
+from bonnie_env import copying, loop, mujoco_c, rewards, validation
 from bonnie_env.commands import DEFAULT_RANGES, CommandProcess
 from bonnie_env.pushes import PushProcess
 from bonnie_env.randomization import DomainRandomization
@@ -110,7 +110,12 @@ class BonnieEnv(gym.Env):
     the rate-limited command: the observation the next step's, the reward and ``info`` the one
     the step ran with.
 
-    **Arguments** (all keyword, all pass through ``gymnasium.make``): see ``__init__``.
+    **Arguments** (all keyword, all pass through ``gymnasium.make``): see ``__init__``; their
+    ranges, and those of commands, actions and impulses, are :mod:`bonnie_env.validation`'s
+    (a value outside raises ``ValueError`` naming it, before any state changes).
+
+    **Copies**: ``copy.deepcopy``, ``pickle`` and ``cloudpickle`` give an independent env that
+    continues exactly as the original would (:mod:`bonnie_env.copying`).
 
     **Version history**:
 
@@ -199,6 +204,10 @@ class BonnieEnv(gym.Env):
         render_mode, width, height
             ``"human"`` (passive viewer) or ``"rgb_array"`` (offscreen frames of this size).
         """
+        # Every argument, as given: checked before anything is built, and what a copy of the
+        # env is rebuilt from (bonnie_env.copying).
+        self._init_kwargs = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
+        validation.env_arguments(self._init_kwargs)
         if min(policy_hz, control_hz, sim_hz) <= 0:
             raise ValueError(
                 f"rates must be positive: sim_hz {sim_hz}, control_hz {control_hz}, "
@@ -213,6 +222,7 @@ class BonnieEnv(gym.Env):
                                  else mujoco.MjModel.from_xml_path(str(xml_file)))
         self.model, self.data = self.robot.model, self.robot.data
         self.model.opt.timestep = 1.0 / sim_hz
+        self._loop_options = validation.loop_options(self.model)
         self.n_control = round(control_hz / policy_hz)
         self.n_substeps = round(sim_hz / control_hz)
         self.control_dt = 1.0 / control_hz
@@ -301,7 +311,13 @@ class BonnieEnv(gym.Env):
         return self.policy_dt
 
     # -- episode -------------------------------------------------------------------------------
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Copies and pickles are rebuilt from the arguments and the state (``copying``)."""
+        return copying.reduce(self)
+
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if options and "command" in options:
+            options = {**options, "command": validation.command(options["command"])}
         super().reset(seed=seed)
         rng = self.np_random
         m, d = self.model, self.data
@@ -330,27 +346,21 @@ class BonnieEnv(gym.Env):
         With ``ramp`` the command approaches it at ``command_rate_limit``; without, it switches
         at the next step. No command is drawn after this until the next ``reset``.
         """
-        target = np.asarray(command, dtype=float).reshape(3)
-        if not np.isfinite(target).all():
-            raise ValueError(f"command: expected three finite numbers, got {target.tolist()}")
+        target = validation.command(command)
         self.commands.hold(target, ramp)
 
     def step(self, action: Any):
         if self._needs_reset:
             raise RuntimeError("BonnieEnv.step: call reset() first (after termination too)")
-        action = np.asarray(action, dtype=float)
-        if action.shape != (ACTION_SIZE,):
-            raise ValueError(f"action: expected shape ({ACTION_SIZE},), got {action.shape}")
-        if not np.isfinite(action).all():
-            raise ValueError(f"action: contains NaN or inf: {action.tolist()}")
-        action = np.clip(action, -1.0, 1.0)
+        action = np.clip(validation.action(action, ACTION_SIZE), -1.0, 1.0)
         self._queue.append(action)
         applied = self._queue.popleft()
         step_command = self.commands.current
         command = command_from_action(applied, step_command)
 
         d, m = self.data, self.model
-        if self._compiled_loop is not None:
+        if (self._compiled_loop is not None
+                and validation.loop_options(m) == self._loop_options):
             energy, residual_sum, unstable, reason = self._run_ticks_compiled(command)
         else:
             energy, residual_sum, unstable, reason = self._run_ticks_python(command)
@@ -499,7 +509,7 @@ class BonnieEnv(gym.Env):
 
     def apply_impulse(self, impulse_world_ns: NDArray[np.float64]) -> None:
         """Push the trunk with a horizontal impulse (N s, world) over ``push_duration_s``."""
-        self.pushes.apply(impulse_world_ns)
+        self.pushes.apply(validation.impulse(impulse_world_ns))
 
     def _fallen(self) -> bool:
         rotation = self.robot.base_rotation()

@@ -37,6 +37,10 @@ def default_onnx_path(policy: str | Path) -> Path:
     return EXPORT_FOLDER / f"{name or 'policy'}.onnx"
 
 
+_TRUST = ("also load old folders' pickled files (a crafted pickle runs code: only for files "
+          "you trust)")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m train", formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -63,10 +67,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seconds", type=float, default=20.0, help="episode length (s, default 20)")
     p.add_argument("--video", help="save the first episode as an mp4 (e.g. runs/eval.mp4)")
     p.add_argument("--plots", help="save plots of the first episode to this folder")
+    p.add_argument("--trust-pickle", action="store_true", help=_TRUST)
 
     p = verbs.add_parser("export", help="write a policy to ONNX with normalisation folded in")
     p.add_argument("--policy", required=True, help="run folder, shipped policy folder or .zip")
     p.add_argument("--out", help=f"ONNX file (default {EXPORT_FOLDER}/<policy name>.onnx)")
+    p.add_argument("--trust-pickle", action="store_true", help=_TRUST)
+
+    p = verbs.add_parser("convert", help="rewrite an old (pickled) folder pickle-free")
+    p.add_argument("--policy", required=True, help="run folder or shipped policy folder")
+    p.add_argument("--trust-pickle", action="store_true", required=True, help=_TRUST)
 
     p = verbs.add_parser("deploy", help="run an ONNX policy with onnxruntime + wbc (no torch)")
     p.add_argument("--onnx", required=True, help="an exported policy.onnx")
@@ -115,12 +125,17 @@ def main(argv: list[str] | None = None) -> int:
         if args.video:
             Path(args.video).parent.mkdir(parents=True, exist_ok=True)
         return evaluate_command(args)
+    if args.verb == "convert":
+        from train.convert import convert
+
+        print(f"converted {convert(args.policy)}")
+        return 0
     if args.verb == "export":
         from train.export import export_onnx
 
         out = Path(args.out) if args.out else default_onnx_path(args.policy)
         out.parent.mkdir(parents=True, exist_ok=True)
-        worst = export_onnx(args.policy, out)
+        worst = export_onnx(args.policy, out, trust_pickle=args.trust_pickle)
         print(f"wrote {out}; largest difference to SB3 predict: {worst:.2e}")
         return 0
     if args.verb == "deploy":

@@ -12,6 +12,8 @@ from typing import Any
 
 import yaml
 
+from train import atomic
+
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 ALGORITHMS = ("ppo", "sac")
 
@@ -38,6 +40,11 @@ class EnvConfig:
     vec_env: str = "subproc"
 
     def __post_init__(self) -> None:
+        check_env_id(self.id, "env.id")
+        if isinstance(self.n_envs, bool) or not isinstance(self.n_envs, int):
+            raise ValueError(f"env.n_envs: expected an integer, got {self.n_envs!r}")
+        if not isinstance(self.kwargs, dict):
+            raise ValueError(f"env.kwargs: expected a mapping, got {type(self.kwargs).__name__}")
         if self.n_envs < 1:
             raise ValueError(f"env.n_envs: must be >= 1, got {self.n_envs}")
         if self.vec_env not in ("subproc", "dummy"):
@@ -89,6 +96,11 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.algo not in ALGORITHMS:
             raise ValueError(f"algo: expected one of {ALGORITHMS}, got {self.algo!r}")
+        for name in ("total_timesteps", "checkpoint_every", "eval_every", "eval_episodes",
+                     "seed"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ValueError(f"{name}: expected an integer, got {value!r}")
         for name in ("total_timesteps", "checkpoint_every", "eval_every", "eval_episodes"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: must be >= 1, got {getattr(self, name)}")
@@ -96,6 +108,24 @@ class TrainConfig:
     def to_dict(self) -> dict[str, Any]:
         """Plain data for ``config.yaml``; :func:`from_dict` reads it back."""
         return dataclasses.asdict(self)
+
+
+def check_env_id(env_id: Any, field: str = "env") -> str:
+    """``env_id`` if it names a registered Gymnasium environment, else ``ValueError``.
+
+    ``gymnasium.make("module:Name")`` imports ``module`` first, so an id from a config file
+    could run code; ids here must be registered ones (``bonnie_env`` registers its own).
+    """
+    import gymnasium
+
+    import bonnie_env  # noqa: F401  (registers BonnieWalk-v1 and BonnieStand-v1)
+
+    if not isinstance(env_id, str) or ":" in env_id or env_id not in gymnasium.registry:
+        bonnie = sorted(name for name in gymnasium.registry if name.startswith("Bonnie"))
+        raise ValueError(f"{field}: {env_id!r} is not a registered environment id (a "
+                         f"'module:Name' id is refused: it would import the module); "
+                         f"registered here: {bonnie} and Gymnasium's own")
+    return env_id
 
 
 def from_dict(data: dict[str, Any]) -> TrainConfig:
@@ -106,6 +136,11 @@ def from_dict(data: dict[str, Any]) -> TrainConfig:
     if unknown:
         raise ValueError(f"config: unknown keys {sorted(unknown)}; known: {sorted(known)}")
     env = data.pop("env", {}) or {}
+    if not isinstance(env, dict):
+        raise ValueError(f"config.env: expected a mapping, got {type(env).__name__}")
+    if not isinstance(env.get("kwargs", {}) or {}, dict):
+        raise ValueError(f"config.env.kwargs: expected a mapping, got "
+                         f"{type(env['kwargs']).__name__}")
     env_known = {f.name for f in dataclasses.fields(EnvConfig)}
     if set(env) - env_known:
         raise ValueError(f"config.env: unknown keys {sorted(set(env) - env_known)}")
@@ -125,7 +160,10 @@ def load_config(path: str | Path) -> TrainConfig:
     if not path.exists() and (CONFIG_DIR / f"{path}.yaml").exists():
         path = CONFIG_DIR / f"{path}.yaml"
     with open(path) as handle:
-        return from_dict(yaml.safe_load(handle))
+        data = yaml.safe_load(handle)
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: expected a mapping of config keys, got {type(data).__name__}")
+    return from_dict(data)
 
 
 def save_config(config: TrainConfig, path: str | Path) -> None:
@@ -139,5 +177,4 @@ def save_config(config: TrainConfig, path: str | Path) -> None:
             return [plain(v) for v in value]
         return value
 
-    with open(path, "w") as handle:
-        yaml.safe_dump(plain(config.to_dict()), handle, sort_keys=False)
+    atomic.write_text(path, yaml.safe_dump(plain(config.to_dict()), sort_keys=False))

@@ -9,6 +9,7 @@ observation goes in and the action in [-1, 1] comes out.
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -17,11 +18,24 @@ import bonnie_env  # noqa: F401  (registers the environments)
 from wbc.locomotion.onnx_policy import OnnxPolicy
 
 
+def load_onnx(path: str | Path, verify: bool = True) -> OnnxPolicy:
+    """The ONNX policy at ``path``; with ``verify``, if its folder has a manifest (a shipped
+    policy or a run folder), the file must match it (``train.manifest``)."""
+    from train import manifest
+
+    folder = Path(path).parent
+    if verify and (folder / manifest.MANIFEST).exists():
+        manifest.check(folder, path)
+    return OnnxPolicy(path)
+
+
 def deploy(onnx_path: str, env_id: str = "BonnieWalk-v1", episodes: int = 1,
            seed: int = 0) -> list[tuple[float, bool]]:
     """Run ``episodes`` episodes; returns (duration s, fell) of each and prints them."""
-    policy = OnnxPolicy(onnx_path)
-    env = gym.make(env_id)
+    from train.config import check_env_id
+
+    policy = load_onnx(onnx_path)
+    env = gym.make(check_env_id(env_id, "env"))
     out = []
     for episode in range(episodes):
         observation, _ = env.reset(seed=seed + episode)

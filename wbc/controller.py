@@ -98,6 +98,14 @@ class SingleRigidBodyWBC:
         self._constants_tuple = tuple(self._constants)  # see kernels.wbc_solve_from_tuple
         self._native = native
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Copies and pickles are rebuilt from the config, with ``u_prev``.
+
+        The backend's own workspace (DAQP's working set, OSQP's iterates) lives in C and is not
+        copied: the copy sets up its backend again on its first solve.
+        """
+        return (_rebuild, (type(self), self.config, self._u_prev.copy()))
+
     @property
     def u_prev(self) -> NDArray[np.float64]:
         """The last ``u`` sent (a copy); zeros after construction or :meth:`reset`."""
@@ -226,3 +234,11 @@ class SingleRigidBodyWBC:
             if not mode.contact[foot]:
                 wrench[:] = 0.0
         return u
+
+
+def _rebuild(cls: type[SingleRigidBodyWBC], config: WBCConfig,
+             u_prev: NDArray[np.float64]) -> SingleRigidBodyWBC:
+    """Unpickle a :class:`SingleRigidBodyWBC` (see ``SingleRigidBodyWBC.__reduce__``)."""
+    controller = cls(config)
+    controller.reset(u_prev=u_prev)
+    return controller
