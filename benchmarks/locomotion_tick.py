@@ -1,11 +1,15 @@
 """The robot-side tick alone: sensor state in, ten joint torques out, the QP included.
 
-``wbc.locomotion.LocomotionController.step`` (the call a robot's Python control loop makes) and
-the compiled tick it runs (``wbc.locomotion.tick.control_tick``, what a compiled 1 kHz loop
-would call), over 10^5 ticks of states recorded from a simulated walk (swing phases,
-touch-downs, pushes), each timed alone. The floor is numpy's 8x8 ``np.linalg.solve``, timed in
-the same run between blocks of ticks. Prints median, p99.9 and max, and the medians over the
-floor. The machine is shared: absolute times drift, ratios hold.
+``wbc.locomotion.LocomotionController.step`` (the call a robot's Python control loop makes),
+over 10^5 ticks of states recorded from a simulated walk (swing phases, touch-downs, pushes),
+each timed alone. As on a robot, the sensor values are written into one :class:`State` in place
+(not timed) and the command changes every ten ticks (a 50 Hz policy over a 500 Hz tick). For
+comparison: the compiled tick called with NamedTuple arguments (numba then types every record
+in Python, which is why ``step`` passes plain tuples), and the mean cost of a tick inside a
+compiled loop (what the environment's loop, or a compiled robot loop, pays: no Python call).
+The floor is numpy's 8x8 ``np.linalg.solve``, timed in the same run between blocks of ticks.
+Prints median, p99.9 and max, and the medians over the floor. The machine is shared: absolute
+times drift, ratios hold.
 
     python benchmarks/locomotion_tick.py [--ticks 100000]
 """
@@ -13,6 +17,7 @@ floor. The machine is shared: absolute times drift, ratios hold.
 from __future__ import annotations
 
 import argparse
+import gc
 import time
 
 import numpy as np
@@ -20,9 +25,31 @@ import numpy as np
 import bonnie_env  # noqa: F401  (registers the environments)
 from bonnie_env.env import BonnieEnv
 from bonnie_env.scripted import ScriptedController
+from wbc.jit import njit
 from wbc.locomotion import command_from_action
 from wbc.locomotion.records import State
-from wbc.locomotion.tick import control_tick
+from wbc.locomotion.tick import control_tick, control_tick_from_tuples
+
+
+@njit
+def _compiled_ticks(count: int, stacked: tuple, live: tuple, arguments: tuple, commands: tuple,
+                    outputs: tuple, torque: np.ndarray) -> None:
+    """``count`` ticks in compiled code, each recorded state copied in as a robot's sensors
+    would be (the eight fields of ``State``, stacked over the recording)."""
+    robot, gains, wbc, memory = arguments
+    n = stacked[0].shape[0]
+    for k in range(count):
+        i = k % n
+        live[0][:, :] = stacked[0][i]
+        live[1][:] = stacked[1][i]
+        live[2][:] = stacked[2][i]
+        live[3][:] = stacked[3][i]
+        live[4][:] = stacked[4][i]
+        live[5][:] = stacked[5][i]
+        live[6][:] = stacked[6][i]
+        live[7][:] = stacked[7][i]
+        control_tick_from_tuples(robot, gains, wbc, commands[(k // 10) % len(commands)], memory,
+                                 live, 0.002, outputs, torque)
 
 
 def recorded_states(count: int) -> tuple[list[State], list, BonnieEnv]:
@@ -61,14 +88,25 @@ def main() -> None:
     states, commands, env = recorded_states(2000)
     controller = env.controller
     c = controller
+    live = State(*(np.array(field) for field in states[0]))  # the robot's sensor buffers
+
+    def load(k: int) -> tuple[State, object]:
+        for mine, recorded in zip(live, states[k % len(states)], strict=True):
+            mine[...] = recorded
+        return live, commands[(k // 10) % len(commands)]
+
     for i in range(200):  # warm-up (compiled code loaded, caches hot)
-        controller.step(states[i], commands[i], 0.002)
+        controller.step(*load(i), 0.002)
     api, kernel, floors = np.empty(args.ticks), np.empty(args.ticks), []
     block = 5000
+    # A robot's loop keeps the collector out of its deadline (gc.freeze after start-up, or no
+    # allocation per tick); timed ticks are the controller's own cost.
+    gc.collect()
+    gc.disable()
     for start_tick in range(0, args.ticks, block):
         floors.append(floor_us(400))
         for k in range(start_tick, min(start_tick + block, args.ticks)):
-            state, command = states[k % len(states)], commands[k % len(commands)]
+            state, command = load(k)
             t0 = time.perf_counter_ns()
             controller.step(state, command, 0.002)
             t1 = time.perf_counter_ns()
@@ -76,6 +114,16 @@ def main() -> None:
                          c.outputs, c.torque)
             t2 = time.perf_counter_ns()
             api[k], kernel[k] = (t1 - t0) / 1e3, (t2 - t1) / 1e3
+    robot, gains, wbc, memory, outputs = c._flat
+    stacked = tuple(np.ascontiguousarray([state[f] for state in states]) for f in range(8))
+    few = tuple(tuple(command) for command in commands[:20])
+    live_tuple = tuple(live)
+    _compiled_ticks(10, stacked, live_tuple, (robot, gains, wbc, memory), few, outputs, c.torque)
+    start = time.perf_counter_ns()
+    _compiled_ticks(args.ticks, stacked, live_tuple, (robot, gains, wbc, memory), few, outputs,
+                    c.torque)
+    compiled_mean = (time.perf_counter_ns() - start) / 1e3 / args.ticks
+    gc.enable()
     floor = float(np.median(floors))
     print(f"{args.ticks} ticks; floor np.linalg.solve 8x8: {floor:.2f} us (median of "
           f"{len(floors)} blocks)")
@@ -84,6 +132,8 @@ def main() -> None:
                         ("control_tick, NamedTuple arguments", kernel)):
         median, p999, worst = np.median(times), np.percentile(times, 99.9), times.max()
         print(f"{name:34s} {median:7.1f}u {p999:7.1f}u {worst:7.1f}u {median / floor:12.2f}x")
+    print(f"{'tick in a compiled loop (mean)':34s} {compiled_mean:7.1f}u {'':8s} {'':8s} "
+          f"{compiled_mean / floor:12.2f}x")
 
 
 if __name__ == "__main__":

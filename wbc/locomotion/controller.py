@@ -131,6 +131,7 @@ class LocomotionController:
         self._flat = (tuple(self._robot_record), tuple(self._gains), tuple(self._wbc_constants),
                       tuple(self._memory), tuple(self._outputs))
         self._last: tuple[Any, tuple, Any, tuple] = (None, (), None, ())
+        self._native = self._config.solver == NATIVE
         self.last_message = ""
         self.reset()
 
@@ -219,12 +220,14 @@ class LocomotionController:
             if state is not last_state:
                 state_tuple = tuple(check_state_record(state))
             self._last = (command, command_tuple, state, state_tuple)
-        if self.native:
+        if self._native:
             robot, gains, wbc, memory, outputs = self._flat
             code = tick.control_tick_from_tuples(robot, gains, wbc, command_tuple, memory,
                                                  state_tuple, dt_s, outputs, self.torque)
         else:
             code = self._step_with_backend(state, command, dt_s)
+        if code >= 0 or code not in _REFUSALS:  # solved, or a fallback wrench was sent
+            return self.torque
         if code == kernels.INVALID_INPUT:
             self.torque[:] = 0.0
             raise InvalidInput("state: the measured state is not finite")
@@ -255,6 +258,9 @@ class LocomotionController:
         return tick.finish(self._robot_record, self._gains, command, self._memory, state, o,
                            solved, self.torque)
 
+
+#: Return codes of a tick that sent zeros instead of the action layer's torques.
+_REFUSALS = frozenset({kernels.INVALID_INPUT, tick.INVALID_COMMAND, tick.NON_FINITE_TORQUE})
 
 _STATE_SHAPES = {"R_body_to_world": (3, 3), "gyro_body_radps": (3,),
                  "q_rad": (len(JOINT_NAMES),), "qd_radps": (len(JOINT_NAMES),),
