@@ -38,7 +38,7 @@ from wbc.locomotion import (
     physical_to_action,
 )
 from wbc.locomotion.action import standing_action
-from wbc.locomotion.observation import check_observe, noise_scales, observe
+from wbc.locomotion.observation import check_observe, noise_scales, observe_from_tuples
 from wbc.locomotion.tick import NON_FINITE_TORQUE
 from wbc.locomotion.wbc_config import default_wbc_config
 
@@ -385,7 +385,8 @@ class BonnieEnv(gym.Env):
             self._velocity_heading[:] = 0.0
         else:
             observation = self._observe()
-            inputs = rewards.inputs(self.state, self.controller.heading_rad, self._foot_contact,
+            inputs = rewards.inputs(self._state_tuple, self.controller.heading_rad,
+                                    self._foot_contact,
                                     self._feet, self._jacobians, step_command,
                                     self.controller.gains.com_height_m, power_w, action,
                                     previous, residual, fall)
@@ -523,10 +524,11 @@ class BonnieEnv(gym.Env):
         np.greater(self.robot.foot_contact_forces(), rewards.CONTACT_THRESHOLD_N,
                    out=self._foot_contact, casting="unsafe")
         c = self.controller
-        written = observe(c.robot_record, self.state, self.description.q_stand_rad,
-                          self._foot_contact, c.heading_rad, c.phase, self.commands.current,
-                          self._last_action, self._feet, self._jacobians,
-                          self._observation_buffer)
+        robot = self._loop_records[0]
+        written = observe_from_tuples(robot, self._state_tuple, self.description.q_stand_rad,
+                                      self._foot_contact, c.heading_rad, c.phase,
+                                      self.commands.current, self._last_action, self._feet,
+                                      self._jacobians, self._observation_buffer)
         if not self._observe_checked:
             check_observe(written)
             self._observe_checked = True
@@ -543,7 +545,8 @@ class BonnieEnv(gym.Env):
         controller = self.controller
         ticked = self._ticks > 0
         if step_command is None:  # at reset
-            rewards.measure(self.state, controller.heading_rad, self._foot_contact, self._feet,
+            rewards.measure(self._state_tuple, controller.heading_rad, self._foot_contact,
+                            self._feet,
                             self._jacobians, self._velocity_heading, self._gravity_body)
         info.update(
             fall=fall, unstable=unstable,

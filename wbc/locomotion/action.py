@@ -34,7 +34,10 @@ STAND_DUTY_TOLERANCE = 1e-6
 
 def action_to_physical(action: ArrayLike) -> NDArray[np.float64]:
     """Map a normalised action in [-1, 1] onto physical values (:data:`ACTION_TABLE`)."""
-    return np.clip(_NOMINAL + _SCALE * np.asarray(action, dtype=float), _LOW, _HIGH)
+    values = _NOMINAL + _SCALE * np.asarray(action, dtype=float)
+    # minimum/maximum rather than np.clip, which costs several times more on 11 numbers.
+    np.minimum(values, _HIGH, out=values)
+    return np.maximum(values, _LOW, out=values)
 
 
 def physical_to_action(values: ArrayLike) -> NDArray[np.float32]:
@@ -47,10 +50,10 @@ def command_from_action(action: NDArray[np.float64],
                         velocity_command: NDArray[np.float64]) -> Command:
     """The :class:`Command` for a (finite, clipped) action and the velocity command (3,)."""
     v = action_to_physical(action)
-    return Command(
-        a_com_feedforward_mps2=v[0:3], roll_rad=v[3], pitch_rad=v[4], yaw_offset_rad=v[5],
-        period_s=v[6], duty=1.0 if v[7] > 1.0 - STAND_DUTY_TOLERANCE else v[7],
-        foothold_offset_m=v[8:10], swing_height_m=v[10], velocity_command=velocity_command)
+    roll, pitch, yaw, period, duty, height = (v[3], v[4], v[5], v[6], v[7], v[10])
+    return Command(v[0:3], roll, pitch, yaw, period,
+                   1.0 if duty > 1.0 - STAND_DUTY_TOLERANCE else duty, v[8:10], height,
+                   velocity_command)
 
 
 def standing_action() -> NDArray[np.float64]:

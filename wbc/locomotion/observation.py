@@ -110,6 +110,18 @@ def observe(robot: RobotRecord, state: State, q_stand_rad: NDArray[np.float64],
     return k
 
 
+@njit
+def observe_from_tuples(robot: tuple, state: tuple, q_stand_rad: NDArray[np.float64],
+                        foot_contact: NDArray[np.float64], heading_rad: float, phase: float,
+                        command: NDArray[np.float64], last_action: NDArray[np.float64],
+                        p_foot_world_m: NDArray[np.float64], jacobian_world: NDArray[np.float64],
+                        out: NDArray[np.float64]) -> int:
+    """:func:`observe` with the robot and the state as plain tuples of their fields, for calls
+    from Python (see :func:`wbc.locomotion.tick.records` for why)."""
+    return observe(RobotRecord(*robot), State(*state), q_stand_rad, foot_contact, heading_rad,
+                   phase, command, last_action, p_foot_world_m, jacobian_world, out)
+
+
 def check_observe(written: int) -> None:
     """Raise unless :func:`observe` wrote exactly the table's :data:`OBSERVATION_SIZE` entries:
     the table and the builder are read in one place each, and this keeps them in step."""
