@@ -458,7 +458,7 @@ class BonnieEnv(gym.Env):
             self._fallbacks += int(not controller.last_solved)
             residual_sum += controller.last_residual_n
             for s in range(self.n_substeps):
-                apply_push(pushes.state, self._xfrc_base)
+                apply_push(pushes.state_tuple, self._xfrc_base)
                 if s == 0:
                     step2(m, d)
                 else:

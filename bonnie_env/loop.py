@@ -63,9 +63,12 @@ def joint_power(qfrc_actuator: NDArray[np.float64], qvel: NDArray[np.float64],
 
 
 @njit
-def apply_push(push: PushState, xfrc_base: NDArray[np.float64]) -> None:
+def apply_push(push_tuple: tuple, xfrc_base: NDArray[np.float64]) -> None:
     """Before a physics step: while steps are left, apply the push's force to the base and
-    count one down; the step after the last one writes zeros."""
+    count one down; the step after the last one writes zeros. ``push_tuple`` is the
+    :class:`PushState` as a plain tuple (numba types NamedTuples in Python,
+    :func:`wbc.locomotion.tick.records`)."""
+    push = PushState(*push_tuple)
     if push.steps_left[0] > 0.0:
         xfrc_base[0], xfrc_base[1], xfrc_base[2] = push.force_n[0], push.force_n[1], \
             push.force_n[2]
@@ -96,7 +99,7 @@ if mujoco_c.AVAILABLE:
         (its physics step not taken, not counted).
         """
         robot, gains, wbc, command, memory, state, outputs = records(*tick_arguments, outputs)
-        push_state, sums = PushState(*push), LoopTotals(*totals)
+        sums = LoopTotals(*totals)
         for k in range(ticks):
             _step1(model_address, data_address)
             code = control_tick(robot, gains, wbc, command, memory, state, dt_s, outputs, ctrl)
@@ -106,7 +109,7 @@ if mujoco_c.AVAILABLE:
             if code != 1:
                 sums.fallbacks[0] += 1.0
             for s in range(substeps):
-                apply_push(push_state, xfrc_base)
+                apply_push(push, xfrc_base)
                 if s == 0:
                     _step2(model_address, data_address)
                 else:

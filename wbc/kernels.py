@@ -251,14 +251,18 @@ def wbc_solve(
             for j in range(n):
                 hessian[i, j] = p_full[free[i], free[j]]
             linear[i] = q_full[free[i]]
-        # Per stance foot: the rows of M_c with a finite bound, one-sided (at most 12).
-        rows = np.zeros((3 * n, n))
-        bounds = np.zeros(3 * n)
-        m = 0
+        # Per stance foot: the rows of M_c with a finite bound, one-sided.
+        per_foot = 0
+        for i in range(constants.stance_lower.shape[0]):
+            # int(): numpy's bool + bool is a logical or in Python (the py_func path).
+            per_foot += int(np.isfinite(constants.stance_lower[i])) + int(np.isfinite(
+                constants.stance_upper[i]))
+        m = per_foot * (n // 4)
+        rows = np.zeros((m, n))
+        bounds = np.zeros(m)
         for block in range(n // 4):
-            m += one_sided_rows(constants.m_c, constants.stance_lower, constants.stance_upper,
-                                rows, bounds, m, 4 * block)
-        rows, bounds = rows[:m], bounds[:m]
+            one_sided_rows(constants.m_c, constants.stance_lower, constants.stance_upper, rows,
+                           bounds, per_foot * block, 4 * block)
         x = np.empty(n)
         multipliers = np.empty(m)
         status = solve_dense_qp(hessian, linear, rows, bounds, x, multipliers)

@@ -284,3 +284,16 @@ def test_a_model_of_another_topology_is_refused(tmp_path) -> None:
 
     with pytest.raises(ValueError, match="right_thigh"):
         BonnieEnv(xml_file=_variant(tmp_path, tilted_thigh))
+
+
+def test_the_shipped_description_is_the_models() -> None:
+    """models/bonnie_description.json (what a robot loads without MuJoCo) is the MJCF's; after a
+    change to bonnie.xml, regenerate it with BonnieModel().description().to_dict()."""
+    import json
+
+    from bonnie_env.robot import BonnieModel, model_dir
+    from wbc.locomotion import RobotDescription
+
+    with open(model_dir() / "bonnie_description.json") as file:
+        shipped = RobotDescription.from_dict(json.load(file)).to_dict()
+    assert shipped == BonnieModel().description().to_dict()

@@ -225,7 +225,7 @@ class LocomotionController:
             code = tick.control_tick_from_tuples(robot, gains, wbc, command_tuple, memory,
                                                  state_tuple, dt_s, outputs, self.torque)
         else:
-            code = self._step_with_backend(state, command, dt_s)
+            code = self._step_with_backend(state, command_tuple, state_tuple, dt_s)
         if code >= 0 or code not in _REFUSALS:  # solved, or a fallback wrench was sent
             return self.torque
         if code == kernels.INVALID_INPUT:
@@ -240,12 +240,15 @@ class LocomotionController:
             raise FloatingPointError("non-finite joint torque (zero sent)")
         return self.torque
 
-    def _step_with_backend(self, state: State, command: Command, dt_s: float) -> int:
-        """:meth:`step` for a backend outside the compiled code: prepare, solve, finish."""
+    def _step_with_backend(self, state: State, command: tuple, state_tuple: tuple,
+                           dt_s: float) -> int:
+        """:meth:`step` for a backend outside the compiled code: prepare, solve, finish (the
+        records as plain tuples, see :func:`wbc.locomotion.tick.records`)."""
         o = self._outputs
         self.torque[:] = 0.0
-        code = tick.prepare(self._robot_record, self._gains, self._wbc_constants, command,
-                            self._memory, state, dt_s, o, self._a, self._hessian, self._linear)
+        robot, gains, wbc, memory, outputs = self._flat
+        code = tick.prepare_from_tuples(robot, gains, wbc, command, memory, state_tuple, dt_s,
+                                        outputs, self._a, self._hessian, self._linear)
         if code != 1:
             o.status[0] = code
             return code
@@ -255,8 +258,8 @@ class LocomotionController:
         np.dot(self._a, u, out=o.residual)
         np.subtract(o.residual, o.b_d, out=o.residual)
         solved = 1 if status is WBCStatus.SOLVED else kernels.REJECTED
-        return tick.finish(self._robot_record, self._gains, command, self._memory, state, o,
-                           solved, self.torque)
+        return tick.finish_from_tuples(robot, gains, wbc, command, memory, state_tuple, outputs,
+                                       solved, self.torque)
 
 
 #: Return codes of a tick that sent zeros instead of the action layer's torques.

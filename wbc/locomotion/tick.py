@@ -234,3 +234,21 @@ def control_tick_from_tuples(robot: tuple, gains: tuple, wbc: tuple, command: tu
     """:func:`control_tick` with each record passed as a plain tuple (see :func:`records`)."""
     r, g, w, c, m, s, o = records(robot, gains, wbc, command, memory, state, outputs)
     return control_tick(r, g, w, c, m, s, dt_s, o, torque)
+
+
+@njit
+def prepare_from_tuples(robot: tuple, gains: tuple, wbc: tuple, command: tuple, memory: tuple,
+                        state: tuple, dt_s: float, outputs: tuple, a: NDArray[np.float64],
+                        hessian: NDArray[np.float64], linear: NDArray[np.float64]) -> int:
+    """:func:`prepare` with each record passed as a plain tuple (see :func:`records`)."""
+    r, g, w, c, m, s, o = records(robot, gains, wbc, command, memory, state, outputs)
+    return prepare(r, g, w, c, m, s, dt_s, o, a, hessian, linear)
+
+
+@njit
+def finish_from_tuples(robot: tuple, gains: tuple, wbc: tuple, command: tuple, memory: tuple,
+                       state: tuple, outputs: tuple, status: int,
+                       torque: NDArray[np.float64]) -> int:
+    """:func:`finish` with each record passed as a plain tuple (see :func:`records`)."""
+    r, g, _, c, m, s, o = records(robot, gains, wbc, command, memory, state, outputs)
+    return finish(r, g, c, m, s, o, status, torque)
