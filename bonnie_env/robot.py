@@ -185,11 +185,8 @@ class BonnieModel:
 
     def nonfoot_floor_contact(self) -> bool:
         """Whether anything but a foot touches the floor (a fall)."""
-        d = self.data
-        for i in range(d.ncon):
-            g1, g2 = d.contact.geom1[i], d.contact.geom2[i]
-            other = g2 if g1 == self.floor_geom else g1 if g2 == self.floor_geom else -1
-            if other >= 0 and other not in self.foot_geom:
-                return True
-        return False
+        geoms = self.data.contact.geom  # (ncon, 2); one array access, not one per contact
+        others = geoms[:, ::-1][geoms == self.floor_geom]  # the floor's partner in each contact
+        right, left = self.foot_geom
+        return bool(((others != right) & (others != left)).any())
 
