@@ -34,7 +34,8 @@ import numpy as np
 #: Attributes that the constructor rebuilds and that must not be taken from the original
 #: (MuJoCo memory, views of it, compiled-call argument tuples, constants).
 _REBUILT_ENV = frozenset({
-    "_init_kwargs", "robot", "model", "data", "controller", "renderer", "description", "state",
+    "_init_kwargs", "robot", "model", "data", "controller", "renderer", "description",
+    "_true_state", "_true_state_tuple", "_estimation", "sensor_noise",
     "_compiled_loop", "_model_address", "_data_address", "_xfrc_base", "_loop_records",
     "_state_tuple", "_totals_tuple", "_loop_options", "observation_space", "action_space",
     "_joint_dofs", *("commands", "pushes", "randomization"),  # copied part by part, below
@@ -44,7 +45,7 @@ _REBUILT_CONTROLLER = frozenset({
     "_a", "_hessian", "_linear",
 })
 #: The env's parts with episode state of their own (commands, pushes, randomization draws).
-_PARTS = ("commands", "pushes", "randomization")
+_PARTS = ("commands", "pushes", "randomization", "estimator")
 _RANDOMIZED_MODEL_FIELDS = ("geom_friction", "body_mass", "body_inertia", "actuator_gear")
 _PLAIN = (bool, int, float, str, type(None), np.ndarray, np.generic, np.random.Generator,
           collections.deque, dict, list)
@@ -83,8 +84,8 @@ def reduce(env: Any) -> tuple[Any, ...]:
     state = {
         "env": _plain_state(env, _REBUILT_ENV),
         "controller": _plain_state(controller, _REBUILT_CONTROLLER),
-        "parts": {part: _plain_state(getattr(env, part), frozenset({"robot"}))
-                  for part in _PARTS},
+        "parts": {part: _plain_state(getattr(env, part), frozenset({"robot", "config"}))
+                  for part in _PARTS if hasattr(env, part)},
         "u_prev": controller.wbc.u_prev,
         "model": {field: getattr(env.model, field).copy() for field in _RANDOMIZED_MODEL_FIELDS},
         # MjData pickles by value (MuJoCo's bindings copy its buffers).

@@ -25,7 +25,17 @@ from bonnie_env.pushes import PushProcess
 from bonnie_env.randomization import DomainRandomization
 from bonnie_env.rendering import RENDER_MODES, SceneRenderer
 from bonnie_env.robot import BonnieModel
+from bonnie_env.sensors import (
+    DRAWS_PER_TICK,
+    SensorNoise,
+    check_noise,
+    new_sensor_memory,
+    reset_sensor_memory,
+    sensor_views,
+)
 from wbc import InvalidInput, WBCConfig, kernels
+from wbc.estimation import EstimatorConfig, StateEstimator, new_reading
+from wbc.estimation.kalman import IMU_FAILED
 from wbc.locomotion import (
     ACTION_SIZE,
     ACTION_TABLE,
@@ -39,10 +49,14 @@ from wbc.locomotion import (
 )
 from wbc.locomotion.action import standing_action
 from wbc.locomotion.observation import check_observe, noise_scales, observe_from_tuples
-from wbc.locomotion.tick import NON_FINITE_TORQUE
+from wbc.locomotion.records import State
+from wbc.locomotion.tick import INVALID_COMMAND, NON_FINITE_TORQUE
 from wbc.locomotion.wbc_config import default_wbc_config
 
 __all__ = ["ACTION_SIZE", "ACTION_TABLE", "BonnieEnv", "action_to_physical", "physical_to_action"]
+
+
+_IMU_FAILURE = "SensorFailure: the IMU stayed bad (non-finite, dropped or frozen)"
 
 
 @functools.cache
@@ -157,6 +171,9 @@ class BonnieEnv(gym.Env):
         wbc_config: WBCConfig | None = None,
         xml_file: str | Path | None = None,
         compiled_loop: bool = True,
+        state_source: str = "true",
+        sensor_noise: SensorNoise | None = None,
+        estimator_config: EstimatorConfig | None = None,
         render_mode: str | None = None,
         width: int = 320,
         height: int = 240,
@@ -201,6 +218,18 @@ class BonnieEnv(gym.Env):
             Run whole policy steps as one compiled call (with the ``native`` solver, where
             :mod:`bonnie_env.mujoco_c` binds MuJoCo); False steps from Python, with the same
             result (the tests compare the two).
+        state_source
+            What the action layer and the observation read: ``"true"``, the simulator's own
+            base and CoM (today's default, the privileged path the shipped policy was trained
+            on), or ``"estimated"``, what a robot has: the MJCF's IMU and encoders through
+            ``sensor_noise`` and the state estimator (:class:`wbc.estimation.StateEstimator`,
+            contact from the soles' touch sensors). Rewards and termination always use the
+            simulator's truth; ``info["estimate"]`` compares the two.
+        sensor_noise
+            The sensor model of ``"estimated"`` (:class:`bonnie_env.sensors.SensorNoise`;
+            default: common hardware; ``bonnie_env.sensors.NO_NOISE`` for exact sensors).
+        estimator_config
+            The estimator's noise model and limits (default :class:`EstimatorConfig`).
         render_mode, width, height
             ``"human"`` (passive viewer) or ``"rgb_array"`` (offscreen frames of this size).
         """
@@ -253,7 +282,26 @@ class BonnieEnv(gym.Env):
         self.controller = LocomotionController(self.description, config, gains)
         self._weight_n = config.mass_times_gravity_n
         #: The action layer's input: views of MjData (the simulator's sensors).
-        self.state = self.robot.state_views()
+        self._true_state = self.robot.state_views()
+        self.state_source = state_source
+        self._estimation: tuple | None = None
+        if state_source == "estimated":
+            self.sensor_noise = check_noise(SensorNoise() if sensor_noise is None
+                                            else sensor_noise)
+            self.estimator = StateEstimator(self.description, estimator_config)
+            self._sensor_memory = new_sensor_memory(self.sensor_noise)
+            self._reading = new_reading()
+            # The action layer's input, filled each tick by the estimator (a robot's buffers).
+            self.state = State(*(np.array(field) for field in self._true_state))
+            touch = self.data.sensordata[self.robot.touch_slice]
+            est = self.estimator
+            self._estimation = tuple(loop.Estimation(
+                tuple(self.sensor_noise), tuple(sensor_views(self.model, self.data)),
+                tuple(self._sensor_memory), tuple(est.config), tuple(est.memory),
+                tuple(self._reading), tuple(est.estimate), touch, np.ones(2),
+                np.array([rewards.CONTACT_THRESHOLD_N])))
+        else:
+            self.state = self._true_state
         self._joint_dofs = self.robot.joint_qvel.astype(np.int64)
         self._xfrc_base = self.data.xfrc_applied[self.robot.base_body, :3]
         self.commands = CommandProcess(self.command_ranges, command_resample_s,
@@ -271,6 +319,7 @@ class BonnieEnv(gym.Env):
         self._loop_records = (tuple(c.robot_record), tuple(c.gains), tuple(c.wbc_constants),
                               tuple(c.memory), tuple(c.outputs))
         self._state_tuple = tuple(self.state)
+        self._true_state_tuple = tuple(self._true_state)
         self._totals = loop.new_totals()
         self._totals_tuple = tuple(self._totals)
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.robot.stand_key)
@@ -326,6 +375,12 @@ class BonnieEnv(gym.Env):
         d.qpos[:] = self._stand_qpos
         mujoco.mj_forward(m, d)
         self.controller.reset(heading_rad=0.0)
+        if self._estimation is not None:
+            # The robot starts where it knows it is; its sensors' biases are drawn anew.
+            reset_sensor_memory(self.sensor_noise, self._sensor_memory, rng)
+            self.estimator.reset(d.qpos[0:3])
+            for mine, truth in zip(self.state, self._true_state, strict=True):
+                mine[...] = truth
         self._ticks = 0
         self._time_s = 0.0
         self.commands.reset(rng)
@@ -359,11 +414,13 @@ class BonnieEnv(gym.Env):
         command = command_from_action(applied, step_command)
 
         d, m = self.data, self.model
+        draws = (None if self._estimation is None
+                 else self.np_random.normal(size=(self.n_control, DRAWS_PER_TICK)))
         if (self._compiled_loop is not None
                 and validation.loop_options(m) == self._loop_options):
-            energy, residual_sum, unstable, reason = self._run_ticks_compiled(command)
+            energy, residual_sum, unstable, reason = self._run_ticks_compiled(command, draws)
         else:
-            energy, residual_sum, unstable, reason = self._run_ticks_python(command)
+            energy, residual_sum, unstable, reason = self._run_ticks_python(command, draws)
         residual_sum /= self._weight_n
         if not unstable and not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
             unstable, reason = True, "non-finite state"
@@ -385,8 +442,8 @@ class BonnieEnv(gym.Env):
             self._velocity_heading[:] = 0.0
         else:
             observation = self._observe()
-            inputs = rewards.inputs(self._state_tuple, self.controller.heading_rad,
-                                    self._foot_contact,
+            inputs = rewards.inputs(self._loop_records[0], self._true_state_tuple,
+                                    self.controller.heading_rad, self._foot_contact,
                                     self._feet, self._jacobians, step_command,
                                     self.controller.gains.com_height_m, power_w, action,
                                     previous, residual, fall)
@@ -430,7 +487,8 @@ class BonnieEnv(gym.Env):
         self.randomization.motor_strength_range = value
 
     # -- pieces --------------------------------------------------------------------------------
-    def _run_ticks_python(self, command: Command) -> tuple[float, float, bool, str]:
+    def _run_ticks_python(self, command: Command, draws: NDArray[np.float64] | None,
+                          ) -> tuple[float, float, bool, str]:
         """The policy step's control ticks, stepped from Python (any WBC backend): the same
         action layer and push process as :meth:`_run_ticks_compiled`, around the backend's QP.
 
@@ -444,13 +502,17 @@ class BonnieEnv(gym.Env):
         step1, step2, step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
         energy = 0.0
         residual_sum = 0.0
-        for _ in range(self.n_control):
+        for tick in range(self.n_control):
             if self._time_s >= pushes.next_s:
                 pushes.start_due(self.np_random, self._time_s)
             # mj_step1 brings positions, velocities and sensors up to date with qpos and qvel,
             # the controller reads them and sets ctrl, mj_step2 integrates: the controller never
             # mixes the previous step's kinematics with the new state.
             step1(m, d)
+            if self._estimation is not None and loop.estimate_state(
+                    self._estimation, draws[tick], controller.robot_record, self.control_dt,
+                    state) != 1:
+                return energy, residual_sum, True, _IMU_FAILURE
             try:
                 d.ctrl[:] = controller.step(state, command, self.control_dt)
             except (FloatingPointError, InvalidInput) as error:
@@ -474,7 +536,8 @@ class BonnieEnv(gym.Env):
         self._ticks += ticks
         self._time_s = self._ticks * self.control_dt
 
-    def _run_ticks_compiled(self, command: Command) -> tuple[float, float, bool, str]:
+    def _run_ticks_compiled(self, command: Command, draws: NDArray[np.float64] | None,
+                            ) -> tuple[float, float, bool, str]:
         """:meth:`_run_ticks_python` as one compiled call per push-free stretch of ticks
         (:func:`bonnie_env.loop.control_loop`): a push is drawn here, at the tick it is due,
         with the same random draws in the same order."""
@@ -496,16 +559,17 @@ class BonnieEnv(gym.Env):
             code, ran = self._compiled_loop(
                 self._model_address, self._data_address, count, self.n_substeps,
                 pushes.state_tuple, self.data.qfrc_actuator, self.data.qvel, self._joint_dofs,
-                self._totals_tuple,
-                arguments, dt, outputs, self.data.ctrl, self._xfrc_base)
+                self._totals_tuple, arguments, dt, outputs, self.data.ctrl, self._xfrc_base,
+                self._estimation, None if draws is None else draws[done:])
             self._advance_time(ran)
             done += ran
-            if code == kernels.INVALID_INPUT or code == NON_FINITE_TORQUE:
+            if code != 1:
                 break
         self._fallbacks += int(totals.fallbacks[0])
         reason = {kernels.INVALID_INPUT: "InvalidInput: state: the measured state is not finite",
                   NON_FINITE_TORQUE: "FloatingPointError: non-finite joint torque (zero sent)",
-                  }.get(code, "")
+                  INVALID_COMMAND: "InvalidInput: command: refused by the action layer",
+                  IMU_FAILED: _IMU_FAILURE}.get(code, "")
         return float(totals.energy_j[0]), float(totals.residual_n[0]), bool(reason), reason
 
     def apply_impulse(self, impulse_world_ns: NDArray[np.float64]) -> None:
@@ -545,8 +609,8 @@ class BonnieEnv(gym.Env):
         controller = self.controller
         ticked = self._ticks > 0
         if step_command is None:  # at reset
-            rewards.measure(self._state_tuple, controller.heading_rad, self._foot_contact,
-                            self._feet,
+            rewards.measure(self._loop_records[0], self._true_state_tuple,
+                            controller.heading_rad, self._foot_contact, self._feet,
                             self._jacobians, self._velocity_heading, self._gravity_body)
         info.update(
             fall=fall, unstable=unstable,
@@ -559,6 +623,15 @@ class BonnieEnv(gym.Env):
             wbc_residual_n=controller.last_residual_n if ticked else 0.0,
             foot_wrenches=controller.last_u if ticked else None,
         )
+        if self._estimation is not None:
+            estimate = self.estimator.estimate
+            info["estimate"] = {
+                "p_com_world_m": estimate.p_com_world_m.copy(),
+                "v_com_world_mps": estimate.v_com_world_mps.copy(),
+                "p_com_true_world_m": self.robot.com_position().copy(),
+                "v_com_true_world_mps": self.robot.com_velocity().copy(),
+                "flags": self.estimator.flags,
+            }
         return info
 
     # -- rendering

@@ -16,9 +16,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bonnie_env import mujoco_c
+from bonnie_env.sensors import SensorMemory, SensorNoise, SensorViews, sample_sensors
+from wbc.estimation.kalman import IMU_FAILED, estimator_step, write_state
+from wbc.estimation.records import Estimate, EstimatorConfig, EstimatorMemory, SensorReading
 from wbc.jit import njit
 from wbc.kernels import INVALID_INPUT
-from wbc.locomotion.tick import NON_FINITE_TORQUE, control_tick, records
+from wbc.locomotion.records import RobotRecord, State
+from wbc.locomotion.tick import INVALID_COMMAND, NON_FINITE_TORQUE, control_tick, records
+
+#: Codes of a tick that stops the loop: the physics step is not taken.
+_STOPS = (INVALID_INPUT, INVALID_COMMAND, NON_FINITE_TORQUE, IMU_FAILED)
 
 
 class PushState(NamedTuple):
@@ -79,6 +86,59 @@ def apply_push(push_tuple: tuple, xfrc_base: NDArray[np.float64]) -> None:
         push.active[0] = 0.0
 
 
+class Estimation(NamedTuple):
+    """What the estimated-state path needs at each tick (``state_source="estimated"``):
+    the sensor model, the estimator, and where the soles' touch sensors read (each record as
+    a plain tuple, see :func:`wbc.locomotion.tick.records`).
+
+    Attributes
+    ----------
+    noise, views, sensor_memory
+        :class:`bonnie_env.sensors.SensorNoise`, ``SensorViews``, ``SensorMemory``.
+    config, memory, reading, estimate
+        The estimator's ``EstimatorConfig``, ``EstimatorMemory``, its ``SensorReading`` and
+        ``Estimate``.
+    touch
+        (2,) the soles' touch readings (views of ``sensordata``, N).
+    contact
+        (2,) work array: 1.0 where a sole reads more than ``contact_threshold_n``.
+    contact_threshold_n
+        (1,) the force above which a foot counts as touching (N).
+    """
+
+    noise: tuple
+    views: tuple
+    sensor_memory: tuple
+    config: tuple
+    memory: tuple
+    reading: tuple
+    estimate: tuple
+    touch: NDArray[np.float64]
+    contact: NDArray[np.float64]
+    contact_threshold_n: NDArray[np.float64]
+
+
+@njit
+def estimate_state(estimation: tuple, draws: NDArray[np.float64], robot: RobotRecord,
+                   dt_s: float, state: State) -> int:
+    """One tick of the robot's sensing: sample the sensors, run the estimator with the soles'
+    touch sensors as contact, and fill the action layer's ``state`` from the estimate. Returns
+    1, or :data:`wbc.estimation.kalman.IMU_FAILED`."""
+    e = Estimation(*estimation)
+    reading = SensorReading(*e.reading)
+    sample_sensors(SensorNoise(*e.noise), SensorViews(*e.views), SensorMemory(*e.sensor_memory),
+                   draws, dt_s, reading)
+    for side in range(2):
+        e.contact[side] = 1.0 if e.touch[side] > e.contact_threshold_n[0] else 0.0
+    memory, estimate = EstimatorMemory(*e.memory), Estimate(*e.estimate)
+    code = estimator_step(EstimatorConfig(*e.config), robot, memory, reading, e.contact, dt_s,
+                          estimate)
+    if code != 1:
+        return code
+    write_state(memory, reading, estimate, state)
+    return 1
+
+
 if mujoco_c.AVAILABLE:
     _step, _step1, _step2 = mujoco_c.mj_step, mujoco_c.mj_step1, mujoco_c.mj_step2
 
@@ -87,23 +147,31 @@ if mujoco_c.AVAILABLE:
                      push: tuple, qfrc_actuator: NDArray[np.float64], qvel: NDArray[np.float64],
                      joint_dofs: NDArray[np.int64], totals: tuple, tick_arguments: tuple,
                      dt_s: float, outputs: tuple, ctrl: NDArray[np.float64],
-                     xfrc_base: NDArray[np.float64]) -> tuple[int, int]:
+                     xfrc_base: NDArray[np.float64], estimation: tuple | None,
+                     draws: NDArray[np.float64] | None) -> tuple[int, int]:
         """``ticks`` control ticks of ``substeps`` physics steps each.
 
         ``tick_arguments`` is ``(robot, gains, wbc, command, memory, state)`` of
         :func:`wbc.locomotion.tick.control_tick` (``state`` views of ``MjData``), ``outputs``
         its outputs; each record as a plain tuple (:func:`wbc.locomotion.tick.records`). The
         torques go to ``ctrl``. ``push`` is a :class:`PushState` and ``totals`` the
-        :class:`LoopTotals` it accumulates, both as plain tuples too. Returns ``(code, ticks
-        done)``: ``code`` is 1, or the tick's error code for the tick that stopped the loop
-        (its physics step not taken, not counted).
+        :class:`LoopTotals` it accumulates, both as plain tuples too. With ``estimation`` (an
+        :class:`Estimation` as a plain tuple; None for the simulator's own state)
+        each tick first runs :func:`estimate_state` into ``state``, drawing row ``k`` of
+        ``draws`` (ticks, ``DRAWS_PER_TICK``). Returns ``(code, ticks done)``: ``code`` is 1,
+        or the error code of the tick that stopped the loop (its physics step not taken, not
+        counted).
         """
         robot, gains, wbc, command, memory, state, outputs = records(*tick_arguments, outputs)
         sums = LoopTotals(*totals)
         for k in range(ticks):
             _step1(model_address, data_address)
+            if estimation is not None:
+                code = estimate_state(estimation, draws[k], robot, dt_s, state)
+                if code != 1:
+                    return code, k
             code = control_tick(robot, gains, wbc, command, memory, state, dt_s, outputs, ctrl)
-            if code == INVALID_INPUT or code == NON_FINITE_TORQUE:
+            if code in _STOPS:
                 return code, k
             sums.residual_n[0] += outputs.residual_n[0]
             if code != 1:

@@ -19,9 +19,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wbc.jit import njit
-from wbc.locomotion.records import State
+from wbc.locomotion.records import RobotRecord, State
 from wbc.locomotion.swing import foot_velocity
-from wbc.locomotion.tick import omega_world
+from wbc.locomotion.tick import legs_in_world, omega_world
 
 #: Widths of the tracking kernels: speed error (m/s) and yaw-rate error (rad/s) at which the
 #: reward has fallen to 1/e.
@@ -146,16 +146,18 @@ TERMS: dict[str, Term] = {
 DEFAULT_WEIGHTS: dict[str, float] = {name: term.weight for name, term in TERMS.items()}
 
 
-def inputs(state: tuple, heading_rad: float, foot_contact: NDArray[np.float64],
+def inputs(robot: tuple, state: tuple, heading_rad: float, foot_contact: NDArray[np.float64],
            p_foot_world_m: NDArray[np.float64], jacobian_world: NDArray[np.float64],
            step_command: NDArray[np.float64], height_target_m: float, power_w: float,
            action: NDArray[np.float64], previous_action: NDArray[np.float64],
            wbc_residual: float, fell: bool) -> RewardInputs:
-    """What the terms are computed from, after a policy step (see :class:`RewardInputs`);
-    ``state`` is the :class:`wbc.locomotion.State` as a plain tuple (see :func:`measure`),
-    ``p_foot_world_m`` and ``jacobian_world`` the legs' kinematics at it."""
+    """What the terms are computed from, after a policy step (see :class:`RewardInputs`).
+
+    ``robot`` and ``state`` are the :class:`wbc.locomotion.RobotRecord` and the simulator's
+    true :class:`wbc.locomotion.State`, as plain tuples (see :func:`measure`);
+    ``p_foot_world_m`` and ``jacobian_world`` are work arrays for the legs' kinematics."""
     velocity_heading, gravity_body = np.empty(3), np.empty(3)
-    slip = measure(state, heading_rad, foot_contact, p_foot_world_m, jacobian_world,
+    slip = measure(robot, state, heading_rad, foot_contact, p_foot_world_m, jacobian_world,
                    velocity_heading, gravity_body)
     delta = action - previous_action
     return RewardInputs(step_command, velocity_heading, gravity_body,
@@ -169,17 +171,18 @@ def weighted_terms(x: RewardInputs, weights: dict[str, float]) -> dict[str, floa
 
 
 @njit
-def measure(state_tuple: tuple, heading_rad: float, foot_contact: NDArray[np.float64],
+def measure(robot_tuple: tuple, state_tuple: tuple, heading_rad: float,
+            foot_contact: NDArray[np.float64],
             p_foot_world_m: NDArray[np.float64], jacobian_world: NDArray[np.float64],
             velocity_heading: NDArray[np.float64], gravity_body: NDArray[np.float64]) -> float:
     """The simulation's side of :class:`RewardInputs`: the heading-frame CoM velocity and yaw
     rate into ``velocity_heading``, gravity in the base frame into ``gravity_body``; returns the
-    squared horizontal speed of the feet on the ground. ``p_foot_world_m`` and
-    ``jacobian_world`` are the legs' kinematics at ``state``
-    (:func:`wbc.locomotion.tick.legs_in_world`). The state comes as a plain tuple of its
-    fields: numba types a NamedTuple in Python, several us per call
-    (:func:`wbc.locomotion.tick.records`)."""
+    squared horizontal speed of the feet on the ground. The legs' kinematics at ``state`` go
+    to ``p_foot_world_m`` and ``jacobian_world`` (:func:`wbc.locomotion.tick.legs_in_world`).
+    The robot and the state come as plain tuples of their fields: numba types a NamedTuple
+    in Python, several us per call (:func:`wbc.locomotion.tick.records`)."""
     state = State(*state_tuple)
+    legs_in_world(RobotRecord(*robot_tuple), state, p_foot_world_m, jacobian_world)
     c, s = math.cos(heading_rad), math.sin(heading_rad)
     R, v = state.R_body_to_world, state.v_com_world_mps
     omega = np.empty(3)

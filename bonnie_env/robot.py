@@ -75,6 +75,10 @@ class BonnieModel:
         self._com_vel = self._sensor_slice("com_vel")
         self._touch = np.array([m.sensor(n).adr[0] for n in ("right_foot_touch",
                                                               "left_foot_touch")])
+        if self._touch[1] != self._touch[0] + 1:
+            raise ValueError("model: the soles' touch sensors must be adjacent, right first")
+        #: The soles' touch sensors in ``sensordata`` (a slice, so that it gives views).
+        self.touch_slice = slice(int(self._touch[0]), int(self._touch[0]) + 2)
         if not (np.array_equal(self.joint_qpos, np.arange(7, 17))
                 and np.array_equal(self.joint_qvel, np.arange(6, 16))):
             raise ValueError("model: the base's free joint must come first, then the ten leg "

@@ -29,6 +29,9 @@ command ``wz``             -4 .. 4 rad/s                     more than a turn pe
 ``gains``                  a ``LocomotionGains`` of finite numbers, ``|g| <= 1e6``
 ``wbc_config``             a ``wbc.WBCConfig`` (which checks its own ranges)
 ``compiled_loop``          a bool
+``state_source``           ``"true"`` or ``"estimated"``
+``sensor_noise``           a ``SensorNoise``: noises >= 0, 0..32 encoder bits, 0..100 ticks
+``estimator_config``       an ``EstimatorConfig`` (which ``check_config`` checks)
 ``apply_impulse``          each component -100 .. 100 N s
 action                     11 finite real numbers            clipped to [-1, 1] afterwards
 =========================  ================================  =====================================
@@ -44,7 +47,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from bonnie_env.sensors import check_noise
 from wbc import WBCConfig
+from wbc.estimation import check_config
+from wbc.exceptions import InvalidInput
 from wbc.locomotion import LocomotionGains
 
 #: Physical ranges of a velocity command ``[vx, vy, wz]`` (m/s, m/s, rad/s, heading frame).
@@ -182,6 +188,16 @@ def env_arguments(arguments: Mapping[str, Any]) -> None:
             raise ValueError(f"gains: expected a LocomotionGains, got {type(gains).__name__}")
         for name in LocomotionGains._fields:
             real(f"gains.{name}", getattr(gains, name), -1e6, 1e6)
+    if a["state_source"] not in ("true", "estimated"):
+        raise ValueError(f"state_source: expected 'true' or 'estimated', got "
+                         f"{a['state_source']!r}")
+    if a["sensor_noise"] is not None:
+        check_noise(a["sensor_noise"])
+    if a["estimator_config"] is not None:
+        try:
+            check_config(a["estimator_config"])
+        except InvalidInput as error:
+            raise ValueError(f"estimator_config: {error}") from None
     if not isinstance(a["compiled_loop"], bool):
         raise ValueError(f"compiled_loop: expected a bool, got {a['compiled_loop']!r}")
     if a["wbc_config"] is not None and not isinstance(a["wbc_config"], WBCConfig):

@@ -6,7 +6,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from wbc._checks import as_array, as_scalar
-from wbc.estimation.kalman import IMU_FAILED, estimator_step
+from wbc.estimation.kalman import IMU_FAILED, estimator_step, write_state
 from wbc.estimation.records import (
     FLAG_NAMES,
     STATE_SIZE,
@@ -97,16 +97,8 @@ class StateEstimator:
 
     def write_state(self, reading: SensorReading, state: State) -> None:
         """Fill the action layer's :class:`wbc.locomotion.State` in place from the reading and
-        the last estimate."""
-        state.R_body_to_world[:] = self.memory.last_good[0:3]
-        state.gyro_body_radps[:] = self.memory.last_good[3]
-        state.q_rad[:] = reading.q_rad
-        state.qd_radps[:] = reading.qd_radps
-        e = self.estimate
-        state.p_base_world_m[:] = e.p_base_world_m
-        state.v_base_world_mps[:] = e.v_base_world_mps
-        state.p_com_world_m[:] = e.p_com_world_m
-        state.v_com_world_mps[:] = e.v_com_world_mps
+        the last estimate (:func:`wbc.estimation.kalman.write_state`)."""
+        write_state(self.memory, reading, self.estimate, state)
 
 
 def check_config(config: EstimatorConfig) -> EstimatorConfig:

@@ -40,7 +40,7 @@ from wbc.estimation.records import (
 from wbc.jit import njit
 from wbc.kernels import _all_finite
 from wbc.kinematics import leg_kinematics
-from wbc.locomotion.records import RobotRecord
+from wbc.locomotion.records import RobotRecord, State
 from wbc.mass_properties import com_in_base, com_rate_in_base
 
 #: Return code of :func:`estimator_step` when the IMU has been bad for too long.
@@ -244,3 +244,19 @@ def estimator_step(config: EstimatorConfig, robot: RobotRecord, memory: Estimato
         estimate.std[i] = np.sqrt(max(P[i, i], 0.0))
     estimate.flags[0] = flags
     return 1
+
+
+@njit
+def write_state(memory: EstimatorMemory, reading: SensorReading, estimate: Estimate,
+                state: State) -> None:
+    """Fill the action layer's :class:`wbc.locomotion.State` from the estimate: the IMU's
+    orientation and gyro as the filter last accepted them (held while the IMU is bad), the
+    encoders as read, the base and CoM as estimated."""
+    state.R_body_to_world[:, :] = memory.last_good[0:3]
+    state.gyro_body_radps[:] = memory.last_good[3]
+    state.q_rad[:] = reading.q_rad
+    state.qd_radps[:] = reading.qd_radps
+    state.p_base_world_m[:] = estimate.p_base_world_m
+    state.v_base_world_mps[:] = estimate.v_base_world_mps
+    state.p_com_world_m[:] = estimate.p_com_world_m
+    state.v_com_world_mps[:] = estimate.v_com_world_mps

@@ -1,0 +1,107 @@
+"""The simulated sensors (``bonnie_env.sensors``) and the environment on estimated state."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from bonnie_env.env import BonnieEnv
+from bonnie_env.robot import BonnieModel
+from bonnie_env.scripted import ScriptedController
+from bonnie_env.sensors import (
+    DRAWS_PER_TICK,
+    NO_NOISE,
+    SensorNoise,
+    new_sensor_memory,
+    reset_sensor_memory,
+    sample_sensors,
+    sensor_views,
+)
+from wbc.estimation import new_reading
+
+DT_S = 0.002
+
+
+def _moving_robot():
+    robot = BonnieModel()
+    m, d = robot.model, robot.data
+    mujoco.mj_resetDataKeyframe(m, d, robot.stand_key)
+    d.qvel[:] = np.random.default_rng(0).normal(size=m.nv)
+    mujoco.mj_forward(m, d)
+    return robot, sensor_views(m, d)
+
+
+def test_exact_sensors_read_the_simulation() -> None:
+    robot, views = _moving_robot()
+    d = robot.data
+    reading, memory = new_reading(), new_sensor_memory(NO_NOISE)
+    reset_sensor_memory(NO_NOISE, memory, np.random.default_rng(0))
+    sample_sensors(NO_NOISE, views, memory, np.zeros(DRAWS_PER_TICK), DT_S, reading)
+    np.testing.assert_allclose(reading.R_body_to_world, d.xmat[robot.base_body].reshape(3, 3),
+                               atol=1e-15)
+    np.testing.assert_array_equal(reading.gyro_body_radps, d.qvel[3:6])
+    np.testing.assert_array_equal(reading.q_rad, d.qpos[7:17])
+    np.testing.assert_array_equal(reading.qd_radps, d.qvel[6:16])
+
+
+def test_noise_quantisation_and_latency_are_as_specified() -> None:
+    robot, views = _moving_robot()
+    d = robot.data
+    noise = SensorNoise(latency_ticks=3, gyro_bias_std_radps=0.0, gyro_bias_walk_radps_rthz=0.0)
+    rng = np.random.default_rng(1)
+    reading, memory = new_reading(), new_sensor_memory(noise)
+    reset_sensor_memory(noise, memory, rng)
+    gyro, joints = [], []
+    for k in range(4000):
+        d.qpos[7] = 0.001 * k  # a ramp on the right hip yaw, to see the delay
+        mujoco.mj_forward(robot.model, d)
+        sample_sensors(noise, views, memory, rng.normal(size=DRAWS_PER_TICK), DT_S, reading)
+        gyro.append(reading.gyro_body_radps - d.qvel[3:6])
+        joints.append(reading.q_rad[0])
+    white = np.array(gyro)[10:]
+    expected = noise.gyro_noise_radps_rthz / math.sqrt(DT_S)
+    assert np.std(white) == pytest.approx(expected, rel=0.05)  # density / sqrt(dt)
+    step = 2 * math.pi / 2 ** noise.encoder_bits
+    q = np.array(joints)
+    np.testing.assert_allclose(q / step, np.round(q / step), atol=1e-9)  # on the grid
+    truth = 0.001 * np.arange(4000)
+    np.testing.assert_allclose(q[10:], truth[7:-3], atol=step / 2 + 1e-12)  # 3 ticks late
+
+
+@pytest.mark.parametrize("noise", [NO_NOISE, None], ids=["exact", "hardware"])
+def test_the_env_runs_on_estimated_state(noise) -> None:
+    """Stepping in place on the estimator's output for 10 s, with exact and with hardware-like
+    sensors: the robot stays up, the estimate tracks the simulator's CoM, and the compiled and
+    Python loops agree bit for bit. Measured: CoM velocity RMSE 0.016-0.045 m/s (exact) and
+    0.029-0.061 m/s (hardware), CoM height RMSE 6-7 mm."""
+    envs = [BonnieEnv(stand_only=True, state_source="estimated", sensor_noise=noise,
+                      compiled_loop=compiled) for compiled in (True, False)]
+    observations = [env.reset(seed=0)[0] for env in envs]
+    policy = ScriptedController("step")
+    errors = []
+    for _ in range(500):
+        results = [env.step(policy.predict(obs)[0]) for env, obs in zip(envs, observations,
+                                                                          strict=True)]
+        observations = [result[0] for result in results]
+        np.testing.assert_array_equal(observations[0], observations[1])
+        info = results[0][4]
+        assert not results[0][2], info["unstable_reason"]
+        e = info["estimate"]
+        errors.append(np.concatenate([e["v_com_world_mps"] - e["v_com_true_world_mps"],
+                                      e["p_com_world_m"] - e["p_com_true_world_m"]]))
+    rmse = np.sqrt((np.array(errors) ** 2).mean(axis=0))
+    assert (rmse[:3] < 0.08).all(), rmse[:3]
+    assert rmse[5] < 0.01, rmse[5]
+
+
+def test_bad_sensor_arguments_are_refused() -> None:
+    with pytest.raises(ValueError, match="state_source"):
+        BonnieEnv(state_source="privileged")
+    with pytest.raises(ValueError, match="latency_ticks"):
+        BonnieEnv(state_source="estimated", sensor_noise=SensorNoise(latency_ticks=-1))
+    with pytest.raises(ValueError, match="gyro_noise_radps_rthz"):
+        BonnieEnv(state_source="estimated",
+                  sensor_noise=SensorNoise(gyro_noise_radps_rthz=float("nan")))
