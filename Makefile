@@ -22,3 +22,4 @@ lint:
 bench: install
 	$(PYTHON) benchmarks/wbc_solvers.py
 	$(PYTHON) benchmarks/env_step.py
+	$(PYTHON) benchmarks/locomotion_tick.py

@@ -6,8 +6,9 @@ copy would step the original, and in another process it would crash. So a copy i
 way the original was, from its constructor arguments (:class:`BonnieEnv` keeps them), and then
 given the original's state:
 
-- the model fields an episode randomizes (friction, trunk mass and inertia, motor gears),
-  then MuJoCo's derived constants (``mj_setConst``);
+- the model fields an episode randomizes (friction, trunk mass and inertia, motor gears) and
+  the simulator options (``model.opt``: a changed gravity or solver too), then MuJoCo's
+  derived constants (``mj_setConst``);
 - the whole ``MjData`` (``mj_copyData`` from a pickled copy, so contacts, warnings and warm
   starts come along);
 - the plain attributes of the env, of its command, push and randomization processes and of its
@@ -56,7 +57,27 @@ def _plain_state(obj: Any, rebuilt: frozenset[str]) -> dict[str, Any]:
     return {name: value for name, value in vars(obj).items()
             if name not in rebuilt and (isinstance(value, _PLAIN)
                                         or dataclasses.is_dataclass(value)
-                                        or _is_array_tuple(value))}
+                                        or _is_array_tuple(value) or _is_number_tuple(value))}
+
+
+def _is_number_tuple(value: Any) -> bool:
+    """A tuple of plain numbers, such as a randomization range."""
+    return isinstance(value, tuple) and all(
+        isinstance(v, (int, float, np.number)) and not isinstance(v, bool) for v in value)
+
+
+def _options(model: Any) -> dict[str, Any]:
+    """The simulator options ``model.opt`` (timestep, gravity, solver, flags, ...): what a
+    user may have changed after construction."""
+    opt = model.opt
+    out = {}
+    for name in dir(opt):
+        if name.startswith("_"):
+            continue
+        value = getattr(opt, name)
+        if isinstance(value, (int, float, np.ndarray)) and not callable(value):
+            out[name] = np.array(value) if isinstance(value, np.ndarray) else value
+    return out
 
 
 def _is_array_tuple(value: Any) -> bool:
@@ -88,6 +109,7 @@ def reduce(env: Any) -> tuple[Any, ...]:
                   for part in _PARTS if hasattr(env, part)},
         "u_prev": controller.wbc.u_prev,
         "model": {field: getattr(env.model, field).copy() for field in _RANDOMIZED_MODEL_FIELDS},
+        "options": _options(env.model),
         # MjData pickles by value (MuJoCo's bindings copy its buffers).
         "data": env.data,
     }
@@ -104,6 +126,11 @@ def restore(cls: type, kwargs: dict[str, Any], state: dict[str, Any]) -> Any:
     env = cls(**kwargs)
     for field, value in state["model"].items():
         getattr(env.model, field)[...] = value
+    for name, value in state["options"].items():
+        if isinstance(value, np.ndarray):
+            getattr(env.model.opt, name)[...] = value
+        else:
+            setattr(env.model.opt, name, value)
     # Derived constants (subtree masses) follow the randomized masses, as in reset; mj_setConst
     # rewrites qpos, so the data is copied after it.
     mujoco.mj_setConst(env.model, env.data)

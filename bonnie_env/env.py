@@ -381,6 +381,12 @@ class BonnieEnv(gym.Env):
             self.estimator.reset(d.qpos[0:3])
             for mine, truth in zip(self.state, self._true_state, strict=True):
                 mine[...] = truth
+            # Until the first tick the estimate is the known start.
+            estimate = self.estimator.estimate
+            estimate.p_com_world_m[:] = self._true_state.p_com_world_m
+            estimate.v_com_world_mps[:] = self._true_state.v_com_world_mps
+            estimate.p_base_world_m[:] = self._true_state.p_base_world_m
+            estimate.v_base_world_mps[:] = self._true_state.v_base_world_mps
         self._ticks = 0
         self._time_s = 0.0
         self.commands.reset(rng)
@@ -466,7 +472,8 @@ class BonnieEnv(gym.Env):
 
     @friction_range.setter
     def friction_range(self, value: tuple[float, float]) -> None:
-        self.randomization.friction_range = value
+        self.randomization.friction_range = validation.interval("friction_range", value, 0.0,
+                                                                10.0, low_open=True)
 
     @property
     def mass_scale_range(self) -> tuple[float, float]:
@@ -475,7 +482,8 @@ class BonnieEnv(gym.Env):
 
     @mass_scale_range.setter
     def mass_scale_range(self, value: tuple[float, float]) -> None:
-        self.randomization.mass_scale_range = value
+        self.randomization.mass_scale_range = validation.interval("mass_scale_range", value,
+                                                                  0.1, 10.0)
 
     @property
     def motor_strength_range(self) -> tuple[float, float]:
@@ -484,7 +492,8 @@ class BonnieEnv(gym.Env):
 
     @motor_strength_range.setter
     def motor_strength_range(self, value: tuple[float, float]) -> None:
-        self.randomization.motor_strength_range = value
+        self.randomization.motor_strength_range = validation.interval(
+            "motor_strength_range", value, 0.0, 10.0, low_open=True)
 
     # -- pieces --------------------------------------------------------------------------------
     def _run_ticks_python(self, command: Command, draws: NDArray[np.float64] | None,

@@ -191,6 +191,10 @@ def env_arguments(arguments: Mapping[str, Any]) -> None:
     if a["state_source"] not in ("true", "estimated"):
         raise ValueError(f"state_source: expected 'true' or 'estimated', got "
                          f"{a['state_source']!r}")
+    if a["state_source"] != "estimated":
+        for name in ("sensor_noise", "estimator_config"):
+            if a[name] is not None:
+                raise ValueError(f"{name}: only used with state_source='estimated'")
     if a["sensor_noise"] is not None:
         check_noise(a["sensor_noise"])
     if a["estimator_config"] is not None:

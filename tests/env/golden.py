@@ -104,7 +104,7 @@ def record() -> dict[str, np.ndarray]:
             original = env._compiled_loop
 
             def loop(model, data, count, substeps, push, qfrc, qvel, dofs, totals, arguments,
-                     dt, outputs, ctrl, xfrc):
+                     dt, outputs, ctrl, xfrc, estimation, draws):
                 done = 0
                 for _ in range(count):
                     memory = env.controller.memory
@@ -115,7 +115,8 @@ def record() -> dict[str, np.ndarray]:
                                                             arguments[3]]),
                                  **{f: np.array(getattr(memory, m)) for f, m in _MEMORY.items()}}
                     code, ran = original(model, data, 1, substeps, push, qfrc, qvel, dofs,
-                                         totals, arguments, dt, outputs, ctrl, xfrc)
+                                         totals, arguments, dt, outputs, ctrl, xfrc, estimation,
+                                         None if draws is None else draws[done:])
                     if keep:
                         entry["torque"] = ctrl.copy()
                         _ticks.append(entry)

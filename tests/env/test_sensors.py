@@ -105,3 +105,29 @@ def test_bad_sensor_arguments_are_refused() -> None:
     with pytest.raises(ValueError, match="gyro_noise_radps_rthz"):
         BonnieEnv(state_source="estimated",
                   sensor_noise=SensorNoise(gyro_noise_radps_rthz=float("nan")))
+
+
+def test_sensor_options_need_the_estimated_state_and_reset_reports_the_start() -> None:
+    with pytest.raises(ValueError, match="sensor_noise"):
+        BonnieEnv(sensor_noise=NO_NOISE)
+    env = BonnieEnv(state_source="estimated")
+    _, info = env.reset(seed=0)
+    e = info["estimate"]
+    np.testing.assert_array_equal(e["p_com_world_m"], e["p_com_true_world_m"])
+    np.testing.assert_array_equal(e["v_com_world_mps"], e["v_com_true_world_mps"])
+
+
+def test_a_copy_keeps_changed_ranges_and_simulator_options() -> None:
+    import copy
+
+    env = BonnieEnv(friction_range=(0.5, 1.5))
+    env.friction_range = (2.0, 2.0)
+    env.model.opt.gravity[2] = -5.0
+    duplicate = copy.deepcopy(env)
+    assert duplicate.friction_range == (2.0, 2.0)
+    assert duplicate.model.opt.gravity[2] == -5.0
+    for e in (env, duplicate):
+        e.reset(seed=1)
+    np.testing.assert_array_equal(duplicate.model.geom_friction, env.model.geom_friction)
+    with pytest.raises(ValueError, match="friction_range"):
+        env.friction_range = (float("nan"), 1.0)
