@@ -23,3 +23,4 @@ bench: install
 	$(PYTHON) benchmarks/wbc_solvers.py
 	$(PYTHON) benchmarks/env_step.py
 	$(PYTHON) benchmarks/locomotion_tick.py
+	$(PYTHON) benchmarks/estimation.py

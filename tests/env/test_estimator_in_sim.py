@@ -12,8 +12,8 @@ from wbc.estimation import StateEstimator, new_reading
 
 def test_the_estimator_tracks_a_pushed_walk_from_exact_sensors() -> None:
     """Exact IMU and encoders, contact from the soles' touch sensors: the filter alone. Measured
-    (seed 1, 10 s, 2 N s pushes every 1-2 s): CoM velocity RMSE 0.033, 0.029, 0.048 m/s (x, y,
-    z), CoM height RMSE 4 mm."""
+    (seed 1, 10 s, 2 N s pushes every 1-2 s): CoM velocity RMSE 0.014, 0.013, 0.019 m/s (x, y,
+    z), CoM height RMSE 3 mm."""
     env = BonnieEnv(push_interval_s=(1.0, 2.0), push_impulse_ns=2.0, compiled_loop=False)
     obs, _ = env.reset(seed=1)
     m, d, robot = env.model, env.data, env.robot
@@ -42,5 +42,5 @@ def test_the_estimator_tracks_a_pushed_walk_from_exact_sensors() -> None:
     errors = np.array(errors)
     assert np.isfinite(errors).all()
     rmse = np.sqrt((errors ** 2).mean(axis=0))
-    assert (rmse[:2] < 0.045).all() and rmse[2] < 0.06, rmse[:3]  # m/s
-    assert rmse[5] < 0.008, rmse[5]  # CoM height, m
+    assert (rmse[:3] < 0.03).all(), rmse[:3]  # m/s
+    assert rmse[5] < 0.006, rmse[5]  # CoM height, m

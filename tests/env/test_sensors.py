@@ -75,8 +75,8 @@ def test_noise_quantisation_and_latency_are_as_specified() -> None:
 def test_the_env_runs_on_estimated_state(noise) -> None:
     """Stepping in place on the estimator's output for 10 s, with exact and with hardware-like
     sensors: the robot stays up, the estimate tracks the simulator's CoM, and the compiled and
-    Python loops agree bit for bit. Measured: CoM velocity RMSE 0.016-0.045 m/s (exact) and
-    0.029-0.061 m/s (hardware), CoM height RMSE 6-7 mm."""
+    Python loops agree bit for bit. Measured: CoM velocity RMSE 0.012-0.021 m/s (exact) and
+    0.019-0.039 m/s (hardware), CoM height RMSE 1 mm (exact) and 6 mm (hardware)."""
     envs = [BonnieEnv(stand_only=True, state_source="estimated", sensor_noise=noise,
                       compiled_loop=compiled) for compiled in (True, False)]
     observations = [env.reset(seed=0)[0] for env in envs]
@@ -93,7 +93,7 @@ def test_the_env_runs_on_estimated_state(noise) -> None:
         errors.append(np.concatenate([e["v_com_world_mps"] - e["v_com_true_world_mps"],
                                       e["p_com_world_m"] - e["p_com_true_world_m"]]))
     rmse = np.sqrt((np.array(errors) ** 2).mean(axis=0))
-    assert (rmse[:3] < 0.08).all(), rmse[:3]
+    assert (rmse[:3] < 0.06).all(), rmse[:3]
     assert rmse[5] < 0.01, rmse[5]
 
 
@@ -131,3 +131,32 @@ def test_a_copy_keeps_changed_ranges_and_simulator_options() -> None:
     np.testing.assert_array_equal(duplicate.model.geom_friction, env.model.geom_friction)
     with pytest.raises(ValueError, match="friction_range"):
         env.friction_range = (float("nan"), 1.0)
+
+
+def test_the_shipped_policy_walks_on_estimated_state() -> None:
+    """The shipped policy (trained on the simulator's state) on BonnieWalk-v1's randomization,
+    reading the estimator's output with hardware sensor noise: 2 seeded 12 s episodes stay up
+    and the estimate tracks the CoM. (30 episodes of 20 s: see the README.)"""
+    pytest.importorskip("onnxruntime")
+    import gymnasium as gym
+
+    from bonnie_env.robot import model_dir
+    from wbc.locomotion.onnx_policy import OnnxPolicy
+
+    policy = OnnxPolicy(model_dir() / "policies" / "walk" / "policy.onnx")
+    errors = []
+    for seed in (0, 1):
+        env = gym.make("BonnieWalk-v1", state_source="estimated", max_episode_steps=600)
+        obs, _ = env.reset(seed=seed)
+        while True:
+            obs, _, terminated, truncated, info = env.step(policy.predict(obs)[0])
+            assert not terminated, info["unstable_reason"]
+            e = info["estimate"]
+            errors.append(np.concatenate([e["v_com_world_mps"] - e["v_com_true_world_mps"],
+                                          e["p_com_world_m"] - e["p_com_true_world_m"]]))
+            if truncated:
+                break
+        env.close()
+    rmse = np.sqrt((np.array(errors) ** 2).mean(axis=0))
+    assert (rmse[:3] < 0.05).all(), rmse[:3]
+    assert rmse[5] < 0.01, rmse[5]

@@ -27,12 +27,15 @@ class EstimatorConfig(NamedTuple):
     ----------
     accel_noise_mps2_rthz
         Acceleration process noise (m/s^2/sqrt(Hz)): the accelerometer's noise density plus what
-        the model leaves out (the base is not a point mass); 0.5 covers a walking biped.
+        the model leaves out. Tuned with the shipped policy walking (estimator watching, 12 s,
+        hardware sensor noise): 0.05 gave a CoM velocity RMSE of 0.012, 0.012 and 0.029 m/s
+        (x, y, z) against 0.049, 0.040 and 0.094 with 0.5.
     foot_drift_mps_rthz
         Random walk of a stance foot (m/s/sqrt(Hz)): slip the model allows.
     kinematic_position_m, kinematic_velocity_mps
         Standard deviation of the leg-kinematics measurements of a stance foot relative to the
-        base (m) and of the base velocity they imply (m/s): encoder noise and link flex.
+        base (m) and of the base velocity they imply (m/s): encoder noise, link flex, and a
+        standing foot that is not quite still (0.2 m/s, tuned with the velocity noise above).
     foot_height_m
         Standard deviation of a stance foot's height above the ground (m).
     ground_height_m
@@ -42,7 +45,7 @@ class EstimatorConfig(NamedTuple):
         only while it turns slower than this (rad/s): a foot that slaps down or rolls over its
         toe or heel is not still. Measured on scripted stepping: with 0.5, the base velocity a
         standing foot implies is within 0.09 m/s of the truth in 90 % of ticks (0.66 m/s
-        without the test).
+        without the test); with the policy walking, 1.0 did better than 0.5 and 2.0.
     gate_sigma
         A measurement whose innovation exceeds this many of its standard deviations is
         rejected as a spike.
@@ -54,13 +57,13 @@ class EstimatorConfig(NamedTuple):
         (:class:`wbc.SensorFailure`), so the controller can go to its safe state.
     """
 
-    accel_noise_mps2_rthz: float = 0.5
+    accel_noise_mps2_rthz: float = 0.05
     foot_drift_mps_rthz: float = 0.002
     kinematic_position_m: float = 0.003
-    kinematic_velocity_mps: float = 0.1
+    kinematic_velocity_mps: float = 0.2
     foot_height_m: float = 0.005
     ground_height_m: float = 0.0
-    max_foot_spin_radps: float = 0.5
+    max_foot_spin_radps: float = 1.0
     gate_sigma: float = 6.0
     frozen_ticks: int = 10
     max_bad_imu_ticks: int = 25
