@@ -7,6 +7,9 @@ each timed alone. As on a robot, the sensor values are written into one :class:`
 comparison: the compiled tick called with NamedTuple arguments (numba then types every record
 in Python, which is why ``step`` passes plain tuples), and the mean cost of a tick inside a
 compiled loop (what the environment's loop, or a compiled robot loop, pays: no Python call).
+Then the state estimator alone (``StateEstimator.step`` on the readings the walk produced) and
+the whole robot-side tick (estimator, its estimate into the action layer's state, action layer
+with its QP), as two Python calls and as one (``wbc.estimation.EstimatedController``).
 The floor is numpy's 8x8 ``np.linalg.solve``, timed in the same run between blocks of ticks.
 Prints median, p99.9 and max, and the medians over the floor. The machine is shared: absolute
 times drift, ratios hold.
@@ -25,6 +28,7 @@ import numpy as np
 import bonnie_env  # noqa: F401  (registers the environments)
 from bonnie_env.env import BonnieEnv
 from bonnie_env.scripted import ScriptedController
+from wbc.estimation import EstimatedController, SensorReading, StateEstimator
 from wbc.jit import njit
 from wbc.locomotion import command_from_action
 from wbc.locomotion.records import State
@@ -52,20 +56,28 @@ def _compiled_ticks(count: int, stacked: tuple, live: tuple, arguments: tuple, c
                                  live, 0.002, outputs, torque)
 
 
-def recorded_states(count: int) -> tuple[list[State], list, BonnieEnv]:
-    """``count`` copies of the action layer's input along a pushed scripted walk."""
+def recorded_states(count: int) -> tuple[list[State], list, BonnieEnv, list, list]:
+    """``count`` copies of the action layer's input along a pushed scripted walk, with the
+    commands, and the IMU-and-encoder readings and foot contacts a robot would have had."""
     env = BonnieEnv(push_interval_s=(0.5, 1.0), push_impulse_ns=2.0)
     obs, _ = env.reset(seed=0)
     policy = ScriptedController("walk")
-    states, commands = [], []
+    accel = env.model.sensor("imu_acc")
+    states, commands, readings, contacts = [], [], [], []
     while len(states) < count:
         obs, _, terminated, _, _ = env.step(policy.predict(obs)[0])
         if terminated:
             obs, _ = env.reset(seed=len(states))
-        states.append(State(*(np.array(field) for field in env.state)))
+        state = State(*(np.array(field) for field in env.state))
+        states.append(state)
         commands.append(command_from_action(policy.predict(obs)[0].astype(float),
                                             env.commands.current))
-    return states, commands, env
+        readings.append(SensorReading(
+            state.R_body_to_world, state.gyro_body_radps,
+            np.array(env.data.sensordata[accel.adr[0]:accel.adr[0] + 3]), state.q_rad,
+            state.qd_radps))
+        contacts.append(env.robot.foot_contact_forces() > 5.0)
+    return states, commands, env, readings, contacts
 
 
 def floor_us(repeats: int = 2000) -> float:
@@ -85,7 +97,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ticks", type=int, default=100_000)
     args = parser.parse_args()
-    states, commands, env = recorded_states(2000)
+    states, commands, env, readings, contacts = recorded_states(2000)
     controller = env.controller
     c = controller
     live = State(*(np.array(field) for field in states[0]))  # the robot's sensor buffers
@@ -114,6 +126,30 @@ def main() -> None:
                          c.outputs, c.torque)
             t2 = time.perf_counter_ns()
             api[k], kernel[k] = (t1 - t0) / 1e3, (t2 - t1) / 1e3
+    # The estimator alone, then the whole robot-side tick: estimator, action layer, QP.
+    estimator = StateEstimator(env.description)
+    estimator.reset(states[0].p_base_world_m)
+    reading = SensorReading(*(np.array(field) for field in readings[0]))
+    estimator.step(reading, contacts[0], 0.002)  # warm-up: compiled code loaded
+    estimator.write_state(reading, live)
+    estimator.reset(states[0].p_base_world_m)
+    one_call = EstimatedController(StateEstimator(env.description), controller)
+    one_call.estimator.reset(states[0].p_base_world_m)
+    one_call.step(reading, contacts[0], commands[0], 0.002)  # warm-up
+    estimation, full, joined = (np.empty(args.ticks) for _ in range(3))
+    for k in range(args.ticks):
+        for mine, recorded in zip(reading, readings[k % len(readings)], strict=True):
+            mine[...] = recorded
+        command = commands[(k // 10) % len(commands)]
+        t0 = time.perf_counter_ns()
+        estimator.step(reading, contacts[k % len(contacts)], 0.002)
+        t1 = time.perf_counter_ns()
+        estimator.write_state(reading, live)
+        controller.step(live, command, 0.002)
+        t2 = time.perf_counter_ns()
+        one_call.step(reading, contacts[k % len(contacts)], command, 0.002)
+        t3 = time.perf_counter_ns()
+        estimation[k], full[k], joined[k] = (t1 - t0) / 1e3, (t2 - t0) / 1e3, (t3 - t2) / 1e3
     robot, gains, wbc, memory, outputs = c._flat
     stacked = tuple(np.ascontiguousarray([state[f] for state in states]) for f in range(8))
     few = tuple(tuple(command) for command in commands[:20])
@@ -129,7 +165,10 @@ def main() -> None:
           f"{len(floors)} blocks)")
     print(f"{'':34s} {'median':>8s} {'p99.9':>8s} {'max':>8s} {'median/floor':>13s}")
     for name, times in (("LocomotionController.step (API)", api),
-                        ("control_tick, NamedTuple arguments", kernel)):
+                        ("control_tick, NamedTuple arguments", kernel),
+                        ("StateEstimator.step (API)", estimation),
+                        ("estimator + action layer, two calls", full),
+                        ("EstimatedController.step (one call)", joined)):
         median, p999, worst = np.median(times), np.percentile(times, 99.9), times.max()
         print(f"{name:34s} {median:7.1f}u {p999:7.1f}u {worst:7.1f}u {median / floor:12.2f}x")
     print(f"{'tick in a compiled loop (mean)':34s} {compiled_mean:7.1f}u {'':8s} {'':8s} "

@@ -158,3 +158,38 @@ def test_the_compiled_kernel_is_its_source(robot) -> None:
 def test_bad_configuration_names_the_field(robot, field: str, value: float) -> None:
     with pytest.raises(wbc.InvalidInput, match=field):
         StateEstimator(robot, EstimatorConfig()._replace(**{field: value}))
+
+
+def test_the_one_call_robot_tick_is_the_estimator_then_the_controller(robot) -> None:
+    """EstimatedController (one compiled call) against StateEstimator.step, write_state and
+    LocomotionController.step called one after the other: the same torques and estimates,
+    bit for bit, over a second of stepping in place (swings included)."""
+    from wbc.estimation import EstimatedController
+    from wbc.locomotion import LocomotionController, command_from_action
+    from wbc.locomotion.records import State
+
+    rng = np.random.default_rng(6)
+    pairs = []
+    for _ in range(2):
+        estimator, controller = StateEstimator(robot), LocomotionController(robot)
+        estimator.reset([0, 0, _base_height(robot)])
+        pairs.append((estimator, controller))
+    one_call = EstimatedController(*pairs[0])
+    estimator, controller = pairs[1]
+    state = State(*(np.array(field) for field in one_call.state))
+    command = command_from_action(np.zeros(11), np.zeros(3))  # stepping in place
+    reading = _standing_reading(rng)
+    swings = 0
+    for _ in range(500):
+        fresh = _standing_reading(rng)
+        for mine, new in zip(reading, fresh, strict=True):
+            mine[...] = new
+        torque = one_call.step(reading, (True, True), command, 0.002).copy()
+        estimator.step(reading, (True, True), 0.002)
+        estimator.write_state(reading, state)
+        expected = controller.step(state, command, 0.002)
+        np.testing.assert_array_equal(torque, expected)
+        np.testing.assert_array_equal(one_call.estimator.estimate.v_com_world_mps,
+                                      estimator.estimate.v_com_world_mps)
+        swings += not all(controller.contact)
+    assert swings > 100

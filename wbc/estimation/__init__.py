@@ -6,7 +6,7 @@ encoders) and the feet's contact each tick, and fills the action layer's
 :class:`wbc.locomotion.State` (:meth:`StateEstimator.write_state`).
 """
 
-from wbc.estimation.estimator import StateEstimator, check_config
+from wbc.estimation.estimator import StateEstimator, check_config, check_reading
 from wbc.estimation.records import (
     ENCODER_REJECTED,
     IMU_HELD,
@@ -24,9 +24,13 @@ __all__ = [
     "SPIKE_REJECTED",
     "TOUCHDOWN",
     "Estimate",
+    "EstimatedController",
     "EstimatorConfig",
     "SensorReading",
     "StateEstimator",
     "check_config",
+    "check_reading",
     "new_reading",
 ]
+
+from wbc.estimation.robot_tick import EstimatedController

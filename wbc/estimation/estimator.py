@@ -6,7 +6,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from wbc._checks import as_array, as_scalar
-from wbc.estimation.kalman import IMU_FAILED, estimator_step, write_state
+from wbc.estimation.kalman import (
+    IMU_FAILED,
+    estimator_step_from_tuples,
+    write_state_from_tuples,
+)
 from wbc.estimation.records import (
     FLAG_NAMES,
     STATE_SIZE,
@@ -18,6 +22,7 @@ from wbc.estimation.records import (
     new_memory,
 )
 from wbc.exceptions import InvalidInput, SensorFailure
+from wbc.locomotion.controller import check_state_record
 from wbc.locomotion.records import State
 from wbc.locomotion.robot import RobotDescription
 
@@ -47,6 +52,12 @@ class StateEstimator:
         self.memory: EstimatorMemory = new_memory()
         self.estimate: Estimate = new_estimate()
         self._contact = np.ones(2)
+        # The records as plain tuples for the compiled step (estimator_step_from_tuples), and
+        # the last reading seen, kept while it is the same object.
+        self._flat = (tuple(self.config), tuple(self._robot), tuple(self.memory),
+                      tuple(self.estimate))
+        self._last_reading: tuple[object, tuple] = (None, ())
+        self._last_state: tuple[object, tuple] = (None, ())
         self.reset(np.zeros(3))
 
     def reset(self, p_base_world_m: ArrayLike, v_base_world_mps: ArrayLike = (0.0, 0.0, 0.0),
@@ -74,6 +85,9 @@ class StateEstimator:
              dt_s: float) -> Estimate:
         """Fuse one sample; ``contact`` says which feet are on the ground (schedule or sensors).
 
+        ``reading`` is checked (shapes, dtypes) the first time each object is seen; keep filling
+        the same :class:`SensorReading` in place, as a robot loop does.
+
         Raises
         ------
         wbc.SensorFailure
@@ -82,8 +96,13 @@ class StateEstimator:
         """
         self._contact[0] = 1.0 if contact[0] else 0.0
         self._contact[1] = 1.0 if contact[1] else 0.0
-        code = estimator_step(self.config, self._robot, self.memory, reading, self._contact,
-                              dt_s, self.estimate)
+        last, reading_tuple = self._last_reading
+        if reading is not last:
+            reading_tuple = tuple(check_reading(reading))
+            self._last_reading = (reading, reading_tuple)
+        config, robot, memory, estimate = self._flat
+        code = estimator_step_from_tuples(config, robot, memory, reading_tuple, self._contact,
+                                          dt_s, estimate)
         if code == IMU_FAILED:
             raise SensorFailure(f"IMU bad for {int(self.memory.counters[0])} samples in a row "
                                 "(non-finite, dropped or frozen)")
@@ -98,7 +117,16 @@ class StateEstimator:
     def write_state(self, reading: SensorReading, state: State) -> None:
         """Fill the action layer's :class:`wbc.locomotion.State` in place from the reading and
         the last estimate (:func:`wbc.estimation.kalman.write_state`)."""
-        write_state(self.memory, reading, self.estimate, state)
+        last, reading_tuple = self._last_reading
+        if reading is not last:
+            reading_tuple = tuple(check_reading(reading))
+            self._last_reading = (reading, reading_tuple)
+        last_state, state_tuple = self._last_state
+        if state is not last_state:
+            state_tuple = tuple(check_state_record(state))
+            self._last_state = (state, state_tuple)
+        _, _, memory, estimate = self._flat
+        write_state_from_tuples(memory, reading_tuple, estimate, state_tuple)
 
 
 def check_config(config: EstimatorConfig) -> EstimatorConfig:
@@ -118,3 +146,21 @@ def check_config(config: EstimatorConfig) -> EstimatorConfig:
         else:
             values[name] = as_scalar(name, value, minimum=0.0, strict=True)
     return EstimatorConfig(**values)  # type: ignore[arg-type]
+
+
+_READING_SHAPES = {"R_body_to_world": (3, 3), "gyro_body_radps": (3,), "accel_body_mps2": (3,),
+                   "q_rad": (10,), "qd_radps": (10,)}
+
+
+def check_reading(reading: SensorReading) -> SensorReading:
+    """``reading`` if it is a :class:`SensorReading` of C-contiguous float64 arrays of the right
+    shapes (the compiled filter does not check bounds), else :class:`wbc.InvalidInput`."""
+    if not isinstance(reading, SensorReading):
+        raise InvalidInput(f"reading: expected a SensorReading, got {type(reading).__name__}")
+    for name, shape in _READING_SHAPES.items():
+        value = getattr(reading, name)
+        if not (isinstance(value, np.ndarray) and value.dtype == np.float64
+                and value.flags.c_contiguous and value.shape == shape):
+            raise InvalidInput(f"reading.{name}: expected a C-contiguous float64 array of shape "
+                               f"{shape}")
+    return reading

@@ -260,3 +260,24 @@ def write_state(memory: EstimatorMemory, reading: SensorReading, estimate: Estim
     state.v_base_world_mps[:] = estimate.v_base_world_mps
     state.p_com_world_m[:] = estimate.p_com_world_m
     state.v_com_world_mps[:] = estimate.v_com_world_mps
+
+
+@njit
+def estimator_step_from_tuples(config: tuple, robot: tuple, memory: tuple, reading: tuple,
+                               contact: NDArray[np.float64], dt_s: float,
+                               estimate: tuple) -> int:
+    """:func:`estimator_step` with each record as a plain tuple of its fields, for calls from
+    Python (numba types NamedTuples in Python: several us per call;
+    :func:`wbc.locomotion.tick.records`)."""
+    return estimator_step(EstimatorConfig(*config), RobotRecord(*robot),
+                          EstimatorMemory(*memory), SensorReading(*reading), contact, dt_s,
+                          Estimate(*estimate))
+
+
+@njit
+def write_state_from_tuples(memory: tuple, reading: tuple, estimate: tuple,
+                            state: tuple) -> None:
+    """:func:`write_state` with each record as a plain tuple (see
+    :func:`estimator_step_from_tuples`)."""
+    write_state(EstimatorMemory(*memory), SensorReading(*reading), Estimate(*estimate),
+                State(*state))

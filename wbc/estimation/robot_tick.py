@@ -1,0 +1,109 @@
+"""The whole robot-side tick in one compiled call: estimator, then the action layer.
+
+``estimated_tick(estimator, controller, reading, contact, command, dt_s)`` is what a robot's
+control loop runs between reading its sensors and writing its motors: the state estimator fuses
+the IMU and the encoders (:class:`wbc.estimation.StateEstimator`), its estimate becomes the
+action layer's :class:`wbc.locomotion.State`, and :class:`wbc.locomotion.LocomotionController`
+turns it into joint torques, all inside one numba call (two Python calls would cost more
+typing than the estimator's arithmetic).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wbc.estimation.estimator import StateEstimator, check_reading
+from wbc.estimation.kalman import IMU_FAILED, estimator_step, write_state
+from wbc.estimation.records import Estimate, EstimatorConfig, EstimatorMemory, SensorReading
+from wbc.exceptions import InvalidInput, SensorFailure
+from wbc.jit import njit
+from wbc.kernels import INVALID_INPUT
+from wbc.locomotion import tick
+from wbc.locomotion.controller import LocomotionController, check_command_record
+from wbc.locomotion.records import State
+
+
+@njit
+def _estimate_then_control(estimation: tuple, control: tuple, reading: tuple, command: tuple,
+                           contact: NDArray[np.float64], dt_s: float,
+                           torque: NDArray[np.float64]) -> int:
+    """Estimator step, ``write_state`` and the control tick; the records as plain tuples
+    (:func:`wbc.locomotion.tick.records`). Returns the tick's code, or ``IMU_FAILED``."""
+    config, memory_t, estimate_t, state_t = estimation
+    robot_c, gains, wbc, memory_c, outputs = control
+    memory, estimate = EstimatorMemory(*memory_t), Estimate(*estimate_t)
+    sample = SensorReading(*reading)
+    r, g, w, c, m, s, o = tick.records(robot_c, gains, wbc, command, memory_c, state_t, outputs)
+    torque[:] = 0.0
+    code = estimator_step(EstimatorConfig(*config), r, memory, sample, contact, dt_s, estimate)
+    if code != 1:
+        return code
+    write_state(memory, sample, estimate, s)
+    return tick.control_tick(r, g, w, c, m, s, dt_s, o, torque)
+
+
+class EstimatedController:
+    """A :class:`StateEstimator` and a :class:`LocomotionController` run as one tick.
+
+    Parameters
+    ----------
+    estimator, controller
+        Built for the same robot. The state the controller reads is this object's
+        :attr:`state`, filled from the estimate at every tick.
+    """
+
+    def __init__(self, estimator: StateEstimator, controller: LocomotionController) -> None:
+        if not (isinstance(estimator, StateEstimator)
+                and isinstance(controller, LocomotionController)):
+            raise InvalidInput("estimator, controller: expected a StateEstimator and a "
+                               "LocomotionController")
+        if not controller.native:
+            raise InvalidInput("controller: the one-call tick needs the native solver")
+        self.estimator, self.controller = estimator, controller
+        #: The action layer's input, written from the estimate each tick.
+        self.state = State(np.eye(3), np.zeros(3), np.zeros(10), np.zeros(10), np.zeros(3),
+                           np.zeros(3), np.zeros(3), np.zeros(3))
+        e = estimator
+        if e.robot is not controller.robot:
+            raise InvalidInput("estimator, controller: built for different robot descriptions")
+        self._estimation = (tuple(e.config), tuple(e.memory), tuple(e.estimate),
+                            tuple(self.state))
+        c = controller
+        self._control = (tuple(c.robot_record), tuple(c.gains), tuple(c.wbc_constants),
+                         tuple(c.memory), tuple(c.outputs))
+        self._contact = np.ones(2)
+        self._last: tuple = (None, (), None, ())
+
+    def step(self, reading: SensorReading, contact: tuple[bool, bool],
+             command: object, dt_s: float) -> NDArray[np.float64]:
+        """Joint torques (N m) from one sensor sample; ``contact`` is the feet's contact
+        (sensors or schedule), ``command`` the policy step's :class:`wbc.locomotion.Command`.
+
+        Raises
+        ------
+        wbc.SensorFailure
+            If the IMU has been bad too long (zeros are in the torque).
+        wbc.InvalidInput, FloatingPointError
+            As :meth:`LocomotionController.step`.
+        """
+        last_reading, reading_tuple, last_command, command_tuple = self._last
+        if reading is not last_reading or command is not last_command:
+            if reading is not last_reading:
+                reading_tuple = tuple(check_reading(reading))
+            if command is not last_command:
+                command_tuple = tuple(check_command_record(command))  # type: ignore[arg-type]
+            self._last = (reading, reading_tuple, command, command_tuple)
+        self._contact[0] = 1.0 if contact[0] else 0.0
+        self._contact[1] = 1.0 if contact[1] else 0.0
+        torque = self.controller.torque
+        code = _estimate_then_control(self._estimation, self._control, reading_tuple,
+                                      command_tuple, self._contact, dt_s, torque)
+        if code == IMU_FAILED:
+            raise SensorFailure("IMU bad for too many samples in a row (non-finite, dropped or "
+                                "frozen)")
+        if code == tick.INVALID_COMMAND or code == INVALID_INPUT:
+            raise InvalidInput("state or command refused by the action layer (zeros sent)")
+        if code == tick.NON_FINITE_TORQUE:
+            raise FloatingPointError("non-finite joint torque (zero sent)")
+        return torque
