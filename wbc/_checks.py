@@ -158,3 +158,21 @@ def check_rotation(name: str, matrix: NDArray[np.float64]) -> None:
     determinant = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
     if determinant <= 0.0:
         raise InvalidInput(f"{name}: not a rotation matrix (det = {determinant:.3g}, a reflection)")
+
+
+def check_record_array(name: str, value: object, shape: tuple[int, ...]) -> None:
+    """What a compiled kernel assumes of a record's array field (it does not check bounds):
+    a C-contiguous float64 array of this shape. Any other dtype or layout would also compile a
+    new version of the kernel in the middle of a control loop.
+
+    Raises
+    ------
+    InvalidInput
+        Naming the field, if it is not.
+    """
+    if not (isinstance(value, np.ndarray) and value.dtype == np.float64
+            and value.flags.c_contiguous and value.shape == shape):
+        got = (f"{value.dtype} {value.shape}" if isinstance(value, np.ndarray)
+               else type(value).__name__)
+        raise InvalidInput(f"{name}: expected a C-contiguous float64 array of shape {shape}, "
+                           f"got {got}")

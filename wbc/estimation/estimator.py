@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from wbc._checks import as_array, as_scalar
+from wbc._checks import as_array, as_scalar, check_record_array
 from wbc.estimation.kalman import (
     IMU_FAILED,
     estimator_step_from_tuples,
@@ -158,9 +158,5 @@ def check_reading(reading: SensorReading) -> SensorReading:
     if not isinstance(reading, SensorReading):
         raise InvalidInput(f"reading: expected a SensorReading, got {type(reading).__name__}")
     for name, shape in _READING_SHAPES.items():
-        value = getattr(reading, name)
-        if not (isinstance(value, np.ndarray) and value.dtype == np.float64
-                and value.flags.c_contiguous and value.shape == shape):
-            raise InvalidInput(f"reading.{name}: expected a C-contiguous float64 array of shape "
-                               f"{shape}")
+        check_record_array(f"reading.{name}", getattr(reading, name), shape)
     return reading

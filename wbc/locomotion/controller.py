@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from wbc import kernels
-from wbc._checks import as_array, as_scalar
+from wbc._checks import as_array, as_scalar, check_record_array
 from wbc.config import WBCConfig
 from wbc.controller import SingleRigidBodyWBC
 from wbc.exceptions import InvalidInput
@@ -271,25 +271,13 @@ _STATE_SHAPES = {"R_body_to_world": (3, 3), "gyro_body_radps": (3,),
                  "v_com_world_mps": (3,)}
 
 
-def _check_float_array(name: str, value: Any, shape: tuple[int, ...]) -> None:
-    """What the compiled tick assumes of an array field (it does not check bounds): float64,
-    C-contiguous, of this shape. Any other dtype or layout would also compile a new version of
-    the tick in the middle of the control loop."""
-    if not (isinstance(value, np.ndarray) and value.dtype == np.float64
-            and value.flags.c_contiguous and value.shape == shape):
-        got = (f"{value.dtype} {value.shape}" if isinstance(value, np.ndarray)
-               else type(value).__name__)
-        raise InvalidInput(f"{name}: expected a C-contiguous float64 array of shape {shape}, "
-                           f"got {got}")
-
-
 def check_state_record(state: State) -> State:
     """``state`` if it is a :class:`State` of arrays the tick can read, else
     :class:`wbc.InvalidInput` naming the field (values are the tick's to check)."""
     if not isinstance(state, State):
         raise InvalidInput(f"state: expected a State, got {type(state).__name__}")
     for name, shape in _STATE_SHAPES.items():
-        _check_float_array(name, getattr(state, name), shape)
+        check_record_array(name, getattr(state, name), shape)
     return state
 
 
@@ -301,7 +289,7 @@ def check_command_record(command: Command) -> Command:
     for name in Command._fields:
         value = getattr(command, name)
         if name in _VECTOR_SIZES:
-            _check_float_array(name, value, (_VECTOR_SIZES[name],))
+            check_record_array(name, value, (_VECTOR_SIZES[name],))
         elif not isinstance(value, (float, np.floating)) or isinstance(value, np.float32):
             raise InvalidInput(f"{name}: expected a float, got {type(value).__name__}")
     return command

@@ -212,6 +212,9 @@ class Outputs(NamedTuple):
         velocity targets, ``R_desired`` (rows 2-4), desired angular velocity.
     v_command_world
         (3,) the velocity command in the world frame (m/s), for the swing legs and the ankle.
+    omega_world_radps
+        (3,) the base's angular velocity in the world frame, ``R gyro`` (rad/s): computed once
+        per tick for the QP, the ankle and the swing legs.
     p_foot_world_m
         (2, 3) sole points (m, world), from the leg kinematics.
     jacobian_world
@@ -228,6 +231,7 @@ class Outputs(NamedTuple):
     desired: NDArray[np.float64]
     reference: NDArray[np.float64]
     v_command_world: NDArray[np.float64]
+    omega_world_radps: NDArray[np.float64]
     p_foot_world_m: NDArray[np.float64]
     jacobian_world: NDArray[np.float64]
 
@@ -235,5 +239,5 @@ class Outputs(NamedTuple):
 def new_outputs() -> Outputs:
     """Zeroed :class:`Outputs`."""
     return Outputs(np.ones(2), np.zeros(2), np.ones(1), np.zeros(1), np.zeros(8), np.zeros(6),
-                   np.zeros(6), np.zeros((4, 3)), np.zeros((6, 3)), np.zeros(3),
+                   np.zeros(6), np.zeros((4, 3)), np.zeros((6, 3)), np.zeros(3), np.zeros(3),
                    np.zeros((2, 3)), np.zeros((2, 6, 5)))

@@ -98,7 +98,8 @@ def legs_in_world(robot: RobotRecord, state: State, p_foot_world_m: NDArray[np.f
 @njit
 def plan(robot: RobotRecord, gains: LocomotionGains, command: Command, memory: Memory,
          state: State, dt_s: float, outputs: Outputs) -> int:
-    """Steps 1-3: clock, schedule, leg kinematics and the WBC reference (into ``outputs``).
+    """Steps 1-3: clock, schedule, leg kinematics, the world angular velocity and the WBC
+    reference (into ``outputs``).
 
     Returns 1; or :data:`wbc.kernels.INVALID_INPUT` (a non-finite state) or
     :data:`INVALID_COMMAND`, with the memory untouched.
@@ -110,6 +111,7 @@ def plan(robot: RobotRecord, gains: LocomotionGains, command: Command, memory: M
     advance_clock(memory, command.period_s, command.velocity_command[2], dt_s)
     contact_schedule(memory.phase[0], command.duty, outputs.contact, outputs.progress)
     legs_in_world(robot, state, outputs.p_foot_world_m, outputs.jacobian_world)
+    omega_world(state, outputs.omega_world_radps)
     wbc_reference(command, memory.heading_rad[0], gains.com_height_m, state.p_com_world_m,
                   outputs.p_foot_world_m, outputs.reference, outputs.desired,
                   outputs.v_command_world)
@@ -127,9 +129,8 @@ def prepare(robot: RobotRecord, gains: LocomotionGains, wbc: WBCConstants, comma
     code = plan(robot, gains, command, memory, state, dt_s, outputs)
     if code != 1:
         return code
-    omega = np.empty(3)
-    omega_world(state, omega)
-    if not assemble(wbc, state.p_com_world_m, state.v_com_world_mps, state.R_body_to_world, omega,
+    if not assemble(wbc, state.p_com_world_m, state.v_com_world_mps, state.R_body_to_world,
+                    outputs.omega_world_radps,
                     outputs.p_foot_world_m, outputs.reference, memory.u_prev, a, outputs.b_d,
                     hessian, linear, outputs.desired):
         return INVALID_INPUT
@@ -150,8 +151,7 @@ def finish(robot: RobotRecord, gains: LocomotionGains, command: Command, memory:
     heading = memory.heading_rad[0]
     ch, sh = math.cos(heading), math.sin(heading)
     R = state.R_body_to_world
-    omega = np.empty(3)
-    omega_world(state, omega)
+    omega = outputs.omega_world_radps
     v_command = outputs.v_command_world
     # Trunk pitch in the heading frame (forward lean positive) and its rate.
     pitch = math.atan2(-R[2, 0], R[0, 0] * ch + R[1, 0] * sh)
@@ -200,10 +200,8 @@ def control_tick(robot: RobotRecord, gains: LocomotionGains, wbc: WBCConstants,
     if code != 1:
         outputs.status[0] = code
         return code
-    omega = np.empty(3)
-    omega_world(state, omega)
     status = wbc_solve(wbc, state.p_com_world_m, state.v_com_world_mps, state.R_body_to_world,
-                       omega, outputs.p_foot_world_m, outputs.reference,
+                       outputs.omega_world_radps, outputs.p_foot_world_m, outputs.reference,
                        outputs.contact[0] != 0.0, outputs.contact[1] != 0.0, memory.u_prev,
                        outputs.u, outputs.b_d,
                        outputs.residual, outputs.desired)
