@@ -2,9 +2,15 @@
 
 ``import bonnie_env`` registers (version history in :class:`bonnie_env.env.BonnieEnv`):
 
-- ``BonnieWalk-v1``: track a velocity command (forward -0.3..0.8 m/s, lateral +-0.3 m/s, yaw
-  +-0.8 rad/s, redrawn every 10 s) under pushes and friction, mass and motor randomization;
-- ``BonnieStand-v1``: stand (zero command), no randomization.
+- ``BonnieWalk-v2``: on estimated state (the MJCF's IMU and encoders with hardware noise and
+  latency, through :mod:`wbc.estimation`), track a velocity command (forward -0.5..1.2 m/s,
+  lateral +-0.4 m/s, yaw +-1.2 rad/s, redrawn every 10 s) on flat, rough, sloped or stepped
+  ground (drawn per episode), under pushes up to 10 N s, foot friction 0.4..1.2 and mass and
+  motor randomization;
+- ``BonnieStand-v2``: stand (zero command) on estimated state, flat ground, no randomization;
+- ``BonnieWalk-v1``/``BonnieStand-v1``: the first versions (privileged simulator state, flat
+  ground, forward -0.3..0.8 m/s, lateral +-0.3 m/s, yaw +-0.8 rad/s, pushes up to 2 N s), kept
+  for the shipped policy that was trained on them.
 
 Both end after 1000 policy steps (20 s at 50 Hz). It also chooses headless rendering (EGL) when
 there is no display, before MuJoCo loads (:mod:`bonnie_env.headless`).
@@ -18,8 +24,34 @@ require_extra("bonnie_env", "sim", ("mujoco", "gymnasium"))
 
 from gymnasium.envs.registration import register  # noqa: E402  (after the two checks)
 
-from bonnie_env.env import ACTION_TABLE, BonnieEnv  # noqa: E402
+from bonnie_env.env import ACTION_TABLE, V1_GAINS, BonnieEnv  # noqa: E402
 
+#: What the second version's walking task draws: the envelope of the walking-envelope issue.
+WALK_V2_KWARGS = {
+    "command_ranges": {"vx": (-0.5, 1.2), "vy": (-0.4, 0.4), "wz": (-1.2, 1.2)},
+    "push_interval_s": (3.0, 6.0),
+    "push_impulse_ns": 10.0,
+    "push_duration_s": 0.1,
+    "friction_range": (0.4, 1.2),
+    "mass_scale_range": (0.9, 1.1),
+    "motor_strength_range": (0.9, 1.1),
+    "observation_noise": 1.0,
+    "terrain": {"flat": 0.4, "rough": 0.2, "slope": 0.2, "steps": 0.2},
+}
+register(
+    id="BonnieWalk-v2",
+    entry_point="bonnie_env.env:BonnieEnv",
+    max_episode_steps=1000,
+    kwargs=WALK_V2_KWARGS,
+)
+register(
+    id="BonnieStand-v2",
+    entry_point="bonnie_env.env:BonnieEnv",
+    max_episode_steps=1000,
+    kwargs={"stand_only": True},
+)
+# The first version: privileged state, flat ground, the narrower envelope; the shipped policy
+# was trained on it.
 register(
     id="BonnieWalk-v1",
     entry_point="bonnie_env.env:BonnieEnv",
@@ -31,13 +63,15 @@ register(
         "mass_scale_range": (0.9, 1.1),
         "motor_strength_range": (0.9, 1.1),
         "observation_noise": 1.0,
+        "gains": V1_GAINS,
+        "state_source": "true",
     },
 )
 register(
     id="BonnieStand-v1",
     entry_point="bonnie_env.env:BonnieEnv",
     max_episode_steps=1000,
-    kwargs={"stand_only": True},
+    kwargs={"stand_only": True, "gains": V1_GAINS, "state_source": "true"},
 )
 
 __all__ = ["ACTION_TABLE", "BonnieEnv"]

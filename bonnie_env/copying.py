@@ -6,7 +6,8 @@ copy would step the original, and in another process it would crash. So a copy i
 way the original was, from its constructor arguments (:class:`BonnieEnv` keeps them), and then
 given the original's state:
 
-- the model fields an episode randomizes (friction, trunk mass and inertia, motor gears) and
+- the model fields an episode randomizes (friction, trunk mass and inertia, motor gears, the
+  terrain's height field) and
   the simulator options (``model.opt``: a changed gravity or solver too), then MuJoCo's
   derived constants (``mj_setConst``);
 - the whole ``MjData`` (``mj_copyData`` from a pickled copy, so contacts, warnings and warm
@@ -32,6 +33,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
+#: The env's parts with episode state of their own (commands, pushes, randomization draws,
+#: the estimator, the terrain).
+_PARTS = ("commands", "pushes", "randomization", "estimator", "terrain")
 #: Attributes that the constructor rebuilds and that must not be taken from the original
 #: (MuJoCo memory, views of it, compiled-call argument tuples, constants).
 _REBUILT_ENV = frozenset({
@@ -39,15 +43,14 @@ _REBUILT_ENV = frozenset({
     "_true_state", "_true_state_tuple", "_estimation", "sensor_noise",
     "_compiled_loop", "_model_address", "_data_address", "_xfrc_base", "_loop_records",
     "_state_tuple", "_totals_tuple", "_loop_options", "observation_space", "action_space",
-    "_joint_dofs", *("commands", "pushes", "randomization"),  # copied part by part, below
+    "_joint_dofs", "_touch", *_PARTS,  # the parts are copied part by part, below
 })
 _REBUILT_CONTROLLER = frozenset({
     "_robot", "_config", "_gains", "wbc", "_robot_record", "_wbc_constants", "_flat", "_last",
     "_a", "_hessian", "_linear",
 })
-#: The env's parts with episode state of their own (commands, pushes, randomization draws).
-_PARTS = ("commands", "pushes", "randomization", "estimator")
-_RANDOMIZED_MODEL_FIELDS = ("geom_friction", "body_mass", "body_inertia", "actuator_gear")
+_RANDOMIZED_MODEL_FIELDS = ("geom_friction", "body_mass", "body_inertia", "actuator_gear",
+                            "hfield_data")
 _PLAIN = (bool, int, float, str, type(None), np.ndarray, np.generic, np.random.Generator,
           collections.deque, dict, list)
 

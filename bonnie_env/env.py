@@ -1,7 +1,8 @@
 """``BonnieEnv``: Bonnie in MuJoCo with the single-rigid-body WBC as the action layer.
 
-Registered as ``BonnieWalk-v1`` (velocity tracking with randomization) and ``BonnieStand-v1``
-(zero command, no randomization); see ``bonnie_env/__init__.py``. The action layer is
+Registered as ``BonnieWalk-v2`` (velocity tracking on estimated state, uneven ground and
+randomization) and ``BonnieStand-v2`` (zero command, no randomization), and their first
+versions ``-v1``; see ``bonnie_env/__init__.py``. The action layer is
 :mod:`wbc.locomotion` (the code a robot runs); commands, pushes, randomization, rendering and
 rewards are in their own modules of this package.
 """
@@ -24,7 +25,7 @@ from bonnie_env.commands import DEFAULT_RANGES, CommandProcess
 from bonnie_env.pushes import PushProcess
 from bonnie_env.randomization import DomainRandomization
 from bonnie_env.rendering import RENDER_MODES, SceneRenderer
-from bonnie_env.robot import BonnieModel
+from bonnie_env.robot import BonnieModel, scene_xml
 from bonnie_env.sensors import (
     DRAWS_PER_TICK,
     SensorNoise,
@@ -33,6 +34,7 @@ from bonnie_env.sensors import (
     reset_sensor_memory,
     sensor_views,
 )
+from bonnie_env.terrain import Terrain, TerrainParameters, check_terrain, terrain_model
 from wbc import InvalidInput, WBCConfig, kernels
 from wbc.estimation import EstimatorConfig, StateEstimator, new_reading
 from wbc.estimation.kalman import IMU_FAILED
@@ -55,6 +57,10 @@ from wbc.locomotion.wbc_config import default_wbc_config
 
 __all__ = ["ACTION_SIZE", "ACTION_TABLE", "BonnieEnv", "action_to_physical", "physical_to_action"]
 
+
+#: The action layer's gains of the v1 environments: no touch-down detection, the ground's
+#: height held at the start's (what the shipped v1 policy was trained with).
+V1_GAINS = LocomotionGains(touchdown_progress=2.0, ground_from_feet=0.0)
 
 _IMU_FAILURE = "SensorFailure: the IMU stayed bad (non-finite, dropped or frozen)"
 
@@ -133,6 +139,15 @@ class BonnieEnv(gym.Env):
 
     **Version history**:
 
+    - v2: the environment runs on estimated state by default (``state_source``); uneven
+      ground (``terrain``: rough, slope, steps, or a mixture drawn per episode), with the
+      action layer's touch-down detection and ground height from the feet
+      (:mod:`wbc.locomotion.ground`; the observation's CoM height is above that ground);
+      ``BonnieWalk-v2`` widens the commands (forward -0.5..1.2 m/s, lateral +-0.4 m/s, yaw
+      +-1.2 rad/s), the pushes (up to 10 N s over 0.1 s every 3-6 s) and the friction
+      (0.4..1.2), and draws the terrain per episode. The v1 ids keep their behaviour (their
+      gains, :data:`V1_GAINS`, switch the ground features off; the golden recordings of v1
+      reproduce to 1e-13).
     - v1: drawn commands approach their target at ``command_rate_limit`` (from zero at reset;
       ``info["command_target"]`` is the drawn one), and the reward and ``info`` score the command
       the step ran with; torsional sole friction (condim 4), yaw gains tuned on the model, and
@@ -170,8 +185,11 @@ class BonnieEnv(gym.Env):
         gains: LocomotionGains | None = None,
         wbc_config: WBCConfig | None = None,
         xml_file: str | Path | None = None,
+        terrain: str | dict[str, float] = "flat",
+        terrain_parameters: TerrainParameters | None = None,
+        difficulty: float = 1.0,
         compiled_loop: bool = True,
-        state_source: str = "true",
+        state_source: str = "estimated",
         sensor_noise: SensorNoise | None = None,
         estimator_config: EstimatorConfig | None = None,
         render_mode: str | None = None,
@@ -214,17 +232,29 @@ class BonnieEnv(gym.Env):
         xml_file
             Another MJCF scene of Bonnie's topology (the robot description is read from it);
             default ``models/scene.xml``.
+        terrain
+            The ground (:mod:`bonnie_env.terrain`): ``"flat"`` (the plane), ``"rough"``
+            (+-2 cm bumps), ``"slope"`` (ramps up to 10 degrees) or ``"steps"`` (up to 5 cm up
+            or down), drawn anew at each reset; or weights ``{kind: w}`` of a mixture drawn per
+            episode. ``info["terrain"]`` names the episode's kind.
+        terrain_parameters
+            Sizes of the generated terrain (:class:`bonnie_env.terrain.TerrainParameters`).
+        difficulty
+            A curriculum's factor in [0, 1] on the random pushes' largest impulse and the
+            terrain's bumps, slopes and steps (:meth:`set_difficulty` changes it between
+            episodes; training raises it with the steps, ``train.curriculum``).
         compiled_loop
             Run whole policy steps as one compiled call (with the ``native`` solver, where
             :mod:`bonnie_env.mujoco_c` binds MuJoCo); False steps from Python, with the same
             result (the tests compare the two).
         state_source
-            What the action layer and the observation read: ``"true"``, the simulator's own
-            base and CoM (today's default, the privileged path the shipped policy was trained
-            on), or ``"estimated"``, what a robot has: the MJCF's IMU and encoders through
+            What the action layer and the observation read: ``"estimated"`` (the default),
+            what a robot has: the MJCF's IMU and encoders through
             ``sensor_noise`` and the state estimator (:class:`wbc.estimation.StateEstimator`,
-            contact from the soles' touch sensors). Rewards and termination always use the
-            simulator's truth; ``info["estimate"]`` compares the two.
+            contact from the soles' touch sensors); or ``"true"``, the simulator's own base and
+            CoM (the privileged path of the v1 environments, for ablations). Rewards and
+            termination always use the simulator's truth; ``info["estimate"]`` compares the
+            two.
         sensor_noise
             The sensor model of ``"estimated"`` (:class:`bonnie_env.sensors.SensorNoise`;
             default: common hardware; ``bonnie_env.sensors.NO_NOISE`` for exact sensors).
@@ -247,8 +277,13 @@ class BonnieEnv(gym.Env):
                 f"rates must divide: sim_hz {sim_hz}, control_hz {control_hz}, "
                 f"policy_hz {policy_hz}"
             )
-        self.robot = BonnieModel(None if xml_file is None
-                                 else mujoco.MjModel.from_xml_path(str(xml_file)))
+        terrain_weights = check_terrain(terrain)
+        parameters = TerrainParameters() if terrain_parameters is None else terrain_parameters
+        self.robot = BonnieModel(terrain_model(str(scene_xml() if xml_file is None else xml_file),
+                                               terrain_weights, parameters))
+        #: The ground: this episode's kind and heights (:class:`bonnie_env.terrain.Terrain`).
+        self.terrain = Terrain(self.robot.model, terrain_weights, parameters)
+        self.robot.add_ground_geom(self.terrain.geom_id)
         self.model, self.data = self.robot.model, self.robot.data
         self.model.opt.timestep = 1.0 / sim_hz
         self._loop_options = validation.loop_options(self.model)
@@ -293,15 +328,15 @@ class BonnieEnv(gym.Env):
             self._reading = new_reading()
             # The action layer's input, filled each tick by the estimator (a robot's buffers).
             self.state = State(*(np.array(field) for field in self._true_state))
-            touch = self.data.sensordata[self.robot.touch_slice]
             est = self.estimator
             self._estimation = tuple(loop.Estimation(
                 tuple(self.sensor_noise), tuple(sensor_views(self.model, self.data)),
                 tuple(self._sensor_memory), tuple(est.config), tuple(est.memory),
-                tuple(self._reading), tuple(est.estimate), touch, np.ones(2),
-                np.array([rewards.CONTACT_THRESHOLD_N])))
+                tuple(self._reading), tuple(est.estimate), self.state.foot_contact))
         else:
             self.state = self._true_state
+        #: The soles' touch readings (N, a view of sensordata): the feet's contact sensors.
+        self._touch = self.data.sensordata[self.robot.touch_slice]
         self._joint_dofs = self.robot.joint_qvel.astype(np.int64)
         self._xfrc_base = self.data.xfrc_applied[self.robot.base_body, :3]
         self.commands = CommandProcess(self.command_ranges, command_resample_s,
@@ -325,6 +360,7 @@ class BonnieEnv(gym.Env):
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.robot.stand_key)
         mujoco.mj_forward(self.model, self.data)
         self._stand_qpos = self.data.qpos.copy()
+        self.set_difficulty(difficulty)
         self.randomization = DomainRandomization(self.robot, friction_range, mass_scale_range,
                                                  motor_strength_range)
 
@@ -370,11 +406,14 @@ class BonnieEnv(gym.Env):
         super().reset(seed=seed)
         rng = self.np_random
         m, d = self.model, self.data
+        self.terrain.draw(rng)
+        self.renderer.terrain_changed(self.terrain.hfield_id)
         self.randomization.apply(rng)
         mujoco.mj_resetData(m, d)
         d.qpos[:] = self._stand_qpos
         mujoco.mj_forward(m, d)
-        self.controller.reset(heading_rad=0.0)
+        # The robot starts on the start area's level ground, z = 0, and knows it.
+        self.controller.reset(heading_rad=0.0, ground_height_m=self.terrain.height_at(0.0, 0.0))
         if self._estimation is not None:
             # The robot starts where it knows it is; its sensors' biases are drawn anew.
             reset_sensor_memory(self.sensor_noise, self._sensor_memory, rng)
@@ -451,7 +490,8 @@ class BonnieEnv(gym.Env):
             inputs = rewards.inputs(self._loop_records[0], self._true_state_tuple,
                                     self.controller.heading_rad, self._foot_contact,
                                     self._feet, self._jacobians, step_command,
-                                    self.controller.gains.com_height_m, power_w, action,
+                                    self.controller.gains.com_height_m + self._ground_under_com(),
+                                    power_w, action,
                                     previous, residual, fall)
             self._velocity_heading[:] = inputs.velocity_heading
             terms = rewards.weighted_terms(inputs, self.reward_weights)
@@ -464,6 +504,14 @@ class BonnieEnv(gym.Env):
         info = self._info(reward, terms, fall, unstable, step_command)
         info["unstable_reason"] = reason
         return observation, reward, terminated, False, info
+
+    def set_difficulty(self, difficulty: float) -> None:
+        """The curriculum's factor in [0, 1] on the pushes' largest impulse and the terrain's
+        height (from the next push and the next reset)."""
+        level = validation.real("difficulty", difficulty, 0.0, 1.0)
+        self.difficulty = level
+        self.pushes.scale = level
+        self.terrain.scale = level
 
     @property
     def friction_range(self) -> tuple[float, float]:
@@ -518,6 +566,7 @@ class BonnieEnv(gym.Env):
             # the controller reads them and sets ctrl, mj_step2 integrates: the controller never
             # mixes the previous step's kinematics with the new state.
             step1(m, d)
+            loop.sense_contact(self._touch, rewards.CONTACT_THRESHOLD_N, state.foot_contact)
             if self._estimation is not None and loop.estimate_state(
                     self._estimation, draws[tick], controller.robot_record, self.control_dt,
                     state) != 1:
@@ -569,7 +618,8 @@ class BonnieEnv(gym.Env):
                 self._model_address, self._data_address, count, self.n_substeps,
                 pushes.state_tuple, self.data.qfrc_actuator, self.data.qvel, self._joint_dofs,
                 self._totals_tuple, arguments, dt, outputs, self.data.ctrl, self._xfrc_base,
-                self._estimation, None if draws is None else draws[done:])
+                self._touch, rewards.CONTACT_THRESHOLD_N, self._estimation,
+                None if draws is None else draws[done:])
             self._advance_time(ran)
             done += ran
             if code != 1:
@@ -585,10 +635,15 @@ class BonnieEnv(gym.Env):
         """Push the trunk with a horizontal impulse (N s, world) over ``push_duration_s``."""
         self.pushes.apply(validation.impulse(impulse_world_ns))
 
+    def _ground_under_com(self) -> float:
+        """The true ground height (m, world z) under the CoM."""
+        com = self.robot.com_position()
+        return self.terrain.height_at(com[0], com[1])
+
     def _fallen(self) -> bool:
         rotation = self.robot.base_rotation()
-        return bool(self.robot.com_position()[2] < 0.3 or rotation[2, 2] < 0.5
-                    or self.robot.nonfoot_floor_contact())
+        return bool(self.robot.com_position()[2] - self._ground_under_com() < 0.3
+                    or rotation[2, 2] < 0.5 or self.robot.nonfoot_floor_contact())
 
     def _observe(self) -> NDArray[np.float32]:
         """The policy's observation of the current state (noise added), through the action
@@ -600,7 +655,8 @@ class BonnieEnv(gym.Env):
         robot = self._loop_records[0]
         written = observe_from_tuples(robot, self._state_tuple, self.description.q_stand_rad,
                                       self._foot_contact, c.heading_rad, c.phase,
-                                      self.commands.current, self._last_action, self._feet,
+                                      c.ground_height_m, self.commands.current,
+                                      self._last_action, self._feet,
                                       self._jacobians, self._observation_buffer)
         if not self._observe_checked:
             check_observe(written)
@@ -629,6 +685,7 @@ class BonnieEnv(gym.Env):
             energy_j=self._step_energy_j,
             com_velocity=self.robot.com_velocity().copy(), time_s=self._time_s,
             contact_schedule=controller.contact, wbc_fallbacks=self._fallbacks,
+            terrain=self.terrain.kind,
             wbc_residual_n=controller.last_residual_n if ticked else 0.0,
             foot_wrenches=controller.last_u if ticked else None,
         )

@@ -98,12 +98,9 @@ class Estimation(NamedTuple):
     config, memory, reading, estimate
         The estimator's ``EstimatorConfig``, ``EstimatorMemory``, its ``SensorReading`` and
         ``Estimate``.
-    touch
-        (2,) the soles' touch readings (views of ``sensordata``, N).
     contact
-        (2,) work array: 1.0 where a sole reads more than ``contact_threshold_n``.
-    contact_threshold_n
-        (1,) the force above which a foot counts as touching (N).
+        (2,) the feet's sensed contact (the action layer's ``State.foot_contact``, filled by
+        :func:`sense_contact` before each tick).
     """
 
     noise: tuple
@@ -113,23 +110,28 @@ class Estimation(NamedTuple):
     memory: tuple
     reading: tuple
     estimate: tuple
-    touch: NDArray[np.float64]
     contact: NDArray[np.float64]
-    contact_threshold_n: NDArray[np.float64]
+
+
+@njit
+def sense_contact(touch: NDArray[np.float64], threshold_n: float,
+                  contact: NDArray[np.float64]) -> None:
+    """The feet's contact sensors: 1.0 where a sole's touch reading (N) exceeds
+    ``threshold_n``, into ``contact`` (2,)."""
+    for side in range(2):
+        contact[side] = 1.0 if touch[side] > threshold_n else 0.0
 
 
 @njit
 def estimate_state(estimation: tuple, draws: NDArray[np.float64], robot: RobotRecord,
                    dt_s: float, state: State) -> int:
     """One tick of the robot's sensing: sample the sensors, run the estimator with the soles'
-    touch sensors as contact, and fill the action layer's ``state`` from the estimate. Returns
-    1, or :data:`wbc.estimation.kalman.IMU_FAILED`."""
+    contact sensors (already sensed, :func:`sense_contact`), and fill the action layer's
+    ``state`` from the estimate. Returns 1, or :data:`wbc.estimation.kalman.IMU_FAILED`."""
     e = Estimation(*estimation)
     reading = SensorReading(*e.reading)
     sample_sensors(SensorNoise(*e.noise), SensorViews(*e.views), SensorMemory(*e.sensor_memory),
                    draws, dt_s, reading)
-    for side in range(2):
-        e.contact[side] = 1.0 if e.touch[side] > e.contact_threshold_n[0] else 0.0
     memory, estimate = EstimatorMemory(*e.memory), Estimate(*e.estimate)
     code = estimator_step(EstimatorConfig(*e.config), robot, memory, reading, e.contact, dt_s,
                           estimate)
@@ -147,7 +149,8 @@ if mujoco_c.AVAILABLE:
                      push: tuple, qfrc_actuator: NDArray[np.float64], qvel: NDArray[np.float64],
                      joint_dofs: NDArray[np.int64], totals: tuple, tick_arguments: tuple,
                      dt_s: float, outputs: tuple, ctrl: NDArray[np.float64],
-                     xfrc_base: NDArray[np.float64], estimation: tuple | None,
+                     xfrc_base: NDArray[np.float64], touch: NDArray[np.float64],
+                     contact_threshold_n: float, estimation: tuple | None,
                      draws: NDArray[np.float64] | None) -> tuple[int, int]:
         """``ticks`` control ticks of ``substeps`` physics steps each.
 
@@ -155,7 +158,9 @@ if mujoco_c.AVAILABLE:
         :func:`wbc.locomotion.tick.control_tick` (``state`` views of ``MjData``), ``outputs``
         its outputs; each record as a plain tuple (:func:`wbc.locomotion.tick.records`). The
         torques go to ``ctrl``. ``push`` is a :class:`PushState` and ``totals`` the
-        :class:`LoopTotals` it accumulates, both as plain tuples too. With ``estimation`` (an
+        :class:`LoopTotals` it accumulates, both as plain tuples too. Each tick first senses the
+        feet's contact from ``touch`` (the soles' touch readings, N) into the state's
+        ``foot_contact`` (:func:`sense_contact`). With ``estimation`` (an
         :class:`Estimation` as a plain tuple; None for the simulator's own state)
         each tick first runs :func:`estimate_state` into ``state``, drawing row ``k`` of
         ``draws`` (ticks, ``DRAWS_PER_TICK``). Returns ``(code, ticks done)``: ``code`` is 1,
@@ -166,6 +171,7 @@ if mujoco_c.AVAILABLE:
         sums = LoopTotals(*totals)
         for k in range(ticks):
             _step1(model_address, data_address)
+            sense_contact(touch, contact_threshold_n, state.foot_contact)
             if estimation is not None:
                 code = estimate_state(estimation, draws[k], robot, dt_s, state)
                 if code != 1:

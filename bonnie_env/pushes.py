@@ -27,6 +27,8 @@ class PushProcess:
         #: The same record as a plain tuple, for compiled calls (wbc.locomotion.tick.records).
         self.state_tuple = tuple(self.state)
         self.next_s = math.inf
+        #: Factor (0..1) on the random pushes' largest impulse (a curriculum's difficulty).
+        self.scale = 1.0
 
     def reset(self, rng: np.random.Generator) -> None:
         """No push under way; draw the time of the first one."""
@@ -42,7 +44,7 @@ class PushProcess:
     def start_due(self, rng: np.random.Generator, now_s: float) -> None:
         """Draw the push that is due at ``now_s`` (direction, size) and the time of the next."""
         angle = rng.uniform(0.0, 2.0 * math.pi)
-        impulse = rng.uniform(0.0, self.impulse_ns)
+        impulse = rng.uniform(0.0, self.impulse_ns * self.scale)
         self.state.force_n[:] = impulse / (self.steps * self.timestep_s) * np.array(
             [math.cos(angle), math.sin(angle), 0.0])
         self.state.steps_left[0] = self.steps

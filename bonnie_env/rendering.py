@@ -40,6 +40,19 @@ class SceneRenderer:
             self._viewer.sync()
         return None
 
+    def terrain_changed(self, hfield_id: int | None) -> None:
+        """The model's height field ``hfield_id`` was rewritten: upload it to the offscreen
+        context or the viewer (MuJoCo's collision reads ``hfield_data`` directly; a renderer
+        keeps its own copy). None: there is no height field."""
+        if hfield_id is None:
+            return
+        if self._renderer is not None:
+            # The renderer's own context (mujoco.Renderer keeps it private; it has no upload).
+            self._renderer._gl_context.make_current()
+            mujoco.mjr_uploadHField(self.model, self._renderer._mjr_context, hfield_id)
+        if self._viewer is not None:
+            self._viewer.update_hfield(hfield_id)
+
     def close(self) -> None:
         """Free the offscreen context and close the viewer."""
         if self._renderer is not None:

@@ -64,6 +64,8 @@ class BonnieModel:
         self.foot_site = np.array([m.site(n).id for n in FOOT_SITES])
         self.foot_geom = np.array([m.geom(n).id for n in FOOT_GEOMS])
         self.floor_geom = m.geom("floor").id
+        #: Geoms a robot may only touch with its feet (the floor; terrain, once added).
+        self.ground_geoms = np.array([self.floor_geom])
         self.stand_key = m.key("stand").id
         self.mass_kg = float(mujoco.mj_getTotalmass(m))
         # Per leg, the dof columns of its five joints in a full Jacobian.
@@ -161,10 +163,13 @@ class BonnieModel:
         """The action layer's input as views of ``MjData`` (no copies: each reads the current
         simulation): base rotation, the free joint's body-frame angular velocity (a gyro), the
         joints, the base origin and its velocity, the whole-robot CoM (``subtree_com``) and its
-        velocity (the ``com_vel`` sensor)."""
+        velocity (the ``com_vel`` sensor); and a new (2,) array for the feet's sensed contact,
+        which the env's loop fills from the touch sensors at each tick
+        (:func:`bonnie_env.loop.sense_contact`)."""
         d, base = self.data, self.base_body
         return State(d.xmat[base].reshape(3, 3), d.qvel[3:6], d.qpos[7:17], d.qvel[6:16],
-                     d.qpos[0:3], d.qvel[0:3], d.subtree_com[base], d.sensordata[self._com_vel])
+                     d.qpos[0:3], d.qvel[0:3], d.subtree_com[base], d.sensordata[self._com_vel],
+                     np.zeros(2))
 
     def _sensor_slice(self, name: str) -> slice:
         sensor = self.model.sensor(name)
@@ -187,10 +192,17 @@ class BonnieModel:
         """Normal force on each sole (N), from the touch sensors: (2,)."""
         return self.data.sensordata[self._touch]
 
+    def add_ground_geom(self, geom: int | None) -> None:
+        """Count ``geom`` (a terrain's) as ground for :meth:`nonfoot_floor_contact`; None
+        adds nothing."""
+        if geom is not None:
+            self.ground_geoms = np.append(self.ground_geoms, geom)
+
     def nonfoot_floor_contact(self) -> bool:
-        """Whether anything but a foot touches the floor (a fall)."""
+        """Whether anything but a foot touches the floor or the terrain (a fall)."""
         geoms = self.data.contact.geom  # (ncon, 2); one array access, not one per contact
-        others = geoms[:, ::-1][geoms == self.floor_geom]  # the floor's partner in each contact
+        # The ground's partner in each contact.
+        others = geoms[:, ::-1][np.isin(geoms, self.ground_geoms)]
         right, left = self.foot_geom
         return bool(((others != right) & (others != left)).any())
 

@@ -48,6 +48,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bonnie_env.sensors import check_noise
+from bonnie_env.terrain import TerrainParameters, check_terrain
 from wbc import WBCConfig
 from wbc.estimation import check_config
 from wbc.exceptions import InvalidInput
@@ -202,6 +203,12 @@ def env_arguments(arguments: Mapping[str, Any]) -> None:
             check_config(a["estimator_config"])
         except InvalidInput as error:
             raise ValueError(f"estimator_config: {error}") from None
+    check_terrain(a["terrain"])
+    real("difficulty", a["difficulty"], 0.0, 1.0)
+    if a["terrain_parameters"] is not None and not isinstance(a["terrain_parameters"],
+                                                              TerrainParameters):
+        raise ValueError(f"terrain_parameters: expected a TerrainParameters, got "
+                         f"{type(a['terrain_parameters']).__name__}")
     if not isinstance(a["compiled_loop"], bool):
         raise ValueError(f"compiled_loop: expected a bool, got {a['compiled_loop']!r}")
     if a["wbc_config"] is not None and not isinstance(a["wbc_config"], WBCConfig):

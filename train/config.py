@@ -79,6 +79,10 @@ class TrainConfig:
         Environment steps between evaluations on a separate environment.
     eval_episodes
         Episodes per evaluation.
+    curriculum
+        ``{"start": s, "full_at_steps": n}``: the training environments' difficulty (pushes
+        and terrain) rises from ``s`` to 1 over ``n`` steps (:mod:`train.curriculum`); empty:
+        full difficulty throughout.
     """
 
     name: str
@@ -92,6 +96,7 @@ class TrainConfig:
     checkpoint_every: int = 50_000
     eval_every: int = 50_000
     eval_episodes: int = 5
+    curriculum: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.algo not in ALGORITHMS:
@@ -104,6 +109,9 @@ class TrainConfig:
         for name in ("total_timesteps", "checkpoint_every", "eval_every", "eval_episodes"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: must be >= 1, got {getattr(self, name)}")
+        from train.curriculum import check_curriculum
+
+        object.__setattr__(self, "curriculum", check_curriculum(dict(self.curriculum or {})))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data for ``config.yaml``; :func:`from_dict` reads it back."""

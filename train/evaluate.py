@@ -201,6 +201,8 @@ def evaluate_command(args: argparse.Namespace) -> int:
     from train.config import check_env_id
 
     check_env_id(args.env, "--env")
+    if args.protocol:
+        return protocol_command(args)
     if args.scripted:
         from bonnie_env.scripted import ScriptedController
 
@@ -222,4 +224,33 @@ def evaluate_command(args: argparse.Namespace) -> int:
                      args.plots)
     print(format_table(f"{name} on {args.env}, {args.episodes} seeded episodes of "
                        f"{args.seconds:.0f} s", stats))
+    return 0
+
+
+def protocol_command(args: argparse.Namespace) -> int:
+    """``python -m train eval --protocol NAME``: every group's episodes, one table (and JSON
+    with ``--out``)."""
+    import json
+
+    from train import protocol
+    from train.atomic import write_text
+
+    if args.episodes < 1 or args.workers < 1:
+        raise SystemExit("--episodes and --workers must be at least 1")
+    if args.scripted:
+        spec = protocol.PolicySpec("scripted", args.scripted)
+    elif args.onnx:
+        spec = protocol.PolicySpec("onnx", args.onnx)
+    else:
+        spec = protocol.PolicySpec("policy", args.policy, args.trust_pickle)
+    groups = protocol.PROTOCOLS[args.protocol]
+    results = protocol.run_protocol(spec, args.env, groups, args.episodes, args.seed,
+                                    args.seconds, args.workers)
+    rows = protocol.summary(results)
+    title = (f"{spec.kind} {spec.path} on {args.env}, protocol {args.protocol}: "
+             f"{args.episodes} seeded episodes of {args.seconds:.0f} s per group")
+    print(protocol.format_summary(title, rows))
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        write_text(Path(args.out), json.dumps({"title": title, "rows": rows}, indent=2))
     return 0

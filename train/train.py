@@ -26,6 +26,7 @@ from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize
 
 from train import atomic, manifest, normalization, replay_buffer, run_folder, safe_load
 from train.config import TrainConfig, load_config, save_config
+from train.curriculum import Curriculum
 from train.envs import make_vec_env
 from train.policy import check_spaces
 from train.progress import ProgressLog
@@ -285,6 +286,8 @@ def _build(config: TrainConfig, folder: Path, latest: tuple[Path, Path, int] | N
         _Checkpoint(folder, config.checkpoint_every, env, sac),
         evaluation,
     ]
+    if config.curriculum:
+        callbacks.insert(0, Curriculum(**config.curriculum))
     return model, env, callbacks
 
 

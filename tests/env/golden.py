@@ -31,7 +31,7 @@ GOLDEN = Path(__file__).with_name("golden.npz")
 #: Ticks (of 2 ms) of each scenario whose inputs and torques are recorded.
 TICKS_RECORDED = 600
 #: Memory fields of the action layer recorded before each tick (the tick's inputs), by name.
-MEMORY_FIELDS = ("heading", "phase", "was_stance", "liftoff", "u_prev")
+MEMORY_FIELDS = ("heading", "phase", "was_stance", "liftoff", "u_prev", "ground")
 #: The command fields, by name, in the order they are stored.
 COMMAND_FIELDS = ("a_com_feedforward_mps2", "roll_rad", "pitch_rad", "yaw_offset_rad",
                   "period_s", "duty", "foothold_offset_m", "swing_height_m", "velocity_command")
@@ -40,12 +40,19 @@ _WALK = {"push_interval_s": (4.0, 8.0), "push_impulse_ns": 2.0, "friction_range"
          "mass_scale_range": (0.9, 1.1), "motor_strength_range": (0.9, 1.1),
          "observation_noise": 1.0}
 
+
+def _v1(kwargs: dict[str, Any]) -> dict[str, Any]:
+    """A scenario of the v1 environments (their action layer's gains)."""
+    from bonnie_env.env import V1_GAINS
+
+    return {**kwargs, "gains": V1_GAINS, "state_source": "true"}
+
 #: name -> (env keyword arguments, policy, seed, policy steps).
 SCENARIOS: dict[str, tuple[dict[str, Any], str, int, int]] = {
-    "stand": ({"stand_only": True}, "stand", 0, 150),
-    "step": ({"stand_only": True}, "step", 1, 150),
-    "policy_walk": (_WALK, "shipped", 2, 200),
-    "pushed_walk": ({**_WALK, "push_interval_s": (0.5, 1.0)}, "walk", 3, 150),
+    "stand": (_v1({"stand_only": True}), "stand", 0, 150),
+    "step": (_v1({"stand_only": True}), "step", 1, 150),
+    "policy_walk": (_v1(_WALK), "shipped", 2, 200),
+    "pushed_walk": (_v1({**_WALK, "push_interval_s": (0.5, 1.0)}), "walk", 3, 150),
 }
 
 
@@ -104,7 +111,7 @@ def record() -> dict[str, np.ndarray]:
             original = env._compiled_loop
 
             def loop(model, data, count, substeps, push, qfrc, qvel, dofs, totals, arguments,
-                     dt, outputs, ctrl, xfrc, estimation, draws):
+                     dt, outputs, ctrl, xfrc, touch, threshold, estimation, draws):
                 done = 0
                 for _ in range(count):
                     memory = env.controller.memory
@@ -115,10 +122,13 @@ def record() -> dict[str, np.ndarray]:
                                                             arguments[3]]),
                                  **{f: np.array(getattr(memory, m)) for f, m in _MEMORY.items()}}
                     code, ran = original(model, data, 1, substeps, push, qfrc, qvel, dofs,
-                                         totals, arguments, dt, outputs, ctrl, xfrc, estimation,
+                                         totals, arguments, dt, outputs, ctrl, xfrc, touch,
+                                         threshold, estimation,
                                          None if draws is None else draws[done:])
                     if keep:
                         entry["torque"] = ctrl.copy()
+                        # As the loop sensed it at the start of the tick.
+                        entry["foot_contact"] = env.state.foot_contact.copy()
                         _ticks.append(entry)
                     done += ran
                     if code != 1:
@@ -130,7 +140,7 @@ def record() -> dict[str, np.ndarray]:
         result = run(name, one_tick_at_a_time)
         for key, value in result.items():
             out[f"{name}/{key}"] = value
-        for key in ("qpos", "qvel", "command", "torque", *_MEMORY):
+        for key in ("qpos", "qvel", "command", "torque", "foot_contact", *_MEMORY):
             values = np.array([t[key] for t in ticks])
             out[f"{name}/tick_{key}"] = values[:, 0] if key in ("heading", "phase") else values
     return out
@@ -138,7 +148,7 @@ def record() -> dict[str, np.ndarray]:
 
 #: Recorded memory field -> the field of ``wbc.locomotion.Memory`` it is.
 _MEMORY = {"heading": "heading_rad", "phase": "phase", "was_stance": "was_stance",
-           "liftoff": "liftoff_world_m", "u_prev": "u_prev"}
+           "liftoff": "liftoff_world_m", "u_prev": "u_prev", "ground": "ground_z_m"}
 
 
 if __name__ == "__main__":

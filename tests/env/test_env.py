@@ -101,14 +101,16 @@ def fixed(action: np.ndarray) -> Callable[[np.ndarray, int], np.ndarray]:
 
 
 def assert_no_unexpected_warnings(caught: list[warnings.WarningMessage]) -> None:
-    """Only the checkers' notes on the unbounded observation space are acceptable."""
+    """Only the checkers' notes on the unbounded observation space (and Gymnasium's note that
+    a v1 id has a newer version) are acceptable."""
     unexpected = [str(w.message) for w in caught
-                  if not re.search(r"infinit|unbounded", str(w.message), re.IGNORECASE)]
+                  if not re.search(r"infinit|unbounded|out of date", str(w.message),
+                                   re.IGNORECASE)]
     assert not unexpected, unexpected
 
 
 # -- 1. API checkers -----------------------------------------------------------------------------
-@pytest.mark.parametrize("env_id", [WALK, STAND])
+@pytest.mark.parametrize("env_id", [WALK, STAND, "BonnieWalk-v2", "BonnieStand-v2"])
 def test_gymnasium_env_checker_passes(make_env: MakeEnv, env_id: str) -> None:
     # skip_render_check: the checker would also build a render_mode="human" env, whose GLFW
     # window cannot open headless (MuJoCo then aborts the process). rgb_array rendering is

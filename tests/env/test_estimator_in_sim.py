@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bonnie_env.env import BonnieEnv
+from bonnie_env.env import V1_GAINS, BonnieEnv
 from bonnie_env.scripted import ScriptedController
 from wbc.estimation import StateEstimator, new_reading
 
@@ -14,7 +14,10 @@ def test_the_estimator_tracks_a_pushed_walk_from_exact_sensors() -> None:
     """Exact IMU and encoders, contact from the soles' touch sensors: the filter alone. Measured
     (seed 1, 10 s, 2 N s pushes every 1-2 s): CoM velocity RMSE 0.014, 0.013, 0.019 m/s (x, y,
     z), CoM height RMSE 3 mm."""
-    env = BonnieEnv(push_interval_s=(1.0, 2.0), push_impulse_ns=2.0, compiled_loop=False)
+    # The v1 scenario the figures were measured on (privileged state for the controller, its
+    # gains): the filter under test runs beside it.
+    env = BonnieEnv(push_interval_s=(1.0, 2.0), push_impulse_ns=2.0, compiled_loop=False,
+                    state_source="true", gains=V1_GAINS)
     obs, _ = env.reset(seed=1)
     m, d, robot = env.model, env.data, env.robot
     estimator = StateEstimator(env.description)

@@ -41,6 +41,8 @@ def _load_tick(env, recorded: dict[str, np.ndarray], name: str, i: int) -> Comma
     memory.was_stance[:] = recorded[f"{name}/tick_was_stance"][i]
     memory.liftoff_world_m[:] = recorded[f"{name}/tick_liftoff"][i]
     memory.u_prev[:] = recorded[f"{name}/tick_u_prev"][i]
+    memory.ground_z_m[:] = recorded[f"{name}/tick_ground"][i]
+    env.state.foot_contact[:] = recorded[f"{name}/tick_foot_contact"][i]
     c = recorded[f"{name}/tick_command"][i]
     return Command(a_com_feedforward_mps2=c[0:3].copy(), roll_rad=c[3], pitch_rad=c[4],
                    yaw_offset_rad=c[5], period_s=c[6], duty=c[7],

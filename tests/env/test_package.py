@@ -97,9 +97,9 @@ def test_missing_extra_is_a_module_not_found_error() -> None:
 
 
 @pytest.mark.parametrize("name", ["BonnieWalk", "BonnieStand"])
-def test_v0_is_gone_and_points_to_v1(name: str) -> None:
-    with (pytest.raises(gym.error.DeprecatedEnv, match=f"Please use `{name}-v1` instead"),
-          pytest.warns(DeprecationWarning, match="upgrading to version `v1`")):
+def test_v0_is_gone_and_points_to_the_latest_version(name: str) -> None:
+    with (pytest.raises(gym.error.DeprecatedEnv, match=f"Please use `{name}-v2` instead"),
+          pytest.warns(DeprecationWarning, match="upgrading to version `v2`")):
         gym.make(f"{name}-v0")
 
 

@@ -109,7 +109,7 @@ def test_bad_sensor_arguments_are_refused() -> None:
 
 def test_sensor_options_need_the_estimated_state_and_reset_reports_the_start() -> None:
     with pytest.raises(ValueError, match="sensor_noise"):
-        BonnieEnv(sensor_noise=NO_NOISE)
+        BonnieEnv(state_source="true", sensor_noise=NO_NOISE)
     env = BonnieEnv(state_source="estimated")
     _, info = env.reset(seed=0)
     e = info["estimate"]

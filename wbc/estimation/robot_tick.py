@@ -63,7 +63,7 @@ class EstimatedController:
         self.estimator, self.controller = estimator, controller
         #: The action layer's input, written from the estimate each tick.
         self.state = State(np.eye(3), np.zeros(3), np.zeros(10), np.zeros(10), np.zeros(3),
-                           np.zeros(3), np.zeros(3), np.zeros(3))
+                           np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(2))
         e = estimator
         if e.robot is not controller.robot:
             raise InvalidInput("estimator, controller: built for different robot descriptions")
@@ -72,7 +72,9 @@ class EstimatedController:
         c = controller
         self._control = (tuple(c.robot_record), tuple(c.gains), tuple(c.wbc_constants),
                          tuple(c.memory), tuple(c.outputs))
-        self._contact = np.ones(2)
+        # The contact flags the estimator fuses are the state's: the action layer detects
+        # touch-downs and the ground's height from the same sensors.
+        self._contact = self.state.foot_contact
         self._last: tuple = (None, (), None, ())
 
     def step(self, reading: SensorReading, contact: tuple[bool, bool],

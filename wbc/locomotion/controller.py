@@ -22,7 +22,7 @@ from wbc._checks import as_array, as_scalar, check_record_array
 from wbc.config import WBCConfig
 from wbc.controller import SingleRigidBodyWBC
 from wbc.exceptions import InvalidInput
-from wbc.locomotion import tick
+from wbc.locomotion import ground, tick
 from wbc.locomotion.records import (
     Command,
     LocomotionGains,
@@ -77,8 +77,10 @@ def make_command(**fields: Any) -> Command:
 
 def make_state(*, R_body_to_world: ArrayLike, gyro_body_radps: ArrayLike, q_rad: ArrayLike,
                qd_radps: ArrayLike, p_base_world_m: ArrayLike, v_base_world_mps: ArrayLike,
-               p_com_world_m: ArrayLike, v_com_world_mps: ArrayLike) -> State:
-    """A checked :class:`State` of new float arrays (shapes and finiteness; see its fields)."""
+               p_com_world_m: ArrayLike, v_com_world_mps: ArrayLike,
+               foot_contact: ArrayLike = (0.0, 0.0)) -> State:
+    """A checked :class:`State` of new float arrays (shapes and finiteness; see its fields;
+    ``foot_contact`` defaults to "no foot sensors")."""
     n = len(JOINT_NAMES)
     return State(
         as_array("R_body_to_world", R_body_to_world, (3, 3)).copy(),
@@ -87,7 +89,8 @@ def make_state(*, R_body_to_world: ArrayLike, gyro_body_radps: ArrayLike, q_rad:
         as_array("p_base_world_m", p_base_world_m, (3,)).copy(),
         as_array("v_base_world_mps", v_base_world_mps, (3,)).copy(),
         as_array("p_com_world_m", p_com_world_m, (3,)).copy(),
-        as_array("v_com_world_mps", v_com_world_mps, (3,)).copy())
+        as_array("v_com_world_mps", v_com_world_mps, (3,)).copy(),
+        as_array("foot_contact", foot_contact, (2,)).copy())
 
 
 class LocomotionController:
@@ -150,12 +153,14 @@ class LocomotionController:
         """Whether a tick is one compiled call (the ``native`` solver)."""
         return self._config.solver == NATIVE
 
-    def reset(self, heading_rad: float = 0.0, phase: float = 0.0) -> None:
-        """Start again: heading (rad, world yaw), gait phase in [0, 1), both feet in stance,
-        no previous wrench."""
+    def reset(self, heading_rad: float = 0.0, phase: float = 0.0,
+              ground_height_m: float = 0.0) -> None:
+        """Start again: heading (rad, world yaw), gait phase in [0, 1), both feet in stance on
+        ground at ``ground_height_m`` (m, world z), no previous wrench."""
         m = self._memory
         m.heading_rad[0], m.phase[0] = as_scalar("heading_rad", heading_rad), \
             as_scalar("phase", phase) % 1.0
+        m.ground_z_m[:] = as_scalar("ground_height_m", ground_height_m)
         m.was_stance[:] = 1.0
         m.liftoff_world_m[:] = 0.0
         m.u_prev[:] = 0.0
@@ -173,6 +178,11 @@ class LocomotionController:
     def heading_rad(self) -> float:
         """Commanded heading (rad, world yaw), integrated from the yaw-rate command."""
         return float(self.memory.heading_rad[0])
+
+    @property
+    def ground_height_m(self) -> float:
+        """Height of the ground under the robot (m, world z) as the feet have felt it."""
+        return float(ground.ground_height(self.memory))
 
     @property
     def phase(self) -> float:
@@ -268,7 +278,7 @@ _REFUSALS = frozenset({kernels.INVALID_INPUT, tick.INVALID_COMMAND, tick.NON_FIN
 _STATE_SHAPES = {"R_body_to_world": (3, 3), "gyro_body_radps": (3,),
                  "q_rad": (len(JOINT_NAMES),), "qd_radps": (len(JOINT_NAMES),),
                  "p_base_world_m": (3,), "v_base_world_mps": (3,), "p_com_world_m": (3,),
-                 "v_com_world_mps": (3,)}
+                 "v_com_world_mps": (3,), "foot_contact": (2,)}
 
 
 def check_state_record(state: State) -> State:

@@ -32,7 +32,7 @@ OBSERVATION_TABLE: tuple[ObservationEntry, ...] = (
     ObservationEntry("gravity_body", 3, 0.02),  # unit gravity direction, base frame
     ObservationEntry("angular_velocity_body", 3, 0.1),  # rad/s, base frame (gyro)
     ObservationEntry("com_velocity_body", 3, 0.05),  # m/s, base frame
-    ObservationEntry("com_height", 1, 0.005),  # m
+    ObservationEntry("com_height", 1, 0.005),  # m, above the ground the feet last touched
     ObservationEntry("joint_positions", 10, 0.01),  # rad, from the standing pose
     ObservationEntry("joint_velocities", 10, 0.3),  # rad/s
     ObservationEntry("feet_relative_com", 6, 0.005),  # m, heading frame, right then left
@@ -58,12 +58,15 @@ def noise_scales() -> NDArray[np.float64]:
 @njit
 def observe(robot: RobotRecord, state: State, q_stand_rad: NDArray[np.float64],
             foot_contact: NDArray[np.float64], heading_rad: float, phase: float,
-            command: NDArray[np.float64], last_action: NDArray[np.float64],
-            p_foot_world_m: NDArray[np.float64], jacobian_world: NDArray[np.float64],
-            out: NDArray[np.float64]) -> int:
+            ground_height_m: float, command: NDArray[np.float64],
+            last_action: NDArray[np.float64], p_foot_world_m: NDArray[np.float64],
+            jacobian_world: NDArray[np.float64], out: NDArray[np.float64]) -> int:
     """Fill ``out`` (OBSERVATION_SIZE,) in the order of :data:`OBSERVATION_TABLE`; returns the
     number of entries written, which callers check once against the table
     (:func:`check_observe`).
+
+    ``ground_height_m`` is the action layer's ground under the robot (m, world z,
+    :attr:`wbc.locomotion.LocomotionController.ground_height_m`): the CoM height is above it.
 
     ``p_foot_world_m`` (2, 3) and ``jacobian_world`` (2, 6, 5) are work arrays: the legs'
     kinematics at ``state``, left there for the caller.
@@ -81,7 +84,7 @@ def observe(robot: RobotRecord, state: State, q_stand_rad: NDArray[np.float64],
     for i in range(3):
         out[k] = R[0, i] * v_com[0] + R[1, i] * v_com[1] + R[2, i] * v_com[2]
         k += 1
-    out[k] = p_com[2]
+    out[k] = p_com[2] - ground_height_m
     k += 1
     for j in range(q_stand_rad.shape[0]):
         out[k] = state.q_rad[j] - q_stand_rad[j]
@@ -113,13 +116,14 @@ def observe(robot: RobotRecord, state: State, q_stand_rad: NDArray[np.float64],
 @njit
 def observe_from_tuples(robot: tuple, state: tuple, q_stand_rad: NDArray[np.float64],
                         foot_contact: NDArray[np.float64], heading_rad: float, phase: float,
-                        command: NDArray[np.float64], last_action: NDArray[np.float64],
-                        p_foot_world_m: NDArray[np.float64], jacobian_world: NDArray[np.float64],
-                        out: NDArray[np.float64]) -> int:
+                        ground_height_m: float, command: NDArray[np.float64],
+                        last_action: NDArray[np.float64], p_foot_world_m: NDArray[np.float64],
+                        jacobian_world: NDArray[np.float64], out: NDArray[np.float64]) -> int:
     """:func:`observe` with the robot and the state as plain tuples of their fields, for calls
     from Python (see :func:`wbc.locomotion.tick.records` for why)."""
     return observe(RobotRecord(*robot), State(*state), q_stand_rad, foot_contact, heading_rad,
-                   phase, command, last_action, p_foot_world_m, jacobian_world, out)
+                   phase, ground_height_m, command, last_action, p_foot_world_m,
+                   jacobian_world, out)
 
 
 def check_observe(written: int) -> None:

@@ -44,7 +44,16 @@ class LocomotionGains(NamedTuple):
     raibert_gain_s
         Velocity-error gain of the foothold heuristic (s).
     com_height_m
-        CoM height target (m); about Bonnie's standing keyframe.
+        CoM height target (m) above the ground; about Bonnie's standing keyframe.
+    touchdown_progress
+        Swing progress from which a foot sensed on the ground ends its swing early
+        (:mod:`wbc.locomotion.ground`); above 1 never (the v1 behaviour).
+    ground_from_feet
+        1.0: the ground's height follows the feet sensed on it (uneven ground); 0.0: it stays
+        at its reset height (the v1 behaviour, flat ground).
+    ground_time_constant_s
+        Time constant (s) of the first-order filter from a stance foot's height to the
+        ground's: a foot that lands on a bump or on its toe moves the CoM target smoothly.
     """
 
     ankle_kp_nm_per_rad: float = 0.0
@@ -61,6 +70,9 @@ class LocomotionGains(NamedTuple):
     swing_ankle_kd: float = 0.5
     raibert_gain_s: float = 0.25
     com_height_m: float = 0.50
+    touchdown_progress: float = 0.5
+    ground_from_feet: float = 1.0
+    ground_time_constant_s: float = 0.3
 
 
 class Command(NamedTuple):
@@ -113,6 +125,9 @@ class Memory(NamedTuple):
         (2, 3) where each sole left the ground (m, world): the start of its swing path.
     u_prev
         (8,) the last wrenches sent, for the seed's ``beta`` term.
+    ground_z_m
+        (2,) the sole height (m, world z) where each foot last stood, sensed on the ground
+        (:mod:`wbc.locomotion.ground`).
     """
 
     heading_rad: NDArray[np.float64]
@@ -120,11 +135,13 @@ class Memory(NamedTuple):
     was_stance: NDArray[np.float64]
     liftoff_world_m: NDArray[np.float64]
     u_prev: NDArray[np.float64]
+    ground_z_m: NDArray[np.float64]
 
 
 def new_memory() -> Memory:
     """Zeroed :class:`Memory` (call :meth:`LocomotionController.reset` before use)."""
-    return Memory(np.zeros(1), np.zeros(1), np.ones(2), np.zeros((2, 3)), np.zeros(8))
+    return Memory(np.zeros(1), np.zeros(1), np.ones(2), np.zeros((2, 3)), np.zeros(8),
+                  np.zeros(2))
 
 
 class State(NamedTuple):
@@ -146,6 +163,10 @@ class State(NamedTuple):
         state estimator.
     p_com_world_m, v_com_world_mps
         (3,) whole-robot CoM and its velocity (m, m/s, world): the same sources.
+    foot_contact
+        (2,) 1.0 where a foot's contact sensor reports the ground, right then left (zeros on a
+        robot without foot sensors): touch-down detection and the ground's height
+        (:mod:`wbc.locomotion.ground`).
     """
 
     R_body_to_world: NDArray[np.float64]
@@ -156,6 +177,7 @@ class State(NamedTuple):
     v_base_world_mps: NDArray[np.float64]
     p_com_world_m: NDArray[np.float64]
     v_com_world_mps: NDArray[np.float64]
+    foot_contact: NDArray[np.float64]
 
 
 class RobotRecord(NamedTuple):

@@ -22,8 +22,9 @@ MIN_SWING_S = 1e-3
 @njit
 def raibert_foothold(p_hip_world_m: NDArray[np.float64], v_com_world_mps: NDArray[np.float64],
                      v_command_world: NDArray[np.float64], stance_time_s: float, gain_s: float,
-                     offset_world_m: NDArray[np.float64], out: NDArray[np.float64]) -> None:
-    """Touch-down point (m, world, on the ground plane z = 0) for a swing foot.
+                     offset_world_m: NDArray[np.float64], ground_z_m: float,
+                     out: NDArray[np.float64]) -> None:
+    """Touch-down point (m, world) for a swing foot, at the ground height ``ground_z_m``.
 
     ``p = p_hip + v T_stance / 2 + k (v - v_cmd) + offset`` in the horizontal plane: the neutral
     point half a stance ahead, plus a step into the direction of a velocity error (Raibert,
@@ -32,7 +33,7 @@ def raibert_foothold(p_hip_world_m: NDArray[np.float64], v_com_world_mps: NDArra
     for i in range(2):
         out[i] = (p_hip_world_m[i] + 0.5 * stance_time_s * v_com_world_mps[i]
                   + gain_s * (v_com_world_mps[i] - v_command_world[i]) + offset_world_m[i])
-    out[2] = 0.0
+    out[2] = ground_z_m
 
 
 @njit
@@ -80,8 +81,10 @@ def swing_torques(side: int, gains: LocomotionGains, command: Command, state: St
                   p_hip_offset_base_m: NDArray[np.float64], p_liftoff_world_m: NDArray[np.float64],
                   p_foot_world_m: NDArray[np.float64], jacobian_world: NDArray[np.float64],
                   omega_world: NDArray[np.float64], v_command_world: NDArray[np.float64],
-                  torque: NDArray[np.float64]) -> None:
+                  ground_z_m: float, torque: NDArray[np.float64]) -> None:
     """Torques of swing leg ``side`` (0 right, 1 left) into ``torque[5 side : 5 side + 5]``.
+
+    The foot lands at the height ``ground_z_m`` (m, world): the ground it expects.
 
     ``pitch_rad`` is the trunk's pitch in the heading frame; the ankle holds the foot level by
     cancelling it with hip pitch and knee. The sole's velocity is the base's plus
@@ -101,7 +104,7 @@ def swing_torques(side: int, gains: LocomotionGains, command: Command, state: St
     swing_time = max((1.0 - command.duty) * command.period_s, MIN_SWING_S)
     target = np.empty(3)
     raibert_foothold(p_hip, state.v_com_world_mps, v_command_world, stance_time,
-                     gains.raibert_gain_s, offset, target)
+                     gains.raibert_gain_s, offset, ground_z_m, target)
     p_ref, v_ref = np.empty(3), np.empty(3)
     swing_path(p_liftoff_world_m, target, progress, command.swing_height_m, swing_time, p_ref,
                v_ref)

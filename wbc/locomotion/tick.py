@@ -4,8 +4,10 @@
 
 1. the gait clock and the contact schedule (:mod:`wbc.locomotion.gait`);
 2. the legs' kinematics from the encoders (:func:`wbc.kinematics.leg_kinematics`): sole points
-   and their world Jacobians;
-3. the WBC reference from the command (:mod:`wbc.locomotion.reference`);
+   and their world Jacobians; early touch-downs and the ground's height from the feet that
+   are sensed on it (:mod:`wbc.locomotion.ground`);
+3. the WBC reference from the command, its CoM height above that ground
+   (:mod:`wbc.locomotion.reference`);
 4. the seed's QP for the stance feet's wrenches (:func:`wbc.kernels.wbc_solve`, with the
    project's ``native`` solver, its acceptance check and the static-support fallback);
 5. stance legs (``tau = -J^T w`` and the ankle strategy, :mod:`wbc.locomotion.stance`) and swing
@@ -29,6 +31,7 @@ from wbc.jit import njit
 from wbc.kernels import INVALID_INPUT, WBCConstants, _all_finite, assemble, wbc_solve
 from wbc.kinematics import leg_kinematics
 from wbc.locomotion.gait import advance_clock, contact_schedule
+from wbc.locomotion.ground import detect_touchdown, ground_height, record_ground
 from wbc.locomotion.records import Command, LocomotionGains, Memory, Outputs, RobotRecord, State
 from wbc.locomotion.reference import wbc_reference
 from wbc.locomotion.stance import ankle_centre_of_pressure, clip_keep_nan, stance_torques
@@ -46,7 +49,8 @@ def state_is_finite(state: State) -> bool:
     return (_all_finite(state.R_body_to_world) and _all_finite(state.gyro_body_radps)
             and _all_finite(state.q_rad) and _all_finite(state.qd_radps)
             and _all_finite(state.p_base_world_m) and _all_finite(state.v_base_world_mps)
-            and _all_finite(state.p_com_world_m) and _all_finite(state.v_com_world_mps))
+            and _all_finite(state.p_com_world_m) and _all_finite(state.v_com_world_mps)
+            and _all_finite(state.foot_contact))
 
 
 @njit
@@ -98,8 +102,8 @@ def legs_in_world(robot: RobotRecord, state: State, p_foot_world_m: NDArray[np.f
 @njit
 def plan(robot: RobotRecord, gains: LocomotionGains, command: Command, memory: Memory,
          state: State, dt_s: float, outputs: Outputs) -> int:
-    """Steps 1-3: clock, schedule, leg kinematics, the world angular velocity and the WBC
-    reference (into ``outputs``).
+    """Steps 1-3: clock, schedule, leg kinematics, touch-down and ground height, the world
+    angular velocity and the WBC reference (into ``outputs``).
 
     Returns 1; or :data:`wbc.kernels.INVALID_INPUT` (a non-finite state) or
     :data:`INVALID_COMMAND`, with the memory untouched.
@@ -111,8 +115,11 @@ def plan(robot: RobotRecord, gains: LocomotionGains, command: Command, memory: M
     advance_clock(memory, command.period_s, command.velocity_command[2], dt_s)
     contact_schedule(memory.phase[0], command.duty, outputs.contact, outputs.progress)
     legs_in_world(robot, state, outputs.p_foot_world_m, outputs.jacobian_world)
+    detect_touchdown(gains, state, outputs.contact, outputs.progress)
+    record_ground(gains, state, outputs.contact, outputs.p_foot_world_m, dt_s, memory)
     omega_world(state, outputs.omega_world_radps)
-    wbc_reference(command, memory.heading_rad[0], gains.com_height_m, state.p_com_world_m,
+    wbc_reference(command, memory.heading_rad[0], ground_height(memory) + gains.com_height_m,
+                  state.p_com_world_m,
                   outputs.p_foot_world_m, outputs.reference, outputs.desired,
                   outputs.v_command_world)
     return 1
@@ -170,9 +177,10 @@ def finish(robot: RobotRecord, gains: LocomotionGains, command: Command, memory:
         if memory.was_stance[side] != 0.0:
             liftoff[:] = outputs.p_foot_world_m[side]
             memory.was_stance[side] = 0.0
+        # The swing foot aims at the height of the foot it walks from (the ground it knows).
         swing_torques(side, gains, command, state, heading, outputs.progress[side], pitch,
                       robot.leg_offsets[side, 0], liftoff, outputs.p_foot_world_m[side],
-                      jacobian, omega, v_command, torque)
+                      jacobian, omega, v_command, memory.ground_z_m[1 - side], torque)
     # Finiteness before the clip: the clip keeps NaN but would turn an infinite torque into
     # the limit.
     if not _all_finite(torque):

@@ -1,0 +1,79 @@
+"""The walking-envelope protocol (``train/protocol.py``): its interval, its episodes, its table."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from train import protocol
+
+
+@pytest.mark.parametrize(("k", "n"), [(0, 100), (5, 100), (1, 20), (20, 20), (37, 80)])
+def test_wilson_interval_matches_its_closed_form_and_covers_the_estimate(k: int, n: int) -> None:
+    low, high = protocol.wilson_interval(k, n)
+    # Independent reference: the bounds are the proportions p at which the normal score
+    # (k/n - p) / sqrt(p (1 - p) / n) is +-1.96, roots of a quadratic in p.
+    z = stats.norm.ppf(0.975)
+    a, b, c = 1 + z * z / n, -(2 * k / n + z * z / n), (k / n) ** 2
+    roots = sorted(np.roots([a, b, c]).real)
+    assert low == pytest.approx(max(0.0, roots[0]), abs=1e-9)
+    assert high == pytest.approx(min(1.0, roots[1]), abs=1e-9)
+    assert low <= k / n <= high
+
+
+def test_the_interval_separates_what_five_episodes_cannot() -> None:
+    assert protocol.wilson_interval(0, 100)[1] < 0.04  # 0 falls in 100: under 4 %
+    assert protocol.wilson_interval(0, 5)[1] > 0.4  # 0 in 5 says little
+    with pytest.raises(ValueError, match="trials"):
+        protocol.wilson_interval(0, 0)
+    with pytest.raises(ValueError, match="successes"):
+        protocol.wilson_interval(3, 2)
+
+
+def test_episode_commands_are_seeded_and_inside_their_ranges() -> None:
+    ranges = ((-0.5, 1.2), (-0.4, 0.4), (-1.2, 1.2))
+    commands = np.array([protocol.episode_command(0, seed, ranges) for seed in range(200)])
+    for i, (low, high) in enumerate(ranges):
+        assert commands[:, i].min() >= low and commands[:, i].max() <= high
+        assert commands[:, i].max() - commands[:, i].min() > 0.8 * (high - low)
+    np.testing.assert_array_equal(protocol.episode_command(0, 7, ranges),
+                                  protocol.episode_command(0, 7, ranges))
+    assert not np.array_equal(protocol.episode_command(0, 7, ranges),
+                              protocol.episode_command(1, 7, ranges))
+
+
+def test_a_push_group_pushes_and_the_table_counts_its_falls() -> None:
+    """Standing still, a 40 N s shove knocks the robot over in every direction and a 0 N s one
+    never does: the push is applied, and the falls are counted."""
+    groups = (protocol.Group("none", ((0.0, 0.0),) * 3, {"push_interval_s": None},
+                             push_ns=0.0, push_at_s=0.5),
+              protocol.Group("hard", ((0.0, 0.0),) * 3,
+                             {"push_interval_s": None, "push_duration_s": 0.1},
+                             push_ns=40.0, push_at_s=0.5))
+    results = protocol.run_protocol(protocol.PolicySpec("scripted", "stand"), "BonnieStand-v2",
+                                    groups, episodes=3, seconds=2.0, workers=1)
+    rows = {r["group"]: r for r in protocol.summary(results)}
+    assert rows["none"]["falls"] == 0 and rows["hard"]["falls"] == 3
+    assert rows["hard"]["fall_rate_ci95"][0] > 0.3
+    assert all(e.length_s < 2.0 for e in results["hard"])
+    table = protocol.format_summary("t", protocol.summary(results))
+    assert "| hard | 3 | 100% |" in table
+
+
+def test_the_command_line_runs_every_group_and_writes_json(tmp_path) -> None:
+    out = tmp_path / "envelope.json"
+    done = subprocess.run(
+        [sys.executable, "-m", "train", "eval", "--protocol", "envelope", "--scripted", "walk",
+         "--env", "BonnieWalk-v2", "--episodes", "1", "--seconds", "0.5", "--workers", "1",
+         "--out", str(out)], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    rows = json.loads(out.read_text())["rows"]
+    assert [r["group"] for r in rows] == [g.name for g in protocol.PROTOCOLS["envelope"]]
+    assert all(r["episodes"] == 1 and not math.isnan(r["length_s"]) for r in rows)
+    assert "| steps | 1 |" in done.stdout

@@ -1,0 +1,34 @@
+# PPO on BonnieWalk-v2 from scratch: estimated state (IMU and encoders with hardware noise and
+# latency), commands forward -0.5..1.2 m/s, lateral +-0.4 m/s, yaw +-1.2 rad/s, pushes up to
+# 10 N s, friction 0.4..1.2, flat/rough/slope/steps ground. The retrain that serves the
+# estimator issue and the walking-envelope issue at once.
+name: walk_v2_ppo
+algo: ppo
+total_timesteps: 10000000
+seed: 0
+env:
+  id: BonnieWalk-v2
+  n_envs: 2
+  vec_env: subproc
+algo_kwargs:
+  n_steps: 1024
+  batch_size: 256
+  n_epochs: 5
+  learning_rate: 0.0003
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 0.5
+policy_kwargs:
+  net_arch: [256, 128]
+  # A zero action is already the scripted stepping gait: explore around it, not everywhere.
+  log_std_init: -1.0
+normalize_reward: true
+checkpoint_every: 50000
+eval_every: 200000
+eval_episodes: 10
+# Pushes and terrain from 30 % of their size to full size over the first 3 M steps.
+curriculum:
+  start: 0.3
+  full_at_steps: 3000000

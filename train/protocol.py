@@ -1,0 +1,261 @@
+"""The walking-envelope evaluation protocol: groups of seeded episodes, one table.
+
+``python -m train eval --protocol envelope (--onnx F | --policy P | --scripted walk)`` runs
+every group of :data:`PROTOCOLS` ``["envelope"]`` and prints one row per group. A group fixes
+what an episode meets (terrain, friction, a push) and how its command is drawn; the command is
+held for the whole episode (no resampling, no ramp), as a user holding a joystick would.
+
+- ``commands``: flat ground, forward -0.5..1.2 m/s, lateral +-0.4 m/s, yaw +-1.2 rad/s.
+- ``push 8 N s`` / ``push 12 N s``: walking at 0.5 m/s on flat ground, one push of that impulse
+  over 0.1 s at 5 s, from evenly spaced directions around the robot (episode ``k`` of ``n``
+  from ``360 k / n`` degrees in the heading frame).
+- ``friction``: foot friction drawn from 0.4..1.2, the ``commands`` group's commands.
+- ``rough``, ``slope``, ``steps``: that terrain (:mod:`bonnie_env.terrain`), commands up to
+  0.6 m/s forward (-0.3..0.6), +-0.2 m/s lateral, +-0.6 rad/s yaw.
+
+Episode ``k`` of a group uses seed ``seed + k`` and draws its command from a generator seeded
+with ``(seed + k, group index)``, so every policy meets the same episodes. The fall rate comes
+with its Wilson 95 % interval: with 100 episodes 0 falls is [0, 3.7 %] and 5 falls [2.2, 11 %].
+Episodes run in ``workers`` processes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import multiprocessing
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+#: (low, high) of vx (m/s), vy (m/s), wz (rad/s) commands.
+CommandRanges = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
+
+_FULL: CommandRanges = ((-0.5, 1.2), (-0.4, 0.4), (-1.2, 1.2))
+_TERRAIN: CommandRanges = ((-0.3, 0.6), (-0.2, 0.2), (-0.6, 0.6))
+_WALK_05: CommandRanges = ((0.5, 0.5), (0.0, 0.0), (0.0, 0.0))
+
+
+@dataclasses.dataclass(frozen=True)
+class Group:
+    """One row of the protocol.
+
+    Attributes
+    ----------
+    name
+        Row label.
+    commands
+        Uniform ranges the held command is drawn from.
+    env_kwargs
+        Keyword arguments of the environment for this group (on top of the id's).
+    push_ns
+        Impulse of the one push (N s), 0 for none.
+    push_at_s
+        When it comes (s).
+    """
+
+    name: str
+    commands: CommandRanges
+    env_kwargs: dict[str, Any]
+    push_ns: float = 0.0
+    push_at_s: float = 5.0
+
+
+#: Pushes and terrain are the group's alone: the id's random pushes are off in every group.
+_QUIET = {"push_interval_s": None}
+
+#: The protocols by name.
+PROTOCOLS: dict[str, tuple[Group, ...]] = {
+    "envelope": (
+        Group("commands", _FULL, {**_QUIET, "terrain": "flat"}),
+        Group("push 8 N s", _WALK_05, {**_QUIET, "terrain": "flat", "push_duration_s": 0.1},
+              push_ns=8.0),
+        Group("push 12 N s", _WALK_05, {**_QUIET, "terrain": "flat", "push_duration_s": 0.1},
+              push_ns=12.0),
+        Group("friction", _FULL, {**_QUIET, "terrain": "flat", "friction_range": (0.4, 1.2)}),
+        Group("rough", _TERRAIN, {**_QUIET, "terrain": "rough"}),
+        Group("slope", _TERRAIN, {**_QUIET, "terrain": "slope"}),
+        Group("steps", _TERRAIN, {**_QUIET, "terrain": "steps"}),
+    ),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class PolicySpec:
+    """What to evaluate, as a worker process can load it: ``kind`` is ``"onnx"``,
+    ``"policy"`` (a run or shipped-policy folder) or ``"scripted"``; ``path`` the file, the
+    folder or the scripted behaviour."""
+
+    kind: str
+    path: str
+    trust_pickle: bool = False
+
+
+@dataclasses.dataclass
+class EpisodeResult:
+    """One episode of a group: whether it fell, its mean tracking errors (NaN when it fell
+    in the first second) and its length (s)."""
+
+    fell: bool
+    vx_error_mps: float
+    vy_error_mps: float
+    wz_error_radps: float
+    length_s: float
+
+
+def wilson_interval(successes: int, trials: int,
+                    z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (95 % by default)."""
+    if trials <= 0:
+        raise ValueError(f"trials: expected a positive count, got {trials}")
+    if not 0 <= successes <= trials:
+        raise ValueError(f"successes: expected 0..{trials}, got {successes}")
+    p = successes / trials
+    denominator = 1.0 + z * z / trials
+    centre = (p + z * z / (2 * trials)) / denominator
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denominator
+    # At k = 0 (k = n) the bound is 0 (1) exactly; the formula leaves round-off there.
+    low = 0.0 if successes == 0 else max(0.0, centre - half)
+    high = 1.0 if successes == trials else min(1.0, centre + half)
+    return low, high
+
+
+def episode_command(group_index: int, seed: int, ranges: CommandRanges) -> np.ndarray:
+    """The held command of the episode seeded ``seed`` in group ``group_index``."""
+    rng = np.random.default_rng([seed, group_index])
+    return np.array([rng.uniform(low, high) for low, high in ranges])
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _load(spec: PolicySpec, env_id: str) -> Any:
+    import gymnasium as gym
+
+    import bonnie_env  # noqa: F401  (registers the environments)
+
+    if spec.kind == "scripted":
+        from bonnie_env.scripted import ScriptedController
+
+        return ScriptedController(spec.path)  # type: ignore[arg-type]
+    if spec.kind == "onnx":
+        from train.deploy import load_onnx
+
+        return load_onnx(spec.path)
+    if spec.kind == "policy":
+        from train.policy import load_policy
+
+        probe = gym.make(env_id)
+        policy = load_policy(spec.path, probe, trust_pickle=spec.trust_pickle)
+        probe.close()
+        return policy
+    raise ValueError(f"policy kind: expected onnx, policy or scripted, got {spec.kind!r}")
+
+
+def run_group_episode(policy: Any, env_id: str, group: Group, group_index: int, episode: int,
+                      episodes: int, seed: int, seconds: float,
+                      envs: dict[str, Any] | None = None) -> EpisodeResult:
+    """One episode of ``group`` (see the module docstring for the seeds and the push)."""
+    import gymnasium as gym
+
+    key = f"{env_id}/{group.name}"
+    env = None if envs is None else envs.get(key)
+    if env is None:
+        env = gym.make(env_id, max_episode_steps=round(seconds * 50), **group.env_kwargs)
+        if envs is not None:
+            envs[key] = env
+    episode_seed = seed + episode
+    command = episode_command(group_index, episode_seed, group.commands)
+    observation, _ = env.reset(seed=episode_seed, options={"command": command})
+    raw = env.unwrapped
+    angle = 2.0 * math.pi * episode / episodes
+    pushed = group.push_ns <= 0.0
+    errors: list[np.ndarray] = []
+    info: dict[str, Any] = {"fall": False, "unstable": False, "time_s": 0.0}
+    while True:
+        if not pushed and info["time_s"] >= group.push_at_s:
+            heading = raw.controller.heading_rad
+            direction = np.array([math.cos(heading + angle), math.sin(heading + angle), 0.0])
+            raw.apply_impulse(group.push_ns * direction)
+            pushed = True
+        action, _ = policy.predict(observation)
+        observation, _, terminated, truncated, info = env.step(action)
+        if info["time_s"] >= 1.0 and not info["unstable"]:  # past the start's transient
+            errors.append(np.abs(info["command"] - info["velocity_heading"]))
+        if terminated or truncated:
+            break
+    mean = np.mean(errors, axis=0) if errors else np.full(3, np.nan)
+    return EpisodeResult(bool(info["fall"] or info["unstable"]), float(mean[0]),
+                         float(mean[1]), float(mean[2]), float(info["time_s"]))
+
+
+def _worker_init(spec: PolicySpec, env_id: str) -> None:
+    _WORKER["policy"] = _load(spec, env_id)
+    _WORKER["envs"] = {}
+
+
+def _worker_run(task: tuple) -> tuple[int, int, EpisodeResult]:
+    env_id, group, group_index, episode, episodes, seed, seconds = task
+    result = run_group_episode(_WORKER["policy"], env_id, group, group_index, episode,
+                               episodes, seed, seconds, _WORKER["envs"])
+    return group_index, episode, result
+
+
+def run_protocol(spec: PolicySpec, env_id: str, groups: Sequence[Group], episodes: int = 100,
+                 seed: int = 0, seconds: float = 20.0, workers: int = 2,
+                 ) -> dict[str, list[EpisodeResult]]:
+    """Every group's ``episodes`` episodes, in ``workers`` processes (1: in this one)."""
+    tasks = [(env_id, group, g, k, episodes, seed, seconds)
+             for g, group in enumerate(groups) for k in range(episodes)]
+    results: dict[str, list[EpisodeResult | None]] = {g.name: [None] * episodes for g in groups}
+    if workers <= 1:
+        _worker_init(spec, env_id)
+        done = map(_worker_run, tasks)
+        for g, k, result in done:
+            results[groups[g].name][k] = result
+    else:
+        context = multiprocessing.get_context("spawn")  # no forked MuJoCo or numba state
+        with context.Pool(workers, _worker_init, (spec, env_id)) as pool:
+            for g, k, result in pool.imap_unordered(_worker_run, tasks, chunksize=4):
+                results[groups[g].name][k] = result
+    return {name: [r for r in rows if r is not None] for name, rows in results.items()}
+
+
+def summary(results: dict[str, list[EpisodeResult]]) -> list[dict[str, Any]]:
+    """One row per group: episodes, falls, the fall rate and its Wilson 95 % interval, and
+    the mean tracking errors of the episodes that did not fall."""
+    rows = []
+    for name, episodes in results.items():
+        falls = sum(e.fell for e in episodes)
+        low, high = wilson_interval(falls, len(episodes))
+        standing = [e for e in episodes if not e.fell] or episodes
+        rows.append({
+            "group": name, "episodes": len(episodes), "falls": falls,
+            "fall_rate": falls / len(episodes), "fall_rate_ci95": [low, high],
+            "vx_error_mps": _finite_mean([e.vx_error_mps for e in standing]),
+            "vy_error_mps": _finite_mean([e.vy_error_mps for e in standing]),
+            "wz_error_radps": _finite_mean([e.wz_error_radps for e in standing]),
+            "length_s": float(np.mean([e.length_s for e in episodes])),
+        })
+    return rows
+
+
+def _finite_mean(values: list[float]) -> float:
+    """Mean of the finite values; NaN when there are none (every episode fell at once)."""
+    finite = [v for v in values if math.isfinite(v)]
+    return float(np.mean(finite)) if finite else math.nan
+
+
+def format_summary(title: str, rows: list[dict[str, Any]]) -> str:
+    """The protocol's table as text (a Markdown table)."""
+    lines = [title, "",
+             "| group | episodes | falls | 95 % CI | forward err (m/s) | lateral err (m/s) | "
+             "yaw-rate err (rad/s) |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        low, high = r["fall_rate_ci95"]
+        lines.append(f"| {r['group']} | {r['episodes']} | {r['fall_rate']:.0%} | "
+                     f"{low:.1%}-{high:.1%} | {r['vx_error_mps']:.3f} | "
+                     f"{r['vy_error_mps']:.3f} | {r['wz_error_radps']:.3f} |")
+    return "\n".join(lines)
