@@ -16,6 +16,7 @@ from train import atomic
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 ALGORITHMS = ("ppo", "sac")
+VEC_ENVS = ("batched", "subproc", "dummy")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -31,13 +32,20 @@ class EnvConfig:
     n_envs
         Parallel environments for training.
     vec_env
-        ``"subproc"`` (one process per environment) or ``"dummy"`` (in-process).
+        ``"batched"`` (``n_workers`` processes, each stepping a block of the environments per
+        message: :class:`train.batched_vec_env.BatchedSubprocVecEnv`), ``"subproc"`` (SB3's
+        ``SubprocVecEnv``, one process per environment) or ``"dummy"`` (in-process). Where
+        the environments run changes the speed, not the transitions.
+    n_workers
+        Worker processes for ``"batched"``; ``None`` is one per available core (at most
+        ``n_envs``).
     """
 
     id: str = "BonnieWalk-v1"
     kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
     n_envs: int = 2
     vec_env: str = "subproc"
+    n_workers: int | None = None
 
     def __post_init__(self) -> None:
         check_env_id(self.id, "env.id")
@@ -47,8 +55,15 @@ class EnvConfig:
             raise ValueError(f"env.kwargs: expected a mapping, got {type(self.kwargs).__name__}")
         if self.n_envs < 1:
             raise ValueError(f"env.n_envs: must be >= 1, got {self.n_envs}")
-        if self.vec_env not in ("subproc", "dummy"):
-            raise ValueError(f"env.vec_env: 'subproc' or 'dummy', got {self.vec_env!r}")
+        if self.vec_env not in VEC_ENVS:
+            raise ValueError(f"env.vec_env: one of {VEC_ENVS}, got {self.vec_env!r}")
+        if self.n_workers is not None:
+            if isinstance(self.n_workers, bool) or not isinstance(self.n_workers, int):
+                raise ValueError(f"env.n_workers: expected an integer or null, got "
+                                 f"{self.n_workers!r}")
+            if not 1 <= self.n_workers <= self.n_envs:
+                raise ValueError(f"env.n_workers: must be in 1..n_envs ({self.n_envs}), got "
+                                 f"{self.n_workers}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -79,6 +94,13 @@ class TrainConfig:
         Environment steps between evaluations on a separate environment.
     eval_episodes
         Episodes per evaluation.
+    select_last, select_episodes
+        At the end of training, ``best/`` is chosen among the last ``select_last`` checkpoints,
+        the final model and the in-training best over ``select_episodes`` seeded episodes
+        (``train.selection``); ``select_episodes: 0`` keeps the in-training best.
+    torch_threads
+        Threads torch may use in the trainer (``torch.set_num_threads``); ``None`` keeps
+        torch's default (one per core). Speed only.
     """
 
     name: str
@@ -92,18 +114,29 @@ class TrainConfig:
     checkpoint_every: int = 50_000
     eval_every: int = 50_000
     eval_episodes: int = 5
+    select_last: int = 5
+    select_episodes: int = 100
+    torch_threads: int | None = None
 
     def __post_init__(self) -> None:
         if self.algo not in ALGORITHMS:
             raise ValueError(f"algo: expected one of {ALGORITHMS}, got {self.algo!r}")
         for name in ("total_timesteps", "checkpoint_every", "eval_every", "eval_episodes",
-                     "seed"):
+                     "seed", "select_last", "select_episodes"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int):
                 raise ValueError(f"{name}: expected an integer, got {value!r}")
-        for name in ("total_timesteps", "checkpoint_every", "eval_every", "eval_episodes"):
+        if self.select_episodes < 0:
+            raise ValueError(f"select_episodes: must be >= 0, got {self.select_episodes}")
+        for name in ("total_timesteps", "checkpoint_every", "eval_every", "eval_episodes",
+                     "select_last"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: must be >= 1, got {getattr(self, name)}")
+        if self.torch_threads is not None and (
+                isinstance(self.torch_threads, bool) or not isinstance(self.torch_threads, int)
+                or self.torch_threads < 1):
+            raise ValueError(f"torch_threads: expected an integer >= 1 or null, got "
+                             f"{self.torch_threads!r}")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data for ``config.yaml``; :func:`from_dict` reads it back."""

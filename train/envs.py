@@ -8,6 +8,7 @@ import gymnasium as gym
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
+from train.batched_vec_env import BatchedSubprocVecEnv
 from train.config import EnvConfig
 
 
@@ -35,7 +36,10 @@ def make_vec_env(env: EnvConfig, seed: int, n_envs: int | None = None) -> VecEnv
     """``n_envs`` (default ``env.n_envs``) environments, in subprocesses or in-process."""
     n = env.n_envs if n_envs is None else n_envs
     functions = [make_env_fn(env, seed, rank) for rank in range(n)]
-    if env.vec_env == "subproc" and n > 1:
+    if env.vec_env == "batched" and n > 1:
+        workers = None if env.n_workers is None else min(env.n_workers, n)
+        venv: VecEnv = BatchedSubprocVecEnv(functions, n_workers=workers)
+    elif env.vec_env == "subproc" and n > 1:
         venv: VecEnv = SubprocVecEnv(functions, start_method="forkserver")
     else:
         venv = DummyVecEnv(functions)

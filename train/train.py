@@ -19,12 +19,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize
 
 from train import atomic, manifest, normalization, replay_buffer, run_folder, safe_load
+from train.batched_vec_env import BatchedSubprocVecEnv
 from train.config import TrainConfig, load_config, save_config
 from train.envs import make_vec_env
 from train.policy import check_spaces
@@ -201,6 +203,12 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
             _close(vec_env)
     if stopped_by is not None or model is None:
         raise TrainingInterrupted(int(stopped_by or signal.SIGINT))
+    if config.select_episodes > 0:
+        from train.selection import select_best
+
+        # Five in-training episodes cannot tell 0 % falls from 5 %: best/ is chosen again.
+        select_best(folder, last=config.select_last, episodes=config.select_episodes,
+                    verbose=progress_bar or verbose > 0)
     return model
 
 
@@ -246,6 +254,8 @@ def _build(config: TrainConfig, folder: Path, latest: tuple[Path, Path, int] | N
     """Environments, the model (new or loaded) and the callbacks; ``envs`` collects what to
     close, as it is built."""
     algo_class = ALGORITHM_CLASSES[config.algo]
+    if config.torch_threads is not None:
+        torch.set_num_threads(config.torch_threads)
     gamma = float(config.algo_kwargs.get("gamma", 0.99))
     venv = make_vec_env(config.env, config.seed)
     envs.append(venv)
@@ -309,7 +319,7 @@ def _close(vec_env: Any) -> None:
     inner = vec_env
     while hasattr(inner, "venv"):
         inner = inner.venv
-    if isinstance(inner, SubprocVecEnv):
+    if isinstance(inner, (SubprocVecEnv, BatchedSubprocVecEnv)):
         inner.waiting = False
     try:
         vec_env.close()
@@ -364,7 +374,12 @@ def ship(folder: str | Path, destination: str | Path, use_best: bool = True) -> 
         atomic.write_bytes(destination / name, source.read_bytes())
         manifest.record(destination, destination / name)
     history = folder / run_folder.EVALUATIONS
-    if model.parent.name == "best" and manifest.matches(folder, history):
+    chosen = run_folder.read_meta(folder).get("best_selection")
+    if model.parent.name == "best" and isinstance(chosen, dict):
+        run_folder.write_meta(destination, policy=f"selection over {chosen['episodes']} "
+                              f"episodes", policy_timesteps=int(chosen["timesteps"]),
+                              best_selection=chosen)
+    elif model.parent.name == "best" and manifest.matches(folder, history):
         with np.load(history, allow_pickle=False) as evaluations:
             best_index = int(np.argmax(evaluations["results"].mean(axis=1)))
             steps = int(evaluations["timesteps"][best_index])

@@ -69,9 +69,10 @@ sys.exit(main(sys.argv[3:]))
 """
 
 
-def _start(tmp_path: Path, pattern: str = "", nth: int = 1) -> tuple[subprocess.Popen, Path]:
+def _start(tmp_path: Path, pattern: str = "", nth: int = 1,
+           data: dict | None = None) -> tuple[subprocess.Popen, Path]:
     config = tmp_path / "kill.yaml"
-    config.write_text(yaml.safe_dump(CONFIG))
+    config.write_text(yaml.safe_dump(data or CONFIG))
     folder = tmp_path / "run"
     process = subprocess.Popen(
         [sys.executable, "-c", RUNNER, pattern, str(nth), "train", "--config", str(config),
@@ -153,3 +154,42 @@ def test_sigkill_at_a_random_moment(tmp_path: Path, seed: int) -> None:
         assert point is not None and point[2] >= before[2]
     if (folder / run_folder.CONFIG).exists():
         _resume_and_finish(folder)
+
+
+def _descendants(pid: int) -> set[int]:
+    """Process ids below ``pid`` (children, grandchildren, ...), read from ``/proc``."""
+    parents: dict[int, int] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue  # exited while we looked
+        parents[int(stat.parent.name)] = int(fields[1])
+    found, frontier = set(), {pid}
+    while frontier:
+        frontier = {child for child, parent in parents.items() if parent in frontier}
+        found |= frontier
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+def test_a_killed_trainer_leaves_no_batched_workers(tmp_path: Path) -> None:
+    data = {**CONFIG, "env": {**CONFIG["env"], "n_envs": 4, "vec_env": "batched",
+                              "n_workers": 2},
+            "algo_kwargs": {**CONFIG["algo_kwargs"], "n_steps": 16}}
+    process, folder = _start(tmp_path, data=data)
+    deadline = time.monotonic() + 120
+    while run_folder.latest_checkpoint(folder) is None and process.poll() is None:
+        assert time.monotonic() < deadline, "no checkpoint within 120 s"
+        time.sleep(0.05)
+    workers = _descendants(process.pid)
+    assert len(workers) >= 2  # the forkserver and its two workers, at least the workers
+    process.kill()
+    process.wait(timeout=60)
+    deadline = time.monotonic() + 20
+    while any(Path(f"/proc/{pid}").exists() for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    alive = [pid for pid in workers if Path(f"/proc/{pid}").exists()
+             and Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"]
+    assert not alive, f"workers outlived the killed trainer: {alive}"
+    _resume_and_finish(folder)
