@@ -10,6 +10,7 @@ job is to publish a policy into the tracked ``models/policies/``. Examples::
     python -m train export --policy runs/walk_ppo           # -> runs/export/walk_ppo.onnx
     python -m train deploy --onnx models/policies/walk/policy.onnx
     python -m train ship --run-dir runs/walk_ppo --out models/policies/walk
+    python -m train select --run runs/walk_ppo --episodes 100   # re-pick best/ (training does)
 """
 
 from __future__ import annotations
@@ -93,6 +94,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--run-dir", required=True, help="the run folder (e.g. runs/walk_ppo)")
     p.add_argument("--out", required=True, help="destination (e.g. models/policies/walk)")
 
+    p = verbs.add_parser(
+        "select", help="pick best/ among a run's last checkpoints over many seeded episodes",
+        description="Evaluate the last --last checkpoints, the final model and best/ on the "
+                    "same --episodes seeded episodes (in parallel processes), copy the one "
+                    "with the fewest falls (then the highest return) into best/, and write "
+                    "the table with each fall rate's Wilson 95 %% interval to "
+                    "select/selection.json and .csv. Training runs this at its end.")
+    p.add_argument("--run", required=True, help="the run folder (e.g. runs/walk_ppo)")
+    p.add_argument("--last", type=int, default=5, help="newest checkpoints (default 5)")
+    p.add_argument("--episodes", type=int, default=100, help="episodes each (default 100)")
+    p.add_argument("--workers", type=int, help="processes (default one per core)")
+
     args = parser.parse_args(argv)
     if args.verb == "train":
         import dataclasses
@@ -142,6 +155,11 @@ def main(argv: list[str] | None = None) -> int:
         from train.deploy import deploy
 
         deploy(args.onnx, args.env, args.episodes, args.seed)
+        return 0
+    if args.verb == "select":
+        from train.selection import select_best
+
+        select_best(args.run, last=args.last, episodes=args.episodes, workers=args.workers)
         return 0
     if args.verb == "ship":
         from train.train import ship

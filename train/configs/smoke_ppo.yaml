@@ -19,3 +19,6 @@ policy_kwargs:
 checkpoint_every: 128
 eval_every: 128
 eval_episodes: 1
+# The end-of-training selection of best/ on a couple of episodes (tests/train use it).
+select_last: 2
+select_episodes: 2
