@@ -10,7 +10,7 @@ Kinds (:data:`KINDS`), each with a flat start area around the origin where the r
 
 - ``"flat"``: the plane; no height field in the scene at all (the v1 scene, bit for bit).
 - ``"rough"``: random bumps of up to +-``rough_m`` (2 cm), interpolated from a grid of
-  ``rough_cell_m`` (8 cm, about half a foot), so a sole stands on a slant, not on a spike.
+  ``rough_cell_m`` (10 cm, about half a foot), so a sole stands on a slant, not on a spike.
 - ``"slope"``: ramps of a uniform angle up to ``slope_deg`` (10 degrees) across a random
   direction, up, across a plateau and down again (a trapezoid wave of ramp ``ramp_m``).
 - ``"steps"``: stripes across a random direction, ``step_width_m`` deep, each a uniform
@@ -47,7 +47,9 @@ class TerrainParameters:
     half_size_m
         Half the side of the square field (m): 16 m, 20 s at 0.8 m/s in a straight line.
     cell_m
-        Grid spacing of the field (m): a 5 cm step edge rises over one cell.
+        Grid spacing of the field (m): a 5 cm step edge rises over one cell (45 degrees).
+        MuJoCo's foot-field collisions cost about as much as the rest of a step; 4 cm cells
+        were 10 % slower.
     start_radius_m
         Radius of the flat start area around the origin (m), blended into the terrain over
         another radius.
@@ -60,10 +62,10 @@ class TerrainParameters:
     """
 
     half_size_m: float = 16.0
-    cell_m: float = 0.04
+    cell_m: float = 0.05
     start_radius_m: float = 0.5
     rough_m: float = 0.02
-    rough_cell_m: float = 0.08
+    rough_cell_m: float = 0.1
     slope_deg: float = 10.0
     ramp_m: float = 1.5
     plateau_m: float = 1.0

@@ -53,6 +53,9 @@ SCENARIOS: dict[str, tuple[dict[str, Any], str, int, int]] = {
     "step": (_v1({"stand_only": True}), "step", 1, 150),
     "policy_walk": (_v1(_WALK), "shipped", 2, 200),
     "pushed_walk": (_v1({**_WALK, "push_interval_s": (0.5, 1.0)}), "walk", 3, 150),
+    # v2: estimated state, rough ground, the ground features of the action layer.
+    "rough_walk": ({"terrain": "rough", "push_interval_s": (1.0, 2.0), "push_impulse_ns": 2.0},
+                   "walk", 8, 150),
 }
 
 
@@ -100,6 +103,8 @@ def run(name: str, on_env: Callable[[Any], None] | None = None) -> dict[str, np.
 
 def record() -> dict[str, np.ndarray]:
     """Every scenario on today's code, with the first ticks' inputs and torques."""
+    from wbc.locomotion import State
+
     out: dict[str, np.ndarray] = {}
     for name in SCENARIOS:
         ticks: list[dict[str, np.ndarray]] = []
@@ -129,6 +134,11 @@ def record() -> dict[str, np.ndarray]:
                         entry["torque"] = ctrl.copy()
                         # As the loop sensed it at the start of the tick.
                         entry["foot_contact"] = env.state.foot_contact.copy()
+                        if env.state_source == "estimated":
+                            # The estimate the tick ran on (its own buffers, not views of the
+                            # simulation, which has stepped on since).
+                            for field in State._fields:
+                                entry[f"state_{field}"] = getattr(env.state, field).copy()
                         _ticks.append(entry)
                     done += ran
                     if code != 1:
@@ -140,7 +150,8 @@ def record() -> dict[str, np.ndarray]:
         result = run(name, one_tick_at_a_time)
         for key, value in result.items():
             out[f"{name}/{key}"] = value
-        for key in ("qpos", "qvel", "command", "torque", "foot_contact", *_MEMORY):
+        state_keys = [key for key in ticks[0] if key.startswith("state_")]
+        for key in ("qpos", "qvel", "command", "torque", "foot_contact", *_MEMORY, *state_keys):
             values = np.array([t[key] for t in ticks])
             out[f"{name}/tick_{key}"] = values[:, 0] if key in ("heading", "phase") else values
     return out

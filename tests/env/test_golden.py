@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from wbc.locomotion import Command
+from wbc.locomotion import Command, State
 
 pytestmark = pytest.mark.skipif(not golden.GOLDEN.is_file(), reason="no golden recording")
 
@@ -43,6 +43,9 @@ def _load_tick(env, recorded: dict[str, np.ndarray], name: str, i: int) -> Comma
     memory.u_prev[:] = recorded[f"{name}/tick_u_prev"][i]
     memory.ground_z_m[:] = recorded[f"{name}/tick_ground"][i]
     env.state.foot_contact[:] = recorded[f"{name}/tick_foot_contact"][i]
+    if env.state_source == "estimated":  # the estimate the tick ran on, as recorded
+        for field in State._fields:
+            getattr(env.state, field)[...] = recorded[f"{name}/tick_state_{field}"][i]
     c = recorded[f"{name}/tick_command"][i]
     return Command(a_com_feedforward_mps2=c[0:3].copy(), roll_rad=c[3], pitch_rad=c[4],
                    yaw_offset_rad=c[5], period_s=c[6], duty=c[7],

@@ -6,13 +6,15 @@ name: walk_v2_ppo
 algo: ppo
 total_timesteps: 10000000
 seed: 0
+# 16 environments in one worker process per core (vec_env batched): 16 x 256 = 4096 steps per
+# update.
 env:
   id: BonnieWalk-v2
-  n_envs: 2
-  vec_env: subproc
+  n_envs: 16
+  vec_env: batched
 algo_kwargs:
-  n_steps: 1024
-  batch_size: 256
+  n_steps: 256
+  batch_size: 512
   n_epochs: 5
   learning_rate: 0.0003
   gamma: 0.99
@@ -32,3 +34,5 @@ eval_episodes: 10
 curriculum:
   start: 0.3
   full_at_steps: 3000000
+# One thread: torch's second thread competes with the environment workers for the two cores.
+torch_threads: 1
