@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from wbc.locomotion.command_filter import approach
+
 #: Default uniform ranges of ``vx`` (m/s), ``vy`` (m/s) and ``wz`` (rad/s).
 DEFAULT_RANGES: dict[str, tuple[float, float]] = {"vx": (-0.3, 0.8), "vy": (-0.3, 0.3),
                                                   "wz": (-0.8, 0.8)}
@@ -68,5 +70,4 @@ class CommandProcess:
         if self.rate_limit is None:
             self.current = self.target
         elif not np.array_equal(self.current, self.target):
-            limit = self.rate_limit * dt_s
-            self.current = self.current + np.clip(self.target - self.current, -limit, limit)
+            self.current = approach(self.current, self.target, self.rate_limit, dt_s)

@@ -48,6 +48,7 @@ from wbc.locomotion import (
     physical_to_action,
 )
 from wbc.locomotion.action import standing_action
+from wbc.locomotion.command_filter import COMMAND_RATE_LIMIT
 from wbc.locomotion.observation import check_observe, noise_scales, observe_from_tuples
 from wbc.locomotion.records import State
 from wbc.locomotion.tick import INVALID_COMMAND, NON_FINITE_TORQUE
@@ -156,7 +157,7 @@ class BonnieEnv(gym.Env):
         sim_hz: float = 1000.0,
         command_ranges: dict[str, tuple[float, float]] | None = None,
         command_resample_s: float = 10.0,
-        command_rate_limit: tuple[float, float, float] | None = (1.0, 1.0, 2.0),
+        command_rate_limit: tuple[float, float, float] | None = COMMAND_RATE_LIMIT,
         stand_only: bool = False,
         reward_weights: dict[str, float] | None = None,
         push_interval_s: tuple[float, float] | None = None,
