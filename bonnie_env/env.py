@@ -587,9 +587,7 @@ class BonnieEnv(gym.Env):
         self.pushes.apply(validation.impulse(impulse_world_ns))
 
     def _fallen(self) -> bool:
-        rotation = self.robot.base_rotation()
-        return bool(self.robot.com_position()[2] < 0.3 or rotation[2, 2] < 0.5
-                    or self.robot.nonfoot_floor_contact())
+        return self.robot.fallen()
 
     def _observe(self) -> NDArray[np.float32]:
         """The policy's observation of the current state (noise added), through the action

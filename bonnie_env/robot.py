@@ -187,6 +187,12 @@ class BonnieModel:
         """Normal force on each sole (N), from the touch sensors: (2,)."""
         return self.data.sensordata[self._touch]
 
+    def fallen(self) -> bool:
+        """Whether the robot has fallen: CoM below 0.3 m, tilt beyond 60 degrees (the base's
+        z axis below 0.5 of vertical), or anything but a foot on the floor."""
+        return bool(self.com_position()[2] < 0.3 or self.base_rotation()[2, 2] < 0.5
+                    or self.nonfoot_floor_contact())
+
     def nonfoot_floor_contact(self) -> bool:
         """Whether anything but a foot touches the floor (a fall)."""
         geoms = self.data.contact.geom  # (ncon, 2); one array access, not one per contact

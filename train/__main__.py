@@ -78,11 +78,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--policy", required=True, help="run folder or shipped policy folder")
     p.add_argument("--trust-pickle", action="store_true", required=True, help=_TRUST)
 
-    p = verbs.add_parser("deploy", help="run an ONNX policy with onnxruntime + wbc (no torch)")
+    p = verbs.add_parser("deploy", help="run an ONNX policy against the simulator's process, "
+                                        "in real time (the controller: onnxruntime + wbc)")
     p.add_argument("--onnx", required=True, help="an exported policy.onnx")
-    p.add_argument("--env", default="BonnieWalk-v1", help="Gymnasium id (default %(default)s)")
     p.add_argument("--episodes", type=int, default=1, help="episodes (default 1)")
+    p.add_argument("--seconds", type=float, default=20.0, help="episode length (s, default 20)")
+    p.add_argument("--command", type=float, nargs=3, default=(0.5, 0.0, 0.0),
+                   metavar=("VX", "VY", "WZ"),
+                   help="velocity command (m/s, m/s, rad/s; default 0.5 0 0)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
+    p.add_argument("--no-randomize", action="store_true",
+                   help="no friction, mass or motor randomization")
+    p.add_argument("--timeout-ms", type=float, default=20.0,
+                   help="the controller damps after this long without a sample (default 20)")
 
     p = verbs.add_parser(
         "ship", help="publish a run's best policy: copy it into --out, export policy.onnx there",
@@ -141,8 +149,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.verb == "deploy":
         from train.deploy import deploy
 
-        deploy(args.onnx, args.env, args.episodes, args.seed)
-        return 0
+        out = deploy(args.onnx, args.episodes, args.seconds, tuple(args.command), args.seed,
+                     not args.no_randomize, args.timeout_ms)
+        return 0 if all(not e["damped"] for e in out["episodes"]) else 1
     if args.verb == "ship":
         from train.train import ship
 

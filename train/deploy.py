@@ -1,53 +1,97 @@
-"""Deployment example: an ONNX policy with onnxruntime plus ``wbc``, against the simulator.
+"""``python -m train deploy``: the shipped policy on the robot's side of a process boundary.
 
-This is the loop that runs on the robot, with the simulator standing in for the hardware: it
-imports numpy, onnxruntime and the environment (whose action layer is ``wbc``), never torch or
-Stable-Baselines3. The observation normalisation is folded into the ONNX graph, so the raw
-observation goes in and the action in [-1, 1] comes out.
+Starts two processes, as on a robot: the simulator (``python -m bonnie_env.sim_server``:
+MuJoCo in real time at 1 kHz, the sensors' noise model, a UDP port) and the controller
+(``python -m wbc.deploy``: the ONNX policy at 50 Hz, the estimator and the action layer at
+500 Hz; numpy, numba and onnxruntime, never mujoco, gymnasium, torch or Stable-Baselines3).
+This process only checks the policy file against its manifest, starts both and relays what
+they print.
 """
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
 import sys
+import tempfile
+import threading
 from pathlib import Path
+from typing import Any
 
-import gymnasium as gym
-import numpy as np
+from bonnie_env.robot import model_dir
 
-import bonnie_env  # noqa: F401  (registers the environments)
-from wbc.locomotion.onnx_policy import OnnxPolicy
+#: The repository (or installation) root the two processes run from.
+_ROOT = Path(__file__).resolve().parents[1]
 
 
-def load_onnx(path: str | Path, verify: bool = True) -> OnnxPolicy:
-    """The ONNX policy at ``path``; with ``verify``, if its folder has a manifest (a shipped
-    policy or a run folder), the file must match it (``train.manifest``)."""
+def check_onnx(path: str | Path) -> Path:
+    """``path``, checked against its folder's manifest where there is one (a shipped policy or
+    a run folder: ``train.manifest``); ``FileNotFoundError`` if it is missing."""
     from train import manifest
 
-    folder = Path(path).parent
-    if verify and (folder / manifest.MANIFEST).exists():
-        manifest.check(folder, path)
-    return OnnxPolicy(path)
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no ONNX policy at {path}")
+    if (path.parent / manifest.MANIFEST).exists():
+        manifest.check(path.parent, path)
+    return path
 
 
-def deploy(onnx_path: str, env_id: str = "BonnieWalk-v1", episodes: int = 1,
-           seed: int = 0) -> list[tuple[float, bool]]:
-    """Run ``episodes`` episodes; returns (duration s, fell) of each and prints them."""
-    from train.config import check_env_id
+def _environment() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(_ROOT), *filter(None, [env.get("PYTHONPATH")])])
+    return env
 
-    policy = load_onnx(onnx_path)
-    env = gym.make(check_env_id(env_id, "env"))
-    out = []
-    for episode in range(episodes):
-        observation, _ = env.reset(seed=seed + episode)
-        while True:
-            action, _ = policy.predict(observation)
-            observation, _, terminated, truncated, info = env.step(action)
-            if terminated or truncated:
-                break
-        out.append((info["time_s"], bool(info["fall"])))
-        print(f"episode {episode}: {info['time_s']:.1f} s, fall={info['fall']}, "
-              f"command {np.round(info['command'], 2).tolist()}")
-    heavy = [name for name in ("torch", "stable_baselines3") if name in sys.modules]
-    print(f"torch or SB3 imported: {heavy or 'no'}")
-    env.close()
+
+def start_simulator(randomize: bool = True, extra: tuple[str, ...] = ()) -> tuple[
+        subprocess.Popen[str], int]:
+    """The simulator's process and its UDP port; its output is relayed to ours."""
+    command = [sys.executable, "-m", "bonnie_env.sim_server", "--port", "0", *extra]
+    if randomize:
+        command.append("--randomize")
+    process = subprocess.Popen(command, cwd=_ROOT, env=_environment(), stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT, text=True, bufsize=1)
+    assert process.stdout is not None
+    first = process.stdout.readline()
+    if "listening on" not in first:
+        process.kill()
+        raise RuntimeError(f"the simulator did not start: {first}{process.stdout.read()}")
+    port = int(first.rsplit(":", 1)[1])
+    print(first, end="", flush=True)
+
+    def relay() -> None:
+        for line in process.stdout:  # type: ignore[union-attr]
+            print(line, end="", flush=True)
+
+    threading.Thread(target=relay, daemon=True).start()
+    return process, port
+
+
+def deploy(onnx_path: str | Path, episodes: int = 1, seconds: float = 20.0,
+           command: tuple[float, float, float] = (0.5, 0.0, 0.0), seed: int = 0,
+           randomize: bool = True, timeout_ms: float = 20.0) -> dict[str, Any]:
+    """Run ``episodes`` seeded episodes through the process boundary in real time; returns the
+    controller's figures (:func:`wbc.deploy.__main__.run`, with ``forbidden_imports``)."""
+    onnx = check_onnx(onnx_path)
+    simulator, port = start_simulator(randomize)
+    try:
+        with tempfile.TemporaryDirectory() as folder:
+            figures = Path(folder) / "deploy.json"
+            controller = [sys.executable, "-m", "wbc.deploy", "--onnx", str(onnx.resolve()),
+                          "--description", str(model_dir() / "bonnie_description.json"),
+                          "--port", str(port), "--episodes", str(episodes),
+                          "--seconds", str(seconds), "--seed", str(seed),
+                          "--timeout-ms", str(timeout_ms), "--json", str(figures),
+                          "--command", *(str(float(c)) for c in command)]
+            result = subprocess.run(controller, cwd=_ROOT, env=_environment(), check=False)
+            if not figures.exists():
+                raise RuntimeError(f"the controller's process failed (exit {result.returncode})")
+            out = json.loads(figures.read_text())
+    finally:
+        try:
+            simulator.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            simulator.kill()
+            simulator.wait()
     return out

@@ -133,6 +133,17 @@ class PolicyRunner:
         self.command = None
         self.ticks = 0
 
+    def warm_up(self, ticks: int = 12) -> None:
+        """Run ``ticks`` ticks (a policy step and more) on a standing sample, then leave the
+        runner for :meth:`reset`: the first tick of a real episode then does not wait for
+        numba to load the compiled code and onnxruntime to plan the graph (about a second)."""
+        sample = RobotSample()
+        sample.reading.q_rad[:] = self.robot.q_stand_rad
+        self.reset(np.array([0.0, 0.0, 0.5]))
+        for _ in range(ticks):
+            self.step(sample)
+        self.reset(np.array([0.0, 0.0, 0.5]))
+
     def _write_start(self, sample: RobotSample) -> None:
         """Fill the state and the estimate with the known start before the first tick."""
         state = self.tick.state
