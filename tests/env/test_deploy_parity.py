@@ -58,7 +58,7 @@ def test_the_runner_sends_the_envs_torques_and_sees_its_observations(monkeypatch
     sample = RobotSample()
     worst_torque = worst_observation = 0.0
     swing = 0
-    for _ in range(30):  # 300 ticks
+    for step in range(30):  # 300 ticks
         env_observation = observation
         ticks.clear()
         observation, _, terminated, _, _ = env.step(policy.predict(observation)[0])
@@ -67,6 +67,7 @@ def test_the_runner_sends_the_envs_torques_and_sees_its_observations(monkeypatch
             for mine, theirs in zip(sample.reading, reading, strict=True):
                 mine[...] = theirs
             sample.contact = (bool(contact[0]), bool(contact[1]))
+            sample.time_s = (step * env.n_control + k) * env.control_dt
             mine = runner.step(sample)
             worst_torque = max(worst_torque, float(np.abs(mine - torque).max()))
             swing += not all(sample.contact)

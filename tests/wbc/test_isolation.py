@@ -48,6 +48,24 @@ def test_every_wbc_module_and_backend_imports_clean() -> None:
     assert rest.strip() == "forbidden: []"
 
 
+def test_the_deploy_modules_import_clean() -> None:
+    """The controller's side of the deploy link (the runner, the UDP client, the loop, the
+    controller's command line) adds none of them either."""
+    code = (
+        "import importlib, pkgutil, sys, wbc.deploy\n"
+        "names = [m.name for m in pkgutil.walk_packages(wbc.deploy.__path__, 'wbc.deploy.')]\n"
+        "for name in names:\n"
+        "    importlib.import_module(name)\n"
+        f"bad = [m for m in {FORBIDDEN!r} if m in sys.modules]\n"
+        "print(sorted(names), 'forbidden:', bad)\n"
+    )
+    result = _run("-c", code)
+    assert result.returncode == 0, result.stderr
+    for name in ("__main__", "control_loop", "protocol", "runner", "udp_robot"):
+        assert f"'wbc.deploy.{name}'" in result.stdout
+    assert result.stdout.strip().endswith("forbidden: []")
+
+
 def test_errors_are_raised_not_asserted_under_python_O() -> None:  # noqa: N802
     code = (
         "import sys, numpy as np, wbc\n"

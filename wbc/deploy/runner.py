@@ -101,7 +101,10 @@ class PolicyRunner:
         self.last_action = standing_action()
         #: The Command of the policy step under way (None before the first tick).
         self.command: Command | None = None
+        #: Samples handled since the reset, and ticks the robot's clock says were missed.
         self.ticks = 0
+        self.skipped_ticks = 0
+        self._k, self._next_policy_k, self._last_time_s = 0, 0, 0.0
 
     @property
     def state(self) -> State:
@@ -175,9 +178,11 @@ class PolicyRunner:
     def step(self, sample: RobotSample) -> NDArray[np.float64]:
         """Joint torques (10,) (N m, :data:`wbc.locomotion.JOINT_NAMES` order) for one sample.
 
-        At the first tick of each policy step (every ``ticks_per_policy_step``) the policy acts
-        first, on the last tick's estimate and this sample's contact; the environment's
-        observation after a step is taken at the same instant.
+        At the first tick of each policy step (every ``ticks_per_policy_step`` ticks of the
+        robot's clock, ``sample.time_s``) the policy acts first, on the last tick's estimate
+        and this sample's contact; the environment's observation after a step is taken at the
+        same instant. A sample that comes more than one tick after the last (the loop missed
+        one) is integrated over the ticks that passed.
 
         Raises
         ------
@@ -188,14 +193,28 @@ class PolicyRunner:
         FloatingPointError
             A non-finite torque (zeros are in the controller's torque).
         """
-        if self.ticks % self.ticks_per_policy_step == 0:
-            if self.ticks == 0:
-                self._write_start(sample)
-            else:
-                self.velocity.advance(self.policy_dt)
+        n = self.ticks_per_policy_step
+        if self.ticks == 0:
+            elapsed, self._k = 1, 0
+            self._write_start(sample)
             self._act(sample.contact)
-        torque = self.tick.step(sample.reading, sample.contact, self.command, self.control_dt)
+            self._next_policy_k = n
+        else:
+            # Ticks since the last sample, from the robot's clock: a sample the loop missed
+            # must not slow the gait clock or the estimator's integration (capped at a policy
+            # step; the loop's timeout handles longer gaps).
+            ticks = round((sample.time_s - self._last_time_s) / self.control_dt)
+            elapsed = min(max(1, ticks), n)
+            self._k += elapsed
+            if self._k >= self._next_policy_k:
+                self.velocity.advance(self.policy_dt)
+                self._act(sample.contact)
+                self._next_policy_k = (self._k // n + 1) * n
+        self._last_time_s = sample.time_s
+        torque = self.tick.step(sample.reading, sample.contact, self.command,
+                                elapsed * self.control_dt)
         self.ticks += 1
+        self.skipped_ticks += elapsed - 1
         return torque
 
     def _act(self, contact: tuple[bool, bool]) -> None:

@@ -1,0 +1,203 @@
+"""wbc.deploy without a simulator: the wire format, torque checks, and the controller's
+reactions to a link that falls silent or reports a fall (a plain socket plays the robot)."""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import socket
+import time
+
+import numpy as np
+import pytest
+
+import wbc
+from wbc import InvalidInput
+from wbc.deploy import (
+    DAMPING,
+    FALLEN,
+    LIMP,
+    PolicyRunner,
+    Robot,
+    RobotSample,
+    check_torques,
+    protocol,
+)
+from wbc.deploy.control_loop import run_episode
+from wbc.deploy.timing import PeriodRecorder
+from wbc.deploy.udp_robot import UdpRobot
+from wbc.locomotion import RobotDescription
+
+DESCRIPTION = pathlib.Path(wbc.__file__).resolve().parent.parent / "models" / \
+    "bonnie_description.json"
+
+
+class ZeroPolicy:
+    """The scripted stepping gait: a zero action."""
+
+    def predict(self, observation):
+        assert observation.dtype == np.float32
+        return np.zeros(11, np.float32), None
+
+
+@pytest.fixture(scope="module")
+def description() -> RobotDescription:
+    with open(DESCRIPTION) as file:
+        return RobotDescription.from_dict(json.load(file))
+
+
+def _random_sample(rng: np.random.Generator) -> RobotSample:
+    sample = RobotSample()
+    for array in sample.reading:
+        array[...] = rng.normal(size=array.shape)
+    sample.contact, sample.time_s, sample.sequence = (True, False), 12.345, 2**40 + 7
+    sample.status = FALLEN | DAMPING
+    return sample
+
+
+def test_a_sample_survives_the_wire_bit_for_bit() -> None:
+    sample = _random_sample(np.random.default_rng(0))
+    data = protocol.encode_sample(sample, episode=3)
+    message = protocol.decode(data)
+    assert (message.kind, message.episode) == (protocol.SENSOR, 3)
+    copy = RobotSample()
+    protocol.decode_sample(message, copy)
+    for mine, theirs in zip(copy.reading, sample.reading, strict=True):
+        np.testing.assert_array_equal(mine, theirs)
+    assert (copy.contact, copy.time_s, copy.sequence, copy.status) == (
+        (True, False), 12.345, 2**40 + 7, FALLEN | DAMPING)
+    assert copy.status_names() == ["fallen", "damping"]
+
+
+def test_foreign_or_malformed_datagrams_are_refused() -> None:
+    good = protocol.encode(protocol.TORQUE, np.arange(10.0), sequence=5)
+    assert protocol.decode(good).payload.tolist() == list(range(10))
+    with pytest.raises(InvalidInput, match="Bonnie"):
+        protocol.decode(b"XXXX" + good[4:])
+    with pytest.raises(InvalidInput, match="payload bytes"):
+        protocol.decode(good[:-8])
+    with pytest.raises(InvalidInput, match="header"):
+        protocol.decode(good[:5])
+    with pytest.raises(InvalidInput, match="expected 10 floats"):
+        protocol.encode(protocol.TORQUE, np.zeros(9))
+    stats = protocol.decode(protocol.encode_stats({"late": 3}))
+    assert stats.kind == protocol.STATS and stats.payload == {"late": 3}
+
+
+def test_no_nan_reaches_a_motor() -> None:
+    with pytest.raises(InvalidInput, match="not finite"):
+        check_torques(np.array([0.0] * 9 + [np.nan]))
+    with pytest.raises(InvalidInput, match="shape"):
+        check_torques(np.zeros(9))
+    robot_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    robot_side.bind(("127.0.0.1", 0))
+    robot_side.settimeout(0.2)
+    client = UdpRobot(robot_side.getsockname()[1])
+    client.start()
+    assert isinstance(client, Robot)
+    with pytest.raises(InvalidInput):
+        client.write_torques(np.full(10, np.inf), 1)
+    client.write_torques(np.ones(10), 1)  # a good one does arrive: the socket works
+    message = protocol.decode(robot_side.recv(protocol.MAX_SIZE))
+    assert message.kind == protocol.TORQUE and message.payload.tolist() == [1.0] * 10
+    with pytest.raises(socket.timeout):
+        robot_side.recv(protocol.MAX_SIZE)  # and the bad one never did
+    client.stop()
+    robot_side.close()
+
+
+def _fake_robot(samples: int, status: int = 0):
+    """A socket standing in for the simulator, and a client that has sent it a RESET."""
+    fake = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    fake.bind(("127.0.0.1", 0))
+    fake.settimeout(2.0)
+    client = UdpRobot(fake.getsockname()[1])
+    client.start()
+    client._send(b"hello")  # the fake learns the client's address from it
+    _, peer = fake.recvfrom(protocol.MAX_SIZE)
+    client.episode = 1
+    sample = RobotSample()
+    rng = np.random.default_rng(1)
+    for k in range(samples):
+        sample.reading.q_rad[:] = 0.0
+        sample.reading.gyro_body_radps[:] = 1e-3 * rng.normal(size=3)  # a live IMU's noise
+        sample.time_s, sample.sequence, sample.status = 0.002 * k, k, status
+        fake.sendto(protocol.encode_sample(sample, episode=1), peer)
+    return fake, client
+
+
+def test_a_silent_link_sends_the_motors_to_damping(description) -> None:
+    runner = PolicyRunner(description, ZeroPolicy())
+    runner.warm_up()  # compiled code loaded: the wait below is the link's
+    runner.reset([0.0, 0.0, 0.536])
+    fake, client = _fake_robot(samples=1)
+    recorder = PeriodRecorder(runner.control_dt)
+    began = time.monotonic()
+    result = run_episode(client, runner, seconds=10.0, timeout_s=0.02, recorder=recorder)
+    waited = time.monotonic() - began
+    assert result.reason == "sensor timeout" and result.damped and not result.fell
+    assert "no fresh sensor sample for 20 ms" in result.message and "damping" in result.message
+    assert result.ticks == 1 and recorder.ticks == 1
+    assert 0.02 <= waited < 1.0
+    kinds = [protocol.decode(fake.recv(protocol.MAX_SIZE)) for _ in range(2)]
+    assert kinds[0].kind == protocol.TORQUE and kinds[0].sequence == 0  # answers sample 0
+    assert np.isfinite(kinds[0].payload).all()
+    assert kinds[1].kind == protocol.DAMP and kinds[1].payload[0] > 0.0
+    client.stop()
+    fake.close()
+
+
+def test_a_reported_fall_ends_the_episode_without_a_tick(description) -> None:
+    runner = PolicyRunner(description, ZeroPolicy())
+    runner.reset([0.0, 0.0, 0.536])
+    fake, client = _fake_robot(samples=3, status=FALLEN | LIMP)
+    time.sleep(0.05)
+    result = run_episode(client, runner, seconds=10.0)
+    assert result.fell and result.reason == "fall" and not result.damped
+    assert result.ticks == 0 and runner.ticks == 0
+    assert client.skipped == 2  # the newest of three waiting samples was the one read
+    client.stop()
+    fake.close()
+
+
+def test_a_bad_policy_action_is_refused(description) -> None:
+    class NaNPolicy:
+        def predict(self, observation):
+            return np.full(11, np.nan, np.float32), None
+
+    runner = PolicyRunner(description, NaNPolicy())
+    runner.reset([0.0, 0.0, 0.536])
+    with pytest.raises(InvalidInput, match="policy"):
+        runner.step(RobotSample())
+    with pytest.raises(InvalidInput, match="predict"):
+        PolicyRunner(description, object())  # type: ignore[arg-type]
+    with pytest.raises(InvalidInput, match="divide"):
+        PolicyRunner(description, ZeroPolicy(), policy_hz=30.0)
+
+
+def test_a_missed_sample_is_integrated_over_the_ticks_that_passed(description) -> None:
+    """Samples 2 ms apart, then one 6 ms later: the gait clock moves by the time that passed,
+    and the policy acts on the robot's clock (every 20 ms), not every tenth sample."""
+    calls = []
+
+    class CountingPolicy(ZeroPolicy):
+        def predict(self, observation):
+            calls.append(runner.ticks)
+            return super().predict(observation)
+
+    runner = PolicyRunner(description, CountingPolicy())
+    runner.reset([0.0, 0.0, 0.536])
+    sample = RobotSample()
+    sample.reading.q_rad[:] = description.q_stand_rad
+    rng = np.random.default_rng(2)
+    times = [0.002 * k for k in range(5)] + [0.002 * k for k in range(7, 25)]
+    phases = []
+    for t in times:
+        sample.reading.gyro_body_radps[:] = 1e-3 * rng.normal(size=3)
+        sample.time_s = t
+        runner.step(sample)
+        phases.append(runner.controller.phase)
+    assert runner.skipped_ticks == 2 and runner.ticks == len(times)
+    assert calls == [0, 8, 18]  # robot ticks 0, 10 and 20 are samples 0, 8 and 18
+    steps = np.diff(phases)
+    np.testing.assert_allclose(steps[4], 3 * steps[3], rtol=1e-9)  # 6 ms against 2 ms
