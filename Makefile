@@ -24,3 +24,4 @@ bench: install
 	$(PYTHON) benchmarks/env_step.py
 	$(PYTHON) benchmarks/locomotion_tick.py
 	$(PYTHON) benchmarks/estimation.py
+	$(PYTHON) benchmarks/realtime_loop.py

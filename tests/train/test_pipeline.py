@@ -449,20 +449,23 @@ def test_onnx_clips_actions(smoke_run: SmokeRun, smoke_onnx: tuple[Path, float],
 
 
 # -- 5. deployment without torch -----------------------------------------------------------------
-def test_deploy_runs_without_torch(smoke_onnx: tuple[Path, float]) -> None:
+def test_deploy_runs_across_the_process_boundary_without_torch(
+        smoke_onnx: tuple[Path, float]) -> None:
+    """``train.deploy.deploy``: the simulator's process and the controller's; the controller's
+    imports nothing of mujoco, gymnasium, torch or SB3 (its own sys.modules, reported)."""
     script = textwrap.dedent(f"""
-        import sys
         from train.deploy import deploy
-        out = deploy({str(smoke_onnx[0])!r}, {STAND!r}, 1, 0)
-        assert len(out) == 1 and 0.0 < out[0][0] <= 20.0 + 1e-9, out
-        heavy = [m for m in ("torch", "stable_baselines3") if m in sys.modules]
-        assert not heavy, heavy
+        out = deploy({str(smoke_onnx[0])!r}, episodes=1, seconds=1.0, command=(0, 0, 0),
+                     timeout_ms=200)
+        print("figures", out["forbidden_imports"], len(out["episodes"]),
+              out["simulator"]["samples"] > 100)
     """)
     result = subprocess.run([sys.executable, "-c", script], cwd=REPO, env=subprocess_env(),
                             capture_output=True, text=True, timeout=180)
     assert result.returncode == 0, result.stdout + result.stderr
-    assert "episode 0:" in result.stdout
-    assert "torch or SB3 imported: no" in result.stdout
+    assert "episode 0 (seed 0):" in result.stdout
+    assert "figures [] 1 True" in result.stdout
+    assert "imported mujoco, gymnasium, torch, SB3 or bonnie_env: none" in result.stdout
 
 
 # -- 6. configuration ----------------------------------------------------------------------------

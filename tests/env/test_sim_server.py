@@ -1,0 +1,157 @@
+"""The simulator's process and the controller across the process boundary, in real time: the
+shipped policy walks a few seconds; pausing the simulator sends the controller to damping;
+a silent controller makes the simulator hold its torques, then go limp."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bonnie_env.robot import model_dir
+from wbc.deploy import LIMP, PolicyRunner
+from wbc.deploy.control_loop import run_episode
+from wbc.deploy.udp_robot import UdpRobot
+from wbc.locomotion import RobotDescription
+
+pytest.importorskip("onnxruntime")
+REPO = Path(__file__).resolve().parents[2]
+POLICY = model_dir() / "policies" / "walk" / "policy.onnx"
+DESCRIPTION = model_dir() / "bonnie_description.json"
+
+
+class Simulator:
+    """``python -m bonnie_env.sim_server`` in a subprocess, its output collected."""
+
+    def __init__(self, *args: str) -> None:
+        env = {**os.environ, "PYTHONPATH": str(REPO)}
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "bonnie_env.sim_server", "--port", "0", *args], cwd=REPO,
+            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1)
+        first = self.process.stdout.readline()
+        assert "listening on" in first, first + self.process.stdout.read()
+        self.port = int(first.rsplit(":", 1)[1])
+        self.lines: list[str] = []
+        threading.Thread(target=self._collect, daemon=True).start()
+
+    def _collect(self) -> None:
+        for line in self.process.stdout:
+            self.lines.append(line)
+
+    def wait_for(self, pattern: str, timeout_s: float = 5.0) -> re.Match[str]:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            for line in self.lines:
+                found = re.search(pattern, line)
+                if found:
+                    return found
+            time.sleep(0.02)
+        raise AssertionError(f"no line matching {pattern!r} in {self.lines}")
+
+    def close(self) -> None:
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGCONT)
+            self.process.kill()
+        self.process.wait()
+
+
+@pytest.fixture
+def simulator():
+    made: list[Simulator] = []
+
+    def make(*args: str) -> Simulator:
+        made.append(Simulator(*args))
+        return made[-1]
+
+    yield make
+    for sim in made:
+        sim.close()
+
+
+@pytest.fixture(scope="module")
+def runner() -> PolicyRunner:
+    from wbc.locomotion.onnx_policy import OnnxPolicy
+
+    with open(DESCRIPTION) as file:
+        description = RobotDescription.from_dict(json.load(file))
+    runner = PolicyRunner(description, OnnxPolicy(POLICY))
+    runner.warm_up()
+    return runner
+
+
+def test_the_shipped_policy_walks_through_the_process_boundary(simulator) -> None:
+    """The controller's own process (python -m wbc.deploy) for 3 s of walking: it stays up,
+    moves forward, answers its samples, and imports no simulator or learning package."""
+    sim = simulator()
+    out_file = REPO / "runs" / f"test_boundary_{os.getpid()}.json"
+    out_file.parent.mkdir(exist_ok=True)
+    # A loose timeout (0.2 s): CI machines are shared, and this test is about walking.
+    result = subprocess.run(
+        [sys.executable, "-m", "wbc.deploy", "--onnx", str(POLICY), "--description",
+         str(DESCRIPTION), "--port", str(sim.port), "--seconds", "3", "--timeout-ms", "200",
+         "--json", str(out_file)], cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)},
+        capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
+    out = json.loads(out_file.read_text())
+    out_file.unlink()
+    episode = out["episodes"][0]
+    assert not episode["fell"] and not episode["damped"] and episode["seconds"] >= 3.0 - 1e-9
+    assert out["forbidden_imports"] == []
+    assert out["controller"]["ticks"] >= 1000  # of the 1500 samples in 3 s
+    simulated = out["simulator"]
+    assert simulated["falls"] == 0 and simulated["limp_events"] == 0
+    assert simulated["period"]["ticks"] >= 3000
+    tracking = simulated["episodes"][0]
+    assert tracking["vx_error_mps"] < 0.25  # walked towards 0.5 m/s (standing: 0.5)
+    assert "imported mujoco, gymnasium, torch, SB3 or bonnie_env: none" in result.stdout
+
+
+def test_a_paused_simulator_sends_the_controller_to_damping(simulator, runner) -> None:
+    sim = simulator()
+    robot = UdpRobot(sim.port)
+    robot.start()
+    runner.reset(robot.start_episode(0), velocity_command=(0.3, 0.0, 0.0))
+    results = []
+    thread = threading.Thread(target=lambda: results.append(
+        run_episode(robot, runner, seconds=30.0, timeout_s=0.02)))
+    thread.start()
+    time.sleep(1.0)
+    sim.process.send_signal(signal.SIGSTOP)
+    paused = time.monotonic()
+    thread.join(timeout=5.0)
+    reacted = time.monotonic() - paused
+    assert results, "the controller did not react"
+    result = results[0]
+    assert result.reason == "sensor timeout" and result.damped and not result.fell
+    assert "no fresh sensor sample for 20 ms" in result.message
+    assert 0.5 < result.seconds < 2.0 and reacted < 1.0
+    sim.process.send_signal(signal.SIGCONT)  # it finds the DAMP request waiting
+    sim.wait_for(r"damping \(kd 2 N m s/rad\).*as the controller asked")
+    robot.stop()
+
+
+def test_a_silent_controller_makes_the_simulator_hold_then_go_limp(simulator, runner) -> None:
+    sim = simulator()
+    robot = UdpRobot(sim.port)
+    robot.start()
+    runner.reset(robot.start_episode(0), velocity_command=(0.0, 0.0, 0.0))
+    result = run_episode(robot, runner, seconds=0.5)  # ends without damping: goes silent
+    assert result.reason == "" and result.seconds >= 0.5 - 1e-9
+    limp = sim.wait_for(r"no torques for 50 ms \(held the last ones\): limp \(zero torque\) "
+                        r"at t=([0-9.]+) s")
+    held = float(limp.group(1)) - result.seconds
+    assert 0.045 <= held < 0.5, held  # held about 50 ms of the simulator's time, not less
+    time.sleep(0.1)
+    sample = robot.read(0.5)
+    assert sample is not None and sample.status & LIMP and sample.status_names() == ["limp"]
+    assert np.isfinite(sample.reading.q_rad).all()
+    robot.stop()
