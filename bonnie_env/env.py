@@ -50,6 +50,8 @@ from wbc.locomotion import (
     physical_to_action,
 )
 from wbc.locomotion.action import standing_action
+from wbc.locomotion.command_filter import COMMAND_RATE_LIMIT
+from wbc.locomotion.ground import FLAT_GROUND_GAINS
 from wbc.locomotion.observation import check_observe, noise_scales, observe_from_tuples
 from wbc.locomotion.records import State
 from wbc.locomotion.tick import INVALID_COMMAND, NON_FINITE_TORQUE
@@ -60,7 +62,7 @@ __all__ = ["ACTION_SIZE", "ACTION_TABLE", "BonnieEnv", "action_to_physical", "ph
 
 #: The action layer's gains of the v1 environments: no touch-down detection, the ground's
 #: height held at the start's (what the shipped v1 policy was trained with).
-V1_GAINS = LocomotionGains(touchdown_progress=2.0, ground_from_feet=0.0)
+V1_GAINS = FLAT_GROUND_GAINS
 
 _IMU_FAILURE = "SensorFailure: the IMU stayed bad (non-finite, dropped or frozen)"
 
@@ -171,7 +173,7 @@ class BonnieEnv(gym.Env):
         sim_hz: float = 1000.0,
         command_ranges: dict[str, tuple[float, float]] | None = None,
         command_resample_s: float = 10.0,
-        command_rate_limit: tuple[float, float, float] | None = (1.0, 1.0, 2.0),
+        command_rate_limit: tuple[float, float, float] | None = COMMAND_RATE_LIMIT,
         stand_only: bool = False,
         reward_weights: dict[str, float] | None = None,
         push_interval_s: tuple[float, float] | None = None,
@@ -641,9 +643,7 @@ class BonnieEnv(gym.Env):
         return self.terrain.height_at(com[0], com[1])
 
     def _fallen(self) -> bool:
-        rotation = self.robot.base_rotation()
-        return bool(self.robot.com_position()[2] - self._ground_under_com() < 0.3
-                    or rotation[2, 2] < 0.5 or self.robot.nonfoot_floor_contact())
+        return self.robot.fallen(self._ground_under_com())
 
     def _observe(self) -> NDArray[np.float32]:
         """The policy's observation of the current state (noise added), through the action
