@@ -188,10 +188,11 @@ def test_ship_copies_the_best_policy(smoke_run: SmokeRun, tmp_path: Path) -> Non
     shipped = load_policy(out)
     assert shipped.config == load_policy(folder).config
     shipped_meta = run_folder.read_meta(out)
-    evaluations = np.load(folder / "eval" / "evaluations.npz")
-    best_step = int(evaluations["timesteps"][np.argmax(evaluations["results"].mean(axis=1))])
-    assert shipped_meta.pop("policy_timesteps") == best_step  # which model was shipped
-    assert shipped_meta.pop("policy") == "best evaluation"
+    # best/ is the end-of-training selection's choice (train.selection), and says so.
+    chosen = run_folder.read_meta(folder)["best_selection"]
+    assert run_folder.model_timesteps(best / "best_model.zip") == chosen["timesteps"]
+    assert shipped_meta.pop("policy_timesteps") == chosen["timesteps"]  # which was shipped
+    assert shipped_meta.pop("policy") == "selection over 2 episodes"
     assert shipped_meta == run_folder.read_meta(folder)
 
 
