@@ -11,7 +11,8 @@ environments' seeds (``seed + rank``), the in-training evaluation's (``seed + 10
 independent measurement, not the selection's own (optimistic) figure.
 
 Each candidate's fall rate comes with its Wilson score 95 % interval; with 100 episodes 0 falls
-gives [0, 3.7 %] and 5 falls [2.2 %, 11.2 %], which no longer overlap. The table is written to
+gives [0, 3.7 %], which excludes a 5 % policy, and 5 falls [2.2 %, 11.2 %], which excludes
+a 0 % one (with 5 episodes 0 falls gives [0, 43 %]). The table is written to
 ``select/selection.json`` and ``select/selection.csv`` in the run folder (atomically, in the
 manifest) and the choice into ``meta.json`` (``best_selection``).
 

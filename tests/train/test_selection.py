@@ -37,7 +37,8 @@ def test_wilson_interval_matches_its_definition(k: int, n: int) -> None:
 def test_wilson_interval_separates_0_from_5_percent_at_100_episodes() -> None:
     assert wilson_interval(0, 100) == pytest.approx((0.0, 0.036994), abs=1e-6)  # z²/(n+z²)
     assert wilson_interval(5, 100) == pytest.approx((0.02154, 0.11175), abs=1e-5)
-    assert wilson_interval(0, 100)[1] < wilson_interval(5, 100)[0]
+    # Each excludes the other's rate: 0 falls in 100 rules out a 5 % policy, 5 rule out 0 %.
+    assert wilson_interval(0, 100)[1] < 0.05 and wilson_interval(5, 100)[0] > 0.0
     assert wilson_interval(0, 5)[1] > 0.4  # 5 episodes: 0 falls says little
 
 
