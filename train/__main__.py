@@ -11,6 +11,7 @@ job is to publish a policy into the tracked ``models/policies/``. Examples::
     python -m train deploy --onnx models/policies/walk/policy.onnx
     python -m train ship --run-dir runs/walk_ppo --out models/policies/walk
     python -m train select --run runs/walk_ppo --episodes 100   # re-pick best/ (training does)
+    python -m train tune --config grid.yaml [--address ray://head:10001]   # needs .[tune]
 """
 
 from __future__ import annotations
@@ -106,6 +107,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=100, help="episodes each (default 100)")
     p.add_argument("--workers", type=int, help="processes (default one per core)")
 
+    p = verbs.add_parser(
+        "tune", help="train a grid of configs x seeds on Ray Tune (pip install -e '.[tune]')",
+        description="Each trial trains an ordinary run folder under the grid's runs_dir; a "
+                    "trial whose folder holds a run resumes it, so running the command again "
+                    "after a kill continues where it stopped. See train/tune.py for the grid "
+                    "file.")
+    p.add_argument("--config", required=True, help="the grid YAML file")
+    p.add_argument("--address", help="a Ray cluster (ray://head:10001); default: this machine")
+
     args = parser.parse_args(argv)
     if args.verb == "train":
         import dataclasses
@@ -160,6 +170,12 @@ def main(argv: list[str] | None = None) -> int:
         from train.selection import select_best
 
         select_best(args.run, last=args.last, episodes=args.episodes, workers=args.workers)
+        return 0
+    if args.verb == "tune":
+        from train.tune import tune
+
+        for result in tune(args.config, args.address):
+            print(result)
         return 0
     if args.verb == "ship":
         from train.train import ship

@@ -1,0 +1,79 @@
+"""train.tune: the grid file, a trial resuming its run folder, and a tiny grid on Ray."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+import yaml
+
+from train import manifest, run_folder
+from train.tune import load_grid, run_trial
+
+
+def _grid(tmp_path: Path, **fields: object) -> Path:
+    data = {"name": "tiny", "base": "smoke_ppo", "seeds": [0, 1], "total_timesteps": 128,
+            "cpus_per_trial": 1, "runs_dir": str(tmp_path / "runs"),
+            "grid": {"algo_kwargs.learning_rate": [0.001, 0.0003]}, **fields}
+    path = tmp_path / "grid.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_the_grid_is_configs_times_seeds(tmp_path: Path) -> None:
+    name, trials, cpus = load_grid(_grid(tmp_path))
+    assert (name, cpus, len(trials)) == ("tiny", 1.0, 4)
+    assert {(t.config.algo_kwargs["learning_rate"], t.config.seed) for t in trials} == {
+        (0.001, 0), (0.001, 1), (0.0003, 0), (0.0003, 1)}
+    assert len({t.folder for t in trials}) == 4  # one run folder each
+    assert all(t.folder.parent == (tmp_path / "runs" / "tiny").resolve() for t in trials)
+    assert all(t.config.total_timesteps == 128 for t in trials)
+    assert trials[0].config.algo_kwargs["n_steps"] == 64  # the rest comes from the base
+
+
+@pytest.mark.parametrize(("fields", "message"), [
+    ({"colour": 1}, "unknown keys"),
+    ({"seeds": []}, "seeds"),
+    ({"grid": {"algo_kwargs.learning_rate": 0.001}}, "grid"),
+    ({"grid": {"eval_episodes": [0]}}, "trial .*eval_episodes"),
+    ({"name": "../escape"}, "name"),
+])
+def test_bad_grids_are_refused(tmp_path: Path, fields: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        load_grid(_grid(tmp_path, **fields))
+
+
+def test_a_trial_resumes_its_run_folder(tmp_path: Path) -> None:
+    _, trials, _ = load_grid(_grid(tmp_path, total_timesteps=256, seeds=[0],
+                                   grid={"eval_every": [64]}))
+    trial = trials[0]
+    import dataclasses
+
+    from train.train import train
+
+    # A trial stopped halfway (as a killed one leaves it: a complete save at 128 steps).
+    train(dataclasses.replace(trial.config, total_timesteps=128), trial.folder,
+          progress_bar=False)
+    result = run_trial(trial.config, trial.folder)
+    assert result["timesteps"] == 256
+    meta = run_folder.read_meta(trial.folder)
+    assert [r["at_timesteps"] for r in meta["resumes"]] == [128]
+    assert run_trial(trial.config, trial.folder)["timesteps"] == 256  # finished: left alone
+    assert len(run_folder.read_meta(trial.folder)["resumes"]) == 1
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None,
+                    reason='Ray Tune is the optional extra: pip install -e ".[tune]"')
+def test_a_tiny_grid_on_ray_writes_run_folders(tmp_path: Path) -> None:
+    from train.tune import tune
+
+    grid = _grid(tmp_path, grid={"algo_kwargs.learning_rate": [0.001]})
+    results = tune(grid)
+    assert sorted(r["timesteps"] for r in results) == [128, 128]
+    for result in results:
+        folder = Path(result["run_folder"])
+        manifest.check(folder, folder / run_folder.CONFIG, folder / run_folder.MODEL)
+        assert run_folder.resume_point(folder)[2] == 128
+    results = tune(grid)  # run again: restored, nothing trained twice
+    assert sorted(r["timesteps"] for r in results) == [128, 128]
