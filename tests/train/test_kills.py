@@ -34,7 +34,7 @@ CONFIG = {
             "kwargs": {"max_episode_steps": 20}},
     "algo_kwargs": {"n_steps": 32, "batch_size": 32, "n_epochs": 1},
     "policy_kwargs": {"net_arch": [16, 16]},
-    "checkpoint_every": EVERY, "eval_every": EVERY, "eval_episodes": 1,
+    "checkpoint_every": EVERY, "eval_every": EVERY, "eval_episodes": 1, "select_episodes": 2,
 }
 #: The child: ``python -c RUNNER PATTERN NTH ARGV...``; kills itself in the NTH write of a file
 #: whose path matches PATTERN (none: runs normally), or sends itself SIGTERM when the
