@@ -103,9 +103,9 @@ def add_height_field(spec: mujoco.MjSpec, parameters: TerrainParameters) -> None
     spec.add_hfield(name=HFIELD, nrow=n, ncol=n,
                     size=[parameters.half_size_m, parameters.half_size_m, 2.0 * MAX_HEIGHT_M,
                           0.1], userdata=np.full(n * n, 0.5).tolist())
-    spec.add_material(name="terrain", rgba=[0.42, 0.45, 0.42, 1.0], reflectance=0.0)
+    # The floor's checker material: its 0.5 m squares show slopes, steps and speed.
     spec.worldbody.add_geom(name=HFIELD, type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname=HFIELD,
-                            pos=[0.0, 0.0, -MAX_HEIGHT_M], material="terrain")
+                            pos=[0.0, 0.0, -MAX_HEIGHT_M], material="floor")
     floor = spec.geom("floor")
     floor.pos = [0.0, 0.0, -MAX_HEIGHT_M - 0.01]
 

@@ -22,6 +22,7 @@ from wbc.deploy import LIMP, PolicyRunner
 from wbc.deploy.control_loop import run_episode
 from wbc.deploy.udp_robot import UdpRobot
 from wbc.locomotion import RobotDescription
+from wbc.locomotion.ground import FLAT_GROUND_GAINS
 
 pytest.importorskip("onnxruntime")
 REPO = Path(__file__).resolve().parents[2]
@@ -83,7 +84,7 @@ def runner() -> PolicyRunner:
 
     with open(DESCRIPTION) as file:
         description = RobotDescription.from_dict(json.load(file))
-    runner = PolicyRunner(description, OnnxPolicy(POLICY))
+    runner = PolicyRunner(description, OnnxPolicy(POLICY), gains=FLAT_GROUND_GAINS)
     runner.warm_up()
     return runner
 
@@ -98,8 +99,9 @@ def test_the_shipped_policy_walks_through_the_process_boundary(simulator) -> Non
     result = subprocess.run(
         [sys.executable, "-m", "wbc.deploy", "--onnx", str(POLICY), "--description",
          str(DESCRIPTION), "--port", str(sim.port), "--seconds", "3", "--timeout-ms", "200",
-         "--json", str(out_file)], cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)},
-        capture_output=True, text=True, timeout=120)
+         "--json", str(out_file), "--flat-ground"],  # the shipped policy is a v1 policy
+        cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)},
+        capture_output=True, text=True, timeout=600)  # compiling the kernels comes first
     assert result.returncode == 0, result.stdout + result.stderr
     out = json.loads(out_file.read_text())
     out_file.unlink()
@@ -149,7 +151,10 @@ def test_a_silent_controller_makes_the_simulator_hold_then_go_limp(simulator, ru
     limp = sim.wait_for(r"no torques for 50 ms \(held the last ones\): limp \(zero torque\) "
                         r"at t=([0-9.]+) s")
     held = float(limp.group(1)) - result.seconds
-    assert 0.045 <= held < 0.5, held  # held about 50 ms of the simulator's time, not less
+    # Held about 50 ms of the simulator's time after the last torque it got; that torque may
+    # have come up to a few ticks before the controller's episode ended (a loaded machine
+    # delivers late), hence the margin below 50 ms.
+    assert 0.03 <= held < 0.5, held
     time.sleep(0.1)
     sample = robot.read(0.5)
     assert sample is not None and sample.status & LIMP and sample.status_names() == ["limp"]

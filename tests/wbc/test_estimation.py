@@ -177,6 +177,7 @@ def test_the_one_call_robot_tick_is_the_estimator_then_the_controller(robot) -> 
     one_call = EstimatedController(*pairs[0])
     estimator, controller = pairs[1]
     state = State(*(np.array(field) for field in one_call.state))
+    state.foot_contact[:] = 1.0  # the contact both estimators get (the one call copies it)
     command = command_from_action(np.zeros(11), np.zeros(3))  # stepping in place
     reading = _standing_reading(rng)
     swings = 0
