@@ -38,6 +38,14 @@ def check_onnx(path: str | Path) -> Path:
     return path
 
 
+def load_onnx(path: str | Path) -> Any:
+    """The ONNX policy at ``path`` (:class:`wbc.locomotion.onnx_policy.OnnxPolicy`), checked
+    against its folder's manifest where there is one (:func:`check_onnx`)."""
+    from wbc.locomotion.onnx_policy import OnnxPolicy
+
+    return OnnxPolicy(check_onnx(path))
+
+
 def _environment() -> dict[str, str]:
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(_ROOT), *filter(None, [env.get("PYTHONPATH")])])

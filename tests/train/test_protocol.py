@@ -77,3 +77,22 @@ def test_the_command_line_runs_every_group_and_writes_json(tmp_path) -> None:
     assert [r["group"] for r in rows] == [g.name for g in protocol.PROTOCOLS["envelope"]]
     assert all(r["episodes"] == 1 and not math.isnan(r["length_s"]) for r in rows)
     assert "| steps | 1 |" in done.stdout
+
+
+def test_eval_runs_an_exported_policy_checked_against_its_manifest(tmp_path) -> None:
+    """``eval --onnx`` (the README's command) on the shipped policy, and a protocol group on it
+    in a worker, load it through the manifest check."""
+    pytest.importorskip("onnxruntime")
+    from bonnie_env.robot import model_dir
+
+    onnx = model_dir() / "policies" / "walk" / "policy.onnx"
+    done = subprocess.run(
+        [sys.executable, "-m", "train", "eval", "--onnx", str(onnx), "--env", "BonnieWalk-v1",
+         "--episodes", "1", "--seconds", "0.5"], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "fall rate" in done.stdout and "0.00%" in done.stdout
+    group = (protocol.Group("walk", ((0.3, 0.3), (0.0, 0.0), (0.0, 0.0)),
+                            {"push_interval_s": None}),)
+    results = protocol.run_protocol(protocol.PolicySpec("onnx", str(onnx)), "BonnieWalk-v1",
+                                    group, episodes=1, seconds=1.5, workers=1)
+    assert not results["walk"][0].fell and results["walk"][0].vx_error_mps < 0.2
