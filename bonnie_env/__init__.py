@@ -12,7 +12,11 @@
   ground, forward -0.3..0.8 m/s, lateral +-0.3 m/s, yaw +-0.8 rad/s, pushes up to 2 N s), kept
   for the shipped policy that was trained on them.
 
-Both end after 1000 policy steps (20 s at 50 Hz). It also chooses headless rendering (EGL) when
+- ``BonnieJointWalk-v2``/``BonnieJointWalk-v1``: the same walking tasks with joint position
+  targets as the action, tracked by a joint PD (:class:`bonnie_env.joint_env.BonnieJointEnv`),
+  for the study of what the WBC layer buys.
+
+All end after 1000 policy steps (20 s at 50 Hz). It also chooses headless rendering (EGL) when
 there is no display, before MuJoCo loads (:mod:`bonnie_env.headless`).
 """
 
@@ -25,6 +29,7 @@ require_extra("bonnie_env", "sim", ("mujoco", "gymnasium"))
 from gymnasium.envs.registration import register  # noqa: E402  (after the two checks)
 
 from bonnie_env.env import ACTION_TABLE, V1_GAINS, BonnieEnv  # noqa: E402
+from bonnie_env.joint_env import BonnieJointEnv  # noqa: E402
 
 #: What the second version's walking task draws: the envelope of the walking-envelope issue.
 WALK_V2_KWARGS = {
@@ -52,20 +57,21 @@ register(
 )
 # The first version: privileged state, flat ground, the narrower envelope; the shipped policy
 # was trained on it.
+_WALK_V1_KWARGS = {
+    "push_interval_s": (4.0, 8.0),
+    "push_impulse_ns": 2.0,
+    "friction_range": (0.7, 1.2),
+    "mass_scale_range": (0.9, 1.1),
+    "motor_strength_range": (0.9, 1.1),
+    "observation_noise": 1.0,
+    "gains": V1_GAINS,
+    "state_source": "true",
+}
 register(
     id="BonnieWalk-v1",
     entry_point="bonnie_env.env:BonnieEnv",
     max_episode_steps=1000,
-    kwargs={
-        "push_interval_s": (4.0, 8.0),
-        "push_impulse_ns": 2.0,
-        "friction_range": (0.7, 1.2),
-        "mass_scale_range": (0.9, 1.1),
-        "motor_strength_range": (0.9, 1.1),
-        "observation_noise": 1.0,
-        "gains": V1_GAINS,
-        "state_source": "true",
-    },
+    kwargs=_WALK_V1_KWARGS,
 )
 register(
     id="BonnieStand-v1",
@@ -74,4 +80,19 @@ register(
     kwargs={"stand_only": True, "gains": V1_GAINS, "state_source": "true"},
 )
 
-__all__ = ["ACTION_TABLE", "BonnieEnv"]
+# The joint-space twins (joint position targets tracked by a PD, no WBC): the same tasks, for
+# the study of what the WBC layer buys.
+register(
+    id="BonnieJointWalk-v2",
+    entry_point="bonnie_env.joint_env:BonnieJointEnv",
+    max_episode_steps=1000,
+    kwargs=WALK_V2_KWARGS,
+)
+register(
+    id="BonnieJointWalk-v1",
+    entry_point="bonnie_env.joint_env:BonnieJointEnv",
+    max_episode_steps=1000,
+    kwargs={key: value for key, value in _WALK_V1_KWARGS.items() if key != "gains"},
+)
+
+__all__ = ["ACTION_TABLE", "BonnieEnv", "BonnieJointEnv"]

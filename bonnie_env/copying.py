@@ -1,4 +1,5 @@
-"""Copies and pickles of a :class:`bonnie_env.BonnieEnv`: rebuilt, never shared.
+"""Copies and pickles of a Bonnie environment (:class:`bonnie_env.task.BonnieTask`'s
+subclasses): rebuilt, never shared.
 
 An env holds raw addresses of its ``MjModel`` and ``MjData`` (the compiled loop's arguments)
 and numpy views into their memory. Copying those copies pointers to the original's memory: the
@@ -43,7 +44,8 @@ _REBUILT_ENV = frozenset({
     "_true_state", "_true_state_tuple", "_estimation", "sensor_noise",
     "_compiled_loop", "_model_address", "_data_address", "_xfrc_base", "_loop_records",
     "_state_tuple", "_totals_tuple", "_loop_options", "observation_space", "action_space",
-    "_joint_dofs", "_touch", *_PARTS,  # the parts are copied part by part, below
+    "_joint_dofs", "_touch", "robot_record", "_robot_tuple", "_pd_tuple",
+    *_PARTS,  # the parts are copied part by part, below
 })
 _REBUILT_CONTROLLER = frozenset({
     "_robot", "_config", "_gains", "wbc", "_robot_record", "_wbc_constants", "_flat", "_last",
@@ -103,14 +105,17 @@ def _assign(obj: Any, name: str, value: Any) -> None:
 
 
 def reduce(env: Any) -> tuple[Any, ...]:
-    """``__reduce__`` of a :class:`BonnieEnv`: rebuild from arguments, then restore state."""
-    controller = env.controller
+    """``__reduce__`` of a :class:`bonnie_env.task.BonnieTask`: rebuild from arguments, then
+    restore state."""
+    # A joint-space env has no controller: its action layer's state is its own attributes.
+    controller = getattr(env, "controller", None)
     state = {
         "env": _plain_state(env, _REBUILT_ENV),
-        "controller": _plain_state(controller, _REBUILT_CONTROLLER),
+        "controller": {} if controller is None else _plain_state(controller,
+                                                                 _REBUILT_CONTROLLER),
         "parts": {part: _plain_state(getattr(env, part), frozenset({"robot", "config"}))
                   for part in _PARTS if hasattr(env, part)},
-        "u_prev": controller.wbc.u_prev,
+        "u_prev": None if controller is None else controller.wbc.u_prev,
         "model": {field: getattr(env.model, field).copy() for field in _RANDOMIZED_MODEL_FIELDS},
         "options": _options(env.model),
         # MjData pickles by value (MuJoCo's bindings copy its buffers).
@@ -143,8 +148,9 @@ def restore(cls: type, kwargs: dict[str, Any], state: dict[str, Any]) -> Any:
     for part, values in state["parts"].items():
         for name, value in values.items():
             _assign(getattr(env, part), name, value)
-    controller = env.controller
-    for name, value in state["controller"].items():
-        _assign(controller, name, value)
-    controller.wbc.reset(u_prev=state["u_prev"])
+    controller = getattr(env, "controller", None)
+    if controller is not None:
+        for name, value in state["controller"].items():
+            _assign(controller, name, value)
+        controller.wbc.reset(u_prev=state["u_prev"])
     return env

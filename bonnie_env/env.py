@@ -9,34 +9,22 @@ rewards are in their own modules of this package.
 
 from __future__ import annotations
 
-import collections
 import functools
 import warnings
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from bonnie_env import copying, loop, mujoco_c, rewards, validation
-from bonnie_env.commands import DEFAULT_RANGES, CommandProcess
-from bonnie_env.pushes import PushProcess
-from bonnie_env.randomization import DomainRandomization
-from bonnie_env.rendering import RENDER_MODES, SceneRenderer
-from bonnie_env.robot import BonnieModel, scene_xml
-from bonnie_env.sensors import (
-    DRAWS_PER_TICK,
-    SensorNoise,
-    check_noise,
-    new_sensor_memory,
-    reset_sensor_memory,
-    sensor_views,
-)
-from bonnie_env.terrain import Terrain, TerrainParameters, check_terrain, terrain_model
+from bonnie_env import loop, mujoco_c, rewards, validation
+from bonnie_env.sensors import DRAWS_PER_TICK, SensorNoise
+from bonnie_env.task import BonnieTask
+from bonnie_env.terrain import TerrainParameters
 from wbc import InvalidInput, WBCConfig, kernels
-from wbc.estimation import EstimatorConfig, StateEstimator, new_reading
+from wbc.estimation import EstimatorConfig
 from wbc.estimation.kalman import IMU_FAILED
 from wbc.locomotion import (
     ACTION_SIZE,
@@ -51,7 +39,6 @@ from wbc.locomotion import (
 )
 from wbc.locomotion.action import standing_action
 from wbc.locomotion.observation import check_observe, noise_scales, observe_from_tuples
-from wbc.locomotion.records import State
 from wbc.locomotion.tick import INVALID_COMMAND, NON_FINITE_TORQUE
 from wbc.locomotion.wbc_config import default_wbc_config
 
@@ -73,7 +60,7 @@ def _warn_python_loop() -> None:
                   stacklevel=3)
 
 
-class BonnieEnv(gym.Env):
+class BonnieEnv(BonnieTask):
     """Bonnie biped in MuJoCo; a policy drives the single-rigid-body WBC.
 
     **Action** (float32 Box, shape (11,), each in [-1, 1], mapped linearly; out-of-range values
@@ -159,9 +146,6 @@ class BonnieEnv(gym.Env):
       ``compiled_loop`` selects the loop.
     - v0: first release.
     """
-
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": list(RENDER_MODES),
-                                          "render_fps": 50}
 
     def __init__(
         self,
@@ -265,283 +249,57 @@ class BonnieEnv(gym.Env):
         """
         # Every argument, as given: checked before anything is built, and what a copy of the
         # env is rebuilt from (bonnie_env.copying).
-        self._init_kwargs = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
-        validation.env_arguments(self._init_kwargs)
-        if min(policy_hz, control_hz, sim_hz) <= 0:
-            raise ValueError(
-                f"rates must be positive: sim_hz {sim_hz}, control_hz {control_hz}, "
-                f"policy_hz {policy_hz}"
-            )
-        if sim_hz % control_hz or control_hz % policy_hz:
-            raise ValueError(
-                f"rates must divide: sim_hz {sim_hz}, control_hz {control_hz}, "
-                f"policy_hz {policy_hz}"
-            )
-        terrain_weights = check_terrain(terrain)
-        parameters = TerrainParameters() if terrain_parameters is None else terrain_parameters
-        self.robot = BonnieModel(terrain_model(str(scene_xml() if xml_file is None else xml_file),
-                                               terrain_weights, parameters))
-        #: The ground: this episode's kind and heights (:class:`bonnie_env.terrain.Terrain`).
-        self.terrain = Terrain(self.robot.model, terrain_weights, parameters)
-        self.robot.add_ground_geom(self.terrain.geom_id)
-        self.model, self.data = self.robot.model, self.robot.data
-        self.model.opt.timestep = 1.0 / sim_hz
-        self._loop_options = validation.loop_options(self.model)
-        self.n_control = round(control_hz / policy_hz)
-        self.n_substeps = round(sim_hz / control_hz)
-        self.control_dt = 1.0 / control_hz
-        self.policy_dt = 1.0 / policy_hz
-        self.stand_only = stand_only
-        self.command_ranges = {**DEFAULT_RANGES, **(command_ranges or {})}
-        self.command_resample_s = command_resample_s
-        self.command_rate_limit = (None if command_rate_limit is None
-                                   else np.array(command_rate_limit, dtype=float).reshape(3))
-        if self.command_rate_limit is not None and not (self.command_rate_limit > 0.0).all():
-            raise ValueError(f"command_rate_limit: expected three positive rates, got "
-                             f"{command_rate_limit}")
-        self.reward_weights = {**rewards.DEFAULT_WEIGHTS, **(reward_weights or {})}
-        unknown = set(self.reward_weights) - set(rewards.DEFAULT_WEIGHTS)
-        if unknown:
-            raise ValueError(f"reward_weights: unknown terms {sorted(unknown)}")
-        self.push_interval_s = push_interval_s
-        self.push_impulse_ns = push_impulse_ns
-        self.push_duration_s = push_duration_s
-        self.observation_noise = observation_noise
-        self.action_latency_steps = int(action_latency_steps)
-        self.render_mode = render_mode
-        self.width, self.height = width, height
-
-        #: The robot as the action layer knows it, read from the MJCF.
-        self.description = self.robot.description()
+        super().__init__({k: v for k, v in locals().items() if k not in ("self", "__class__")})
         config = default_wbc_config(self.description) if wbc_config is None else wbc_config
         self.controller = LocomotionController(self.description, config, gains)
         self._weight_n = config.mass_times_gravity_n
-        #: The action layer's input: views of MjData (the simulator's sensors).
-        self._true_state = self.robot.state_views()
-        self.state_source = state_source
-        self._estimation: tuple | None = None
-        if state_source == "estimated":
-            self.sensor_noise = check_noise(SensorNoise() if sensor_noise is None
-                                            else sensor_noise)
-            self.estimator = StateEstimator(self.description, estimator_config)
-            self._sensor_memory = new_sensor_memory(self.sensor_noise)
-            self._reading = new_reading()
-            # The action layer's input, filled each tick by the estimator (a robot's buffers).
-            self.state = State(*(np.array(field) for field in self._true_state))
-            est = self.estimator
-            self._estimation = tuple(loop.Estimation(
-                tuple(self.sensor_noise), tuple(sensor_views(self.model, self.data)),
-                tuple(self._sensor_memory), tuple(est.config), tuple(est.memory),
-                tuple(self._reading), tuple(est.estimate), self.state.foot_contact))
-        else:
-            self.state = self._true_state
-        #: The soles' touch readings (N, a view of sensordata): the feet's contact sensors.
-        self._touch = self.data.sensordata[self.robot.touch_slice]
-        self._joint_dofs = self.robot.joint_qvel.astype(np.int64)
-        self._xfrc_base = self.data.xfrc_applied[self.robot.base_body, :3]
-        self.commands = CommandProcess(self.command_ranges, command_resample_s,
-                                       self.command_rate_limit, stand_only)
-        self.pushes = PushProcess(push_interval_s, push_impulse_ns,
-                                  max(1, round(push_duration_s * sim_hz)), 1.0 / sim_hz)
         # The compiled loop (numba and the native solver): whole policy steps in one call.
         self._compiled_loop = (loop.control_loop if self.controller.native and compiled_loop
                                else None)
         if self.controller.native and compiled_loop and self._compiled_loop is None:
             _warn_python_loop()
-        self._model_address, self._data_address = self.model._address, self.data._address
         # The loop's records as plain tuples (wbc.locomotion.tick.records says why).
         c = self.controller
         self._loop_records = (tuple(c.robot_record), tuple(c.gains), tuple(c.wbc_constants),
                               tuple(c.memory), tuple(c.outputs))
-        self._state_tuple = tuple(self.state)
-        self._true_state_tuple = tuple(self._true_state)
-        self._totals = loop.new_totals()
-        self._totals_tuple = tuple(self._totals)
-        mujoco.mj_resetDataKeyframe(self.model, self.data, self.robot.stand_key)
-        mujoco.mj_forward(self.model, self.data)
-        self._stand_qpos = self.data.qpos.copy()
-        self.set_difficulty(difficulty)
-        self.randomization = DomainRandomization(self.robot, friction_range, mass_scale_range,
-                                                 motor_strength_range)
-
         self.observation_structure = observation_structure()
         self._noise_base = noise_scales()
         size = self._noise_base.shape[0]
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (ACTION_SIZE,), np.float32)
-        # Buffers of the compiled observation and reward measurements.
         self._observation_buffer = np.zeros(size)
         self._observe_checked = False
-        self._feet = np.zeros((2, 3))
-        self._jacobians = np.zeros((2, 6, 5))
-        self._foot_contact = np.zeros(2)
-        self._velocity_heading = np.zeros(3)
-        self._gravity_body = np.zeros(3)
-
-        self.renderer = SceneRenderer(self.model, self.data, render_mode, width, height)
-        self._needs_reset = True
         self._last_action = np.zeros(ACTION_SIZE)
-        self._queue: collections.deque[NDArray[np.float64]] = collections.deque()
-        self._ticks = 0
-        self._time_s = 0.0
         self._fallbacks = 0
-        self._step_energy_j = 0.0
 
-    @property
-    def dt(self) -> float:
-        """Simulated time of one :meth:`step` (s): one policy step, ``1 / policy_hz``.
-
-        Gymnasium's MuJoCo environments name it the same (``timestep * frame_skip`` there).
-        """
-        return self.policy_dt
-
-    # -- episode -------------------------------------------------------------------------------
-    def __reduce__(self) -> tuple[Any, ...]:
-        """Copies and pickles are rebuilt from the arguments and the state (``copying``)."""
-        return copying.reduce(self)
-
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        if options and "command" in options:
-            options = {**options, "command": validation.command(options["command"])}
-        super().reset(seed=seed)
-        rng = self.np_random
-        m, d = self.model, self.data
-        self.terrain.draw(rng)
-        self.renderer.terrain_changed(self.terrain.hfield_id)
-        self.randomization.apply(rng)
-        mujoco.mj_resetData(m, d)
-        d.qpos[:] = self._stand_qpos
-        mujoco.mj_forward(m, d)
+    # -- the action layer's part of an episode -------------------------------------------------
+    def _reset_action_layer(self) -> None:
         # The robot starts on the start area's level ground, z = 0, and knows it.
         self.controller.reset(heading_rad=0.0, ground_height_m=self.terrain.height_at(0.0, 0.0))
-        if self._estimation is not None:
-            # The robot starts where it knows it is; its sensors' biases are drawn anew.
-            reset_sensor_memory(self.sensor_noise, self._sensor_memory, rng)
-            self.estimator.reset(d.qpos[0:3])
-            for mine, truth in zip(self.state, self._true_state, strict=True):
-                mine[...] = truth
-            # Until the first tick the estimate is the known start.
-            estimate = self.estimator.estimate
-            estimate.p_com_world_m[:] = self._true_state.p_com_world_m
-            estimate.v_com_world_mps[:] = self._true_state.v_com_world_mps
-            estimate.p_base_world_m[:] = self._true_state.p_base_world_m
-            estimate.v_base_world_mps[:] = self._true_state.v_base_world_mps
-        self._ticks = 0
-        self._time_s = 0.0
-        self.commands.reset(rng)
-        self.pushes.reset(rng)
-        self._last_action = standing_action()
-        self._queue = collections.deque([self._last_action.copy()] * self.action_latency_steps)
-        self._needs_reset = False
         self._fallbacks = 0
-        self._step_energy_j = 0.0
-        if options and "command" in options:
-            # A command given at reset holds for the whole episode (no resampling).
-            self.set_command(options["command"], ramp=False)
-        return self._observe(), self._info(0.0, {}, False, False)
 
-    def set_command(self, command: Any, ramp: bool = True) -> None:
-        """Hold ``[vx, vy, wz]`` (m/s, m/s, rad/s, heading frame) for the rest of the episode.
+    def _initial_action(self) -> NDArray[np.float64]:
+        return standing_action()
 
-        With ``ramp`` the command approaches it at ``command_rate_limit``; without, it switches
-        at the next step. No command is drawn after this until the next ``reset``.
-        """
-        target = validation.command(command)
-        self.commands.hold(target, ramp)
+    def _heading_rad(self) -> float:
+        # The WBC holds the commanded heading (integrated from the yaw-rate command).
+        return self.controller.heading_rad
+
+    def _height_target_m(self) -> float:
+        return self.controller.gains.com_height_m + self._ground_under_com()
 
     def step(self, action: Any):
-        if self._needs_reset:
-            raise RuntimeError("BonnieEnv.step: call reset() first (after termination too)")
-        action = np.clip(validation.action(action, ACTION_SIZE), -1.0, 1.0)
-        self._queue.append(action)
-        applied = self._queue.popleft()
-        step_command = self.commands.current
-        command = command_from_action(applied, step_command)
-
-        d, m = self.data, self.model
+        applied = self._start_step(action, ACTION_SIZE)
+        command = command_from_action(applied, self.commands.current)
         draws = (None if self._estimation is None
                  else self.np_random.normal(size=(self.n_control, DRAWS_PER_TICK)))
         if (self._compiled_loop is not None
-                and validation.loop_options(m) == self._loop_options):
+                and validation.loop_options(self.model) == self._loop_options):
             energy, residual_sum, unstable, reason = self._run_ticks_compiled(command, draws)
         else:
             energy, residual_sum, unstable, reason = self._run_ticks_python(command, draws)
-        residual_sum /= self._weight_n
-        if not unstable and not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
-            unstable, reason = True, "non-finite state"
-        if not unstable and d.warning.number.any():
-            unstable, reason = True, "MuJoCo warning " + ", ".join(
-                mujoco.mjtWarning(i).name for i in np.flatnonzero(d.warning.number))
-        self.commands.advance(self.np_random, self._time_s, self.policy_dt)
-        self._step_energy_j = energy
-        if not unstable:
-            mujoco.mj_forward(m, d)  # observation and rewards see the state after the step
-        fall = (not unstable) and self._fallen()
-        # An unstable simulation ends the episode with the fall penalty: it must never be the
-        # cheaper way out for a policy.
-        power_w, residual = energy / self.policy_dt, residual_sum / self.n_control
-        previous, self._last_action = self._last_action, action
-        if unstable:
-            terms = {"fall": self.reward_weights["fall"]}
-            observation = np.zeros(self.observation_space.shape, np.float32)
-            self._velocity_heading[:] = 0.0
-        else:
-            observation = self._observe()
-            inputs = rewards.inputs(self._loop_records[0], self._true_state_tuple,
-                                    self.controller.heading_rad, self._foot_contact,
-                                    self._feet, self._jacobians, step_command,
-                                    self.controller.gains.com_height_m + self._ground_under_com(),
-                                    power_w, action,
-                                    previous, residual, fall)
-            self._velocity_heading[:] = inputs.velocity_heading
-            terms = rewards.weighted_terms(inputs, self.reward_weights)
-        reward = float(sum(terms.values()))
-        terminated = unstable or fall
-        if terminated:
-            self._needs_reset = True
-        if self.render_mode == "human":
-            self.render()
-        info = self._info(reward, terms, fall, unstable, step_command)
-        info["unstable_reason"] = reason
-        return observation, reward, terminated, False, info
-
-    def set_difficulty(self, difficulty: float) -> None:
-        """The curriculum's factor in [0, 1] on the pushes' largest impulse and the terrain's
-        height (from the next push and the next reset)."""
-        level = validation.real("difficulty", difficulty, 0.0, 1.0)
-        self.difficulty = level
-        self.pushes.scale = level
-        self.terrain.scale = level
-
-    @property
-    def friction_range(self) -> tuple[float, float]:
-        """Range of the per-episode factor on foot friction (takes effect at the next reset)."""
-        return self.randomization.friction_range
-
-    @friction_range.setter
-    def friction_range(self, value: tuple[float, float]) -> None:
-        self.randomization.friction_range = validation.interval("friction_range", value, 0.0,
-                                                                10.0, low_open=True)
-
-    @property
-    def mass_scale_range(self) -> tuple[float, float]:
-        """Range of the per-episode factor on the trunk's mass (from the next reset)."""
-        return self.randomization.mass_scale_range
-
-    @mass_scale_range.setter
-    def mass_scale_range(self, value: tuple[float, float]) -> None:
-        self.randomization.mass_scale_range = validation.interval("mass_scale_range", value,
-                                                                  0.1, 10.0)
-
-    @property
-    def motor_strength_range(self) -> tuple[float, float]:
-        """Range of the per-episode factor on each motor (from the next reset)."""
-        return self.randomization.motor_strength_range
-
-    @motor_strength_range.setter
-    def motor_strength_range(self, value: tuple[float, float]) -> None:
-        self.randomization.motor_strength_range = validation.interval(
-            "motor_strength_range", value, 0.0, 10.0, low_open=True)
+        residual = residual_sum / self._weight_n / self.n_control
+        return self._finish_step(energy, unstable, reason, residual)
 
     # -- pieces --------------------------------------------------------------------------------
     def _run_ticks_python(self, command: Command, draws: NDArray[np.float64] | None,
@@ -631,26 +389,12 @@ class BonnieEnv(gym.Env):
                   IMU_FAILED: _IMU_FAILURE}.get(code, "")
         return float(totals.energy_j[0]), float(totals.residual_n[0]), bool(reason), reason
 
-    def apply_impulse(self, impulse_world_ns: NDArray[np.float64]) -> None:
-        """Push the trunk with a horizontal impulse (N s, world) over ``push_duration_s``."""
-        self.pushes.apply(validation.impulse(impulse_world_ns))
-
-    def _ground_under_com(self) -> float:
-        """The true ground height (m, world z) under the CoM."""
-        com = self.robot.com_position()
-        return self.terrain.height_at(com[0], com[1])
-
-    def _fallen(self) -> bool:
-        rotation = self.robot.base_rotation()
-        return bool(self.robot.com_position()[2] - self._ground_under_com() < 0.3
-                    or rotation[2, 2] < 0.5 or self.robot.nonfoot_floor_contact())
 
     def _observe(self) -> NDArray[np.float32]:
         """The policy's observation of the current state (noise added), through the action
         layer's own builder; the legs' kinematics it computes stay in ``_feet``/``_jacobians``
         for the reward."""
-        np.greater(self.robot.foot_contact_forces(), rewards.CONTACT_THRESHOLD_N,
-                   out=self._foot_contact, casting="unsafe")
+        self._sense_contact()
         c = self.controller
         robot = self._loop_records[0]
         written = observe_from_tuples(robot, self._state_tuple, self.description.q_stand_rad,
@@ -661,48 +405,11 @@ class BonnieEnv(gym.Env):
         if not self._observe_checked:
             check_observe(written)
             self._observe_checked = True
-        observation = self._observation_buffer.copy()
-        if self.observation_noise > 0.0:
-            observation += self.observation_noise * self._noise_base * self.np_random.normal(
-                size=observation.shape)
-        return observation.astype(np.float32)
+        return self._add_noise(self._observation_buffer.copy(), self._noise_base)
 
-    def _info(self, reward: float, terms: dict[str, float], fall: bool, unstable: bool,
-              step_command: NDArray[np.float64] | None = None) -> dict[str, Any]:
-        """``command`` is the one the step ran with (the one tracking was scored against)."""
-        info: dict[str, Any] = {f"reward_{name}": value for name, value in terms.items()}
+    def _action_layer_info(self) -> dict[str, Any]:
         controller = self.controller
         ticked = self._ticks > 0
-        if step_command is None:  # at reset
-            rewards.measure(self._loop_records[0], self._true_state_tuple,
-                            controller.heading_rad, self._foot_contact, self._feet,
-                            self._jacobians, self._velocity_heading, self._gravity_body)
-        info.update(
-            fall=fall, unstable=unstable,
-            command=(self.commands.current if step_command is None else step_command).copy(),
-            command_target=self.commands.target.copy(),
-            velocity_heading=self._velocity_heading.copy(),
-            energy_j=self._step_energy_j,
-            com_velocity=self.robot.com_velocity().copy(), time_s=self._time_s,
-            contact_schedule=controller.contact, wbc_fallbacks=self._fallbacks,
-            terrain=self.terrain.kind,
-            wbc_residual_n=controller.last_residual_n if ticked else 0.0,
-            foot_wrenches=controller.last_u if ticked else None,
-        )
-        if self._estimation is not None:
-            estimate = self.estimator.estimate
-            info["estimate"] = {
-                "p_com_world_m": estimate.p_com_world_m.copy(),
-                "v_com_world_mps": estimate.v_com_world_mps.copy(),
-                "p_com_true_world_m": self.robot.com_position().copy(),
-                "v_com_true_world_mps": self.robot.com_velocity().copy(),
-                "flags": self.estimator.flags,
-            }
-        return info
-
-    # -- rendering
-    def render(self) -> NDArray[np.uint8] | None:
-        return self.renderer.render()
-
-    def close(self) -> None:
-        self.renderer.close()
+        return {"contact_schedule": controller.contact, "wbc_fallbacks": self._fallbacks,
+                "wbc_residual_n": controller.last_residual_n if ticked else 0.0,
+                "foot_wrenches": controller.last_u if ticked else None}

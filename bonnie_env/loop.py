@@ -1,6 +1,7 @@
-"""A whole policy step of control ticks and physics steps, compiled: the environment's hot loop.
+"""A whole policy step of control ticks and physics steps, compiled: the environments' hot loops.
 
-The action layer is :mod:`wbc.locomotion` (the code a robot runs); this module only puts it
+The action layer is :mod:`wbc.locomotion` (the code a robot runs), or for the joint-space
+environment a joint PD (:func:`pd_torques`, :func:`joint_loop`); this module only puts it
 between MuJoCo's physics steps. :func:`control_loop` calls ``mj_step1``, the tick (which reads
 the simulation through :meth:`bonnie_env.robot.BonnieModel.state_views` and writes the torques
 straight into ``ctrl``), ``mj_step2``, then ``mj_step`` for the remaining physics steps of the
@@ -10,6 +11,7 @@ simulated second, a Python loop around them cost more than the physics.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -192,3 +194,90 @@ if mujoco_c.AVAILABLE:
         return 1, ticks
 else:
     control_loop = None
+
+
+class JointPD(NamedTuple):
+    """The joint-space action layer: a PD on each joint's position, at the control rate.
+
+    Attributes
+    ----------
+    kp_nm_per_rad
+        (10,) stiffness of each joint (N m/rad), :data:`wbc.locomotion.JOINT_NAMES` order.
+    kd_nms_per_rad
+        (10,) damping of each joint (N m s/rad).
+    torque_limit_nm
+        (10,) symmetric limit of each motor (N m): the PD's torque is clipped to it.
+    q_target_rad
+        (10,) the joint targets (rad) the policy set for this policy step.
+    """
+
+    kp_nm_per_rad: NDArray[np.float64]
+    kd_nms_per_rad: NDArray[np.float64]
+    torque_limit_nm: NDArray[np.float64]
+    q_target_rad: NDArray[np.float64]
+
+
+@njit
+def pd_torques(pd_tuple: tuple, q_rad: NDArray[np.float64], qd_radps: NDArray[np.float64],
+               ctrl: NDArray[np.float64]) -> int:
+    """``tau = clip(kp (q_target - q) - kd qd, -limit, limit)`` per joint, into ``ctrl``.
+
+    ``pd_tuple`` is a :class:`JointPD` as a plain tuple; ``q_rad`` and ``qd_radps`` (10,) the
+    measured joint positions (rad) and velocities (rad/s). Returns 1, or
+    :data:`wbc.locomotion.tick.NON_FINITE_TORQUE` (zeros sent) when a torque is not finite
+    (a NaN measurement): a motor must never receive NaN.
+    """
+    pd = JointPD(*pd_tuple)
+    for j in range(ctrl.shape[0]):
+        tau = pd.kp_nm_per_rad[j] * (pd.q_target_rad[j] - q_rad[j]) \
+            - pd.kd_nms_per_rad[j] * qd_radps[j]
+        if not math.isfinite(tau):
+            ctrl[:] = 0.0
+            return NON_FINITE_TORQUE
+        limit = pd.torque_limit_nm[j]
+        ctrl[j] = min(max(tau, -limit), limit)
+    return 1
+
+
+if mujoco_c.AVAILABLE:
+
+    @njit
+    def joint_loop(model_address: int, data_address: int, ticks: int, substeps: int,
+                   push: tuple, qfrc_actuator: NDArray[np.float64], qvel: NDArray[np.float64],
+                   joint_dofs: NDArray[np.int64], totals: tuple, pd: tuple, robot: tuple,
+                   state_tuple: tuple, dt_s: float, ctrl: NDArray[np.float64],
+                   xfrc_base: NDArray[np.float64], touch: NDArray[np.float64],
+                   contact_threshold_n: float, estimation: tuple | None,
+                   draws: NDArray[np.float64] | None) -> tuple[int, int]:
+        """:func:`control_loop` with the joint PD (:func:`pd_torques`) as the action layer.
+
+        Each tick: ``mj_step1``, the feet's contact, the estimator (with ``estimation``, as
+        in :func:`control_loop`; ``robot`` is the :class:`RobotRecord` as a plain tuple), the
+        PD on the measured joints of ``state_tuple`` (the action layer's
+        :class:`wbc.locomotion.State`, views of ``MjData`` or the estimator's buffers) into
+        ``ctrl``, then the tick's physics steps with the push. Returns ``(code, ticks
+        done)`` as :func:`control_loop` does.
+        """
+        state = State(*state_tuple)
+        robot_record = RobotRecord(*robot)
+        sums = LoopTotals(*totals)
+        for k in range(ticks):
+            _step1(model_address, data_address)
+            sense_contact(touch, contact_threshold_n, state.foot_contact)
+            if estimation is not None:
+                code = estimate_state(estimation, draws[k], robot_record, dt_s, state)
+                if code != 1:
+                    return code, k
+            code = pd_torques(pd, state.q_rad, state.qd_radps, ctrl)
+            if code != 1:
+                return code, k
+            for s in range(substeps):
+                apply_push(push, xfrc_base)
+                if s == 0:
+                    _step2(model_address, data_address)
+                else:
+                    _step(model_address, data_address)
+            sums.energy_j[0] += joint_power(qfrc_actuator, qvel, joint_dofs) * dt_s
+        return 1, ticks
+else:
+    joint_loop = None

@@ -166,8 +166,10 @@ def inputs(robot: tuple, state: tuple, heading_rad: float, foot_contact: NDArray
 
 
 def weighted_terms(x: RewardInputs, weights: dict[str, float]) -> dict[str, float]:
-    """Every term times its weight."""
-    return {name: weights[name] * term.function(x) for name, term in TERMS.items()}
+    """Each term named in ``weights`` times its weight, in the order of :data:`TERMS` (an
+    environment without a WBC has no ``wbc_residual``)."""
+    return {name: weights[name] * term.function(x) for name, term in TERMS.items()
+            if name in weights}
 
 
 @njit

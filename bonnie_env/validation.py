@@ -156,7 +156,9 @@ def command_ranges(value: Mapping[str, Any] | None) -> dict[str, tuple[float, fl
 
 
 def env_arguments(arguments: Mapping[str, Any]) -> None:
-    """Check :class:`bonnie_env.BonnieEnv`'s keyword arguments (the table above)."""
+    """Check an environment's keyword arguments (the table above): those of
+    :class:`bonnie_env.BonnieEnv`, or :class:`bonnie_env.BonnieJointEnv`'s, which has no
+    ``gains`` or ``wbc_config``."""
     a = arguments
     real("policy_hz", a["policy_hz"], 1.0, 1000.0)
     real("control_hz", a["control_hz"], 10.0, 10000.0)
@@ -183,7 +185,7 @@ def env_arguments(arguments: Mapping[str, Any]) -> None:
         real(f"reward_weights[{term!r}]", weight, -1e6, 1e6)
     integer("width", a["width"], 1, 8192)
     integer("height", a["height"], 1, 8192)
-    gains = a["gains"]
+    gains = a.get("gains")
     if gains is not None:
         if not isinstance(gains, LocomotionGains):
             raise ValueError(f"gains: expected a LocomotionGains, got {type(gains).__name__}")
@@ -211,7 +213,7 @@ def env_arguments(arguments: Mapping[str, Any]) -> None:
                          f"{type(a['terrain_parameters']).__name__}")
     if not isinstance(a["compiled_loop"], bool):
         raise ValueError(f"compiled_loop: expected a bool, got {a['compiled_loop']!r}")
-    if a["wbc_config"] is not None and not isinstance(a["wbc_config"], WBCConfig):
+    if a.get("wbc_config") is not None and not isinstance(a["wbc_config"], WBCConfig):
         raise ValueError(f"wbc_config: expected a wbc.WBCConfig, got "
                          f"{type(a['wbc_config']).__name__}")
 

@@ -63,7 +63,7 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, trace: Trace | None = N
     """Run one seeded episode to termination or the time limit."""
     observation, _ = env.reset(seed=seed)
     raw = env.unwrapped
-    weight = raw.controller.config.mass_times_gravity_n
+    weight = raw.weight_n
     total, errors, energy, distance, residuals = 0.0, [], 0.0, 0.0, []
     target_errors: list[float] = []
     previous = raw.robot.com_position()[:2].copy()
@@ -80,13 +80,14 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, trace: Trace | None = N
         position = raw.robot.com_position()[:2]
         distance += float(np.linalg.norm(position - previous))
         previous = position.copy()
-        residuals.append(info["wbc_residual_n"])
+        if "wbc_residual_n" in info:  # a joint-space env has no WBC
+            residuals.append(info["wbc_residual_n"])
         if trace is not None:
             trace.time_s.append(info["time_s"])
             trace.command.append(info["command"])
             trace.velocity.append(info["velocity_heading"])
-            trace.wrenches.append(info["foot_wrenches"])
-            trace.contact.append(info["contact_schedule"])
+            trace.wrenches.append(info.get("foot_wrenches"))
+            trace.contact.append(info.get("contact_schedule"))
         if frames is not None:
             frames.append(env.render())
         if terminated or truncated:
