@@ -11,6 +11,7 @@ job is to publish a policy into the tracked ``models/policies/``. Examples::
     python -m train deploy --onnx models/policies/walk/policy.onnx
     python -m train ship --run-dir runs/walk_ppo --out models/policies/walk
     python -m train select --run runs/walk_ppo --episodes 100   # re-pick best/ (training does)
+    python -m train study --config study_wbc_vs_joint       # configs x seeds in turn; resumes
 """
 
 from __future__ import annotations
@@ -112,6 +113,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=100, help="episodes each (default 100)")
     p.add_argument("--workers", type=int, help="processes (default one per core)")
 
+    p = verbs.add_parser(
+        "study", help="train every config x seed of a study file in turn (resumes after a kill)",
+        description="Train each trial of a study file (train/study.py: configs x seeds x an "
+                    "optional grid) into its own run folder, one after another; a finished "
+                    "trial is skipped and an unfinished one resumed, so running the command "
+                    "again after a kill continues the study.")
+    p.add_argument("--config", required=True,
+                   help="study YAML path or name in train/configs (e.g. study_wbc_vs_joint)")
+    p.add_argument("--only", help="run only the trials of this config (e.g. joint_ppo)")
+
     args = parser.parse_args(argv)
     if args.verb == "train":
         import dataclasses
@@ -166,6 +177,11 @@ def main(argv: list[str] | None = None) -> int:
         from train.selection import select_best
 
         select_best(args.run, last=args.last, episodes=args.episodes, workers=args.workers)
+        return 0
+    if args.verb == "study":
+        from train.study import run_study
+
+        run_study(args.config, only=args.only)
         return 0
     if args.verb == "ship":
         from train.train import ship

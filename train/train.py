@@ -30,6 +30,7 @@ from train.batched_vec_env import BatchedSubprocVecEnv
 from train.config import TrainConfig, load_config, save_config
 from train.curriculum import Curriculum
 from train.envs import make_vec_env
+from train.eval_metrics import MetricsEval
 from train.policy import check_spaces
 from train.progress import ProgressLog
 
@@ -105,7 +106,8 @@ class _SaveBest(BaseCallback):
 
 
 class _SaveEvaluations(BaseCallback):
-    """After each evaluation: ``eval/evaluations.npz`` from the EvalCallback's history."""
+    """After each evaluation: ``eval/evaluations.npz`` from the evaluation's history
+    (:class:`train.eval_metrics.MetricsEval`: SB3's arrays, falls, forward error, clock)."""
 
     def __init__(self, folder: Path) -> None:
         super().__init__()
@@ -113,12 +115,10 @@ class _SaveEvaluations(BaseCallback):
 
     def _on_step(self) -> bool:
         evaluation = self.parent  # set by the EvalCallback this runs after
-        if not isinstance(evaluation, EvalCallback):
-            raise TypeError("_SaveEvaluations must be an EvalCallback's callback_after_eval")
+        if not isinstance(evaluation, MetricsEval):
+            raise TypeError("_SaveEvaluations must be a MetricsEval's callback_after_eval")
         path = self.folder / run_folder.EVALUATIONS
-        arrays = {"timesteps": np.array(evaluation.evaluations_timesteps, dtype=np.int64),
-                  "results": np.array(evaluation.evaluations_results, dtype=float),
-                  "ep_lengths": np.array(evaluation.evaluations_length, dtype=np.int64)}
+        arrays = evaluation.arrays()
         atomic.write_with(path, lambda handle: np.savez(handle, **arrays))
         manifest.record(self.folder, path)
         return True
@@ -279,7 +279,7 @@ def _build(config: TrainConfig, folder: Path, latest: tuple[Path, Path, int] | N
     envs[1] = eval_env
 
     n = config.env.n_envs
-    evaluation = EvalCallback(eval_env, n_eval_episodes=config.eval_episodes,
+    evaluation = MetricsEval(eval_env, n_eval_episodes=config.eval_episodes,
                               eval_freq=max(1, config.eval_every // n),
                               log_path=str(folder / _SB3_EVAL_SCRATCH), deterministic=True,
                               callback_on_new_best=_SaveBest(folder, env),
@@ -333,7 +333,7 @@ def _close(vec_env: Any) -> None:
             process.terminate()
 
 
-def _restore_evaluations(callback: EvalCallback, folder: Path) -> None:
+def _restore_evaluations(callback: MetricsEval, folder: Path) -> None:
     """Give a resumed run's EvalCallback its history and best score.
 
     Without this the first evaluation after a resume would count as a new best (and replace
@@ -345,15 +345,10 @@ def _restore_evaluations(callback: EvalCallback, folder: Path) -> None:
         return
     try:
         with np.load(path, allow_pickle=False) as history:
-            timesteps, results = history["timesteps"], history["results"]
-            lengths = history["ep_lengths"]
+            arrays = {name: history[name] for name in history.files}
+        callback.restore(arrays)
     except (OSError, ValueError, KeyError):
         return
-    callback.evaluations_timesteps = [int(t) for t in timesteps]
-    callback.evaluations_results = [list(r) for r in results]
-    callback.evaluations_length = [list(r) for r in lengths]
-    if len(results):
-        callback.best_mean_reward = float(np.max(np.mean(results, axis=1)))
 
 
 def ship(folder: str | Path, destination: str | Path, use_best: bool = True) -> Path:

@@ -1,0 +1,167 @@
+"""A study: several training configs x seeds, each trial an ordinary run folder, run in turn.
+
+``python -m train study --config study_wbc_vs_joint [--only joint_ppo]``
+
+The study file names the configs to compare, the seeds and the budget::
+
+    name: wbc_vs_joint               # trials go to <runs_dir>/<name>/<config>_seed=<seed>
+    configs: [walk_v2_ppo_study, joint_ppo]   # names in train/configs, or paths
+    seeds: [0, 1, 2]
+    total_timesteps: 3000000         # optional: overrides each config's budget
+    runs_dir: runs/study             # optional (default runs/study)
+    grid:                            # optional: dotted config keys -> values, every
+      algo_kwargs.learning_rate: [0.0003, 0.0001]   # combination for every config
+
+Trials run one after another on this machine (each one's environments already fill the
+cores). A trial whose folder holds a finished run is skipped, an unfinished one resumes from
+its last complete checkpoint (``train.train.train`` with ``resume``), so the command run again
+after a kill continues where it stopped. Every trial's config is built and checked before the
+first one starts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import re
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from train.config import CONFIG_DIR, TrainConfig, from_dict, load_config
+
+#: Keys a study file may have.
+STUDY_KEYS = {"name", "configs", "seeds", "total_timesteps", "runs_dir", "grid"}
+_NAME = re.compile(r"[A-Za-z0-9_.-]+")
+
+
+@dataclasses.dataclass(frozen=True)
+class Trial:
+    """One config of the study with one seed (and grid values), and its run folder."""
+
+    name: str
+    base: str
+    folder: Path
+    config: TrainConfig
+
+
+def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
+    """``data["a"]["b"] = value`` for ``key = "a.b"``."""
+    *parents, last = key.split(".")
+    for part in parents:
+        child = data.setdefault(part, {})
+        if not isinstance(child, dict):
+            raise ValueError(f"grid: {key!r}: {part!r} is not a mapping in the config")
+        data = child
+    data[last] = value
+
+
+def _integer_list(path: Path, key: str, value: Any) -> list[int]:
+    if not isinstance(value, list) or not value or not all(
+            isinstance(v, int) and not isinstance(v, bool) for v in value):
+        raise ValueError(f"{path}: {key}: expected a non-empty list of integers, got {value!r}")
+    return value
+
+
+def load_study(path: str | Path) -> tuple[str, list[Trial]]:
+    """Read a study file: ``(study name, trials)``, every trial's config validated.
+
+    Raises
+    ------
+    ValueError
+        For unknown keys, no configs or seeds, a bad grid, a budget that is not a positive
+        integer, or a trial whose config is invalid (the message names the trial).
+    FileNotFoundError
+        If the file, or a config it names, does not exist.
+    """
+    path = Path(path)
+    if not path.exists() and (CONFIG_DIR / f"{path}.yaml").exists():
+        path = CONFIG_DIR / f"{path}.yaml"
+    data = yaml.safe_load(path.read_text())
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: expected a mapping of study keys")
+    unknown = set(data) - STUDY_KEYS
+    if unknown:
+        raise ValueError(f"{path}: unknown keys {sorted(unknown)}; known: {sorted(STUDY_KEYS)}")
+    name = str(data.get("name", path.stem))
+    if not _NAME.fullmatch(name):
+        raise ValueError(f"{path}: name {name!r}: letters, digits, '_', '.', '-' only")
+    configs = data.get("configs")
+    if not isinstance(configs, list) or not configs or not all(
+            isinstance(c, str) for c in configs):
+        raise ValueError(f"{path}: configs: expected a non-empty list of config names, got "
+                         f"{configs!r}")
+    seeds = _integer_list(path, "seeds", data.get("seeds"))
+    budget = data.get("total_timesteps")
+    if budget is not None and (isinstance(budget, bool) or not isinstance(budget, int)
+                               or budget < 1):
+        raise ValueError(f"{path}: total_timesteps: expected a positive integer, got {budget!r}")
+    grid = data.get("grid") or {}
+    if not isinstance(grid, dict) or not all(isinstance(v, list) and v for v in grid.values()):
+        raise ValueError(f"{path}: grid: expected a mapping of dotted keys to non-empty lists")
+    runs_dir = Path(data.get("runs_dir", "runs/study")) / name
+    keys = list(grid)
+    trials: list[Trial] = []
+    for base_name in configs:
+        base = load_config(base_name)
+        for values in itertools.product(*(grid[k] for k in keys)):
+            label = "".join(f"_{k.rsplit('.', 1)[-1]}={v}"
+                            for k, v in zip(keys, values, strict=True))
+            for seed in seeds:
+                trial = re.sub(r"[^A-Za-z0-9_.=-]", "-", f"{base.name}{label}_seed={seed}")
+                config_data = base.to_dict()
+                for key, value in zip(keys, values, strict=True):
+                    _set_dotted(config_data, key, value)
+                config_data.update(seed=seed, name=trial)
+                if budget is not None:
+                    config_data["total_timesteps"] = budget
+                try:
+                    config = from_dict(config_data)
+                except ValueError as error:
+                    raise ValueError(f"{path}: trial {trial}: {error}") from None
+                trials.append(Trial(trial, base.name, runs_dir / trial, config))
+    names = [t.name for t in trials]
+    if len(set(names)) != len(names):
+        raise ValueError(f"{path}: two trials share a folder name: {sorted(names)}")
+    return name, trials
+
+
+def finished(trial: Trial) -> bool:
+    """Whether ``trial``'s folder holds a run saved at (or past) its budget."""
+    from train import run_folder
+
+    if not (trial.folder / run_folder.CONFIG).exists():
+        return False
+    point = run_folder.resume_point(trial.folder)
+    return point is not None and point[2] >= trial.config.total_timesteps
+
+
+def run_trial(trial: Trial) -> None:
+    """Train ``trial`` into its folder, resume it, or leave it alone if finished."""
+    from train import run_folder
+    from train.train import train
+
+    if finished(trial):
+        return
+    if (trial.folder / run_folder.CONFIG).exists():
+        train(trial.config, trial.folder, resume=True, progress_bar=False,
+              total_timesteps=trial.config.total_timesteps)
+    else:
+        train(trial.config, trial.folder, progress_bar=False)
+
+
+def run_study(path: str | Path, only: str | None = None) -> list[Trial]:
+    """Run (or resume) every trial of the study at ``path`` in turn; ``only`` keeps the
+    trials of one config. Returns the trials."""
+    name, trials = load_study(path)
+    if only is not None:
+        trials = [t for t in trials if t.base == only]
+        if not trials:
+            raise ValueError(f"--only {only!r}: no trial of the study {name} uses that config")
+    for index, trial in enumerate(trials, 1):
+        state = "done" if finished(trial) else "running"
+        print(f"study {name}: trial {index}/{len(trials)} {trial.name} ({state}) -> "
+              f"{trial.folder}", flush=True)
+        run_trial(trial)
+    return trials
