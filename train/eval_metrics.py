@@ -67,18 +67,26 @@ class MetricsEval(EvalCallback):
         self._start_s = self.clock()
 
     def _on_step(self) -> bool:
-        due = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
-        if due:
+        if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
             self._falls, self._errors, self._running = [], [], {}
-        count = len(self.evaluations_timesteps)
         keep_going = super()._on_step()
-        if due and len(self.evaluations_timesteps) > count:
-            # The episodes SB3 counted: its callback sees exactly those (evaluate_policy).
+        self._record()  # when no callback_after_eval ran it (see _on_event)
+        return keep_going
+
+    def _on_event(self) -> bool:
+        # SB3 runs callback_after_eval (which saves the history) here, after its own arrays
+        # have the new evaluation: the metrics must be in by then.
+        self._record()
+        return super()._on_event()
+
+    def _record(self) -> None:
+        """Append the evaluation just run, once (the episodes SB3 counted: its callback sees
+        exactly those, ``evaluate_policy``)."""
+        if len(self.evaluations_elapsed_s) < len(self.evaluations_timesteps):
             self.evaluations_falls.append(self._falls)
             self.evaluations_forward_error.append(self._errors)
             self.evaluations_elapsed_s.append(self.elapsed_before_s + self.clock()
                                               - self._start_s)
-        return keep_going
 
     def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
         super()._log_success_callback(locals_, globals_)

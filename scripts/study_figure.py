@@ -1,0 +1,240 @@
+"""The study's figure and table: learning curves of each config's seeds, and what they reach.
+
+``python scripts/study_figure.py --study runs/study/wbc_vs_joint [--out docs/study.png]``
+
+Reads every run folder under ``--study`` (one per trial, ``<config>_seed=<seed>``, as
+``python -m train study`` writes them):
+
+- ``eval/evaluations.npz`` (:mod:`train.eval_metrics`): per in-training evaluation the
+  episodes' falls, forward-speed errors and returns, the step count and the training
+  wall-clock;
+- ``select/selection.json`` (:mod:`train.selection`): the final ``best/`` model's figures
+  over 100 seeded episodes, with the fall rate's Wilson 95 % interval.
+
+It draws fall rate, forward error and return against steps and against wall-clock (the mean
+over a config's seeds, each seed thin) into ``--out`` and prints a Markdown table (also
+written beside the figure as ``.md``): the steps at which a config's seed-mean curve first
+reaches <= 5 % falls and <= 0.1 m/s forward error (or "not within budget"), and the final
+figures. Missing or malformed data raises: a study figure must not quietly drop a seed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+if str(REPO) not in sys.path:  # run as a script from a checkout
+    sys.path.insert(0, str(REPO))
+
+from train.protocol import wilson_interval  # noqa: E402
+
+#: The thresholds of the table: fall rate and forward-speed error (m/s).
+FALL_TARGET = 0.05
+FORWARD_TARGET_MPS = 0.1
+_TRIAL = re.compile(r"(?P<config>.+)_seed=(?P<seed>-?\d+)$")
+_REQUIRED = ("timesteps", "results", "falls", "forward_error_mps", "elapsed_s")
+
+
+class StudyDataError(ValueError):
+    """A run folder of the study lacks data the figure needs, or holds malformed data."""
+
+
+@dataclass(frozen=True)
+class Curve:
+    """One seed's in-training evaluations."""
+
+    config: str
+    seed: int
+    steps: np.ndarray  # (n,) training steps
+    elapsed_s: np.ndarray  # (n,) training wall-clock (s)
+    fall_rate: np.ndarray  # (n,) fraction of evaluation episodes that fell
+    forward_error_mps: np.ndarray  # (n,) mean over episodes of the mean |vx_cmd - vx| (m/s)
+    mean_return: np.ndarray  # (n,)
+
+
+@dataclass(frozen=True)
+class Final:
+    """One seed's final ``best/`` model over the selection episodes."""
+
+    episodes: int
+    falls: int
+    forward_error_mps: float
+    mean_return: float
+    timesteps: int
+
+
+def read_curve(folder: Path) -> Curve:
+    """The evaluations of the run in ``folder``.
+
+    Raises
+    ------
+    StudyDataError
+        If the folder's name is not ``<config>_seed=<seed>``, or ``eval/evaluations.npz`` is
+        missing, lacks an array, or its arrays disagree in length or hold no evaluation.
+    """
+    match = _TRIAL.match(folder.name)
+    if match is None:
+        raise StudyDataError(f"{folder}: not a study trial folder (<config>_seed=<seed>)")
+    path = folder / "eval" / "evaluations.npz"
+    if not path.is_file():
+        raise StudyDataError(f"{path}: missing (has the run reached its first evaluation?)")
+    with np.load(path, allow_pickle=False) as data:
+        missing = [name for name in _REQUIRED if name not in data.files]
+        if missing:
+            raise StudyDataError(f"{path}: no {missing} (written by train.eval_metrics; a run "
+                                 f"from before it cannot be drawn)")
+        arrays = {name: np.asarray(data[name], dtype=float) for name in _REQUIRED}
+    n = len(arrays["timesteps"])
+    if n == 0:
+        raise StudyDataError(f"{path}: no evaluation recorded")
+    for name in _REQUIRED:
+        if len(arrays[name]) != n:
+            raise StudyDataError(f"{path}: {name} has {len(arrays[name])} rows, timesteps {n}")
+    for name in ("results", "falls", "forward_error_mps"):
+        if arrays[name].ndim != 2 or not np.isfinite(arrays[name]).any(axis=1).all():
+            raise StudyDataError(f"{path}: {name}: expected (evaluations, episodes) with a "
+                                 f"finite value in every evaluation")
+    return Curve(match["config"], int(match["seed"]), arrays["timesteps"], arrays["elapsed_s"],
+                 np.nanmean(arrays["falls"], axis=1),
+                 np.nanmean(arrays["forward_error_mps"], axis=1),
+                 np.nanmean(arrays["results"], axis=1))
+
+
+def read_final(folder: Path) -> Final:
+    """The final ``best/`` model's figures from ``select/selection.json``.
+
+    Raises
+    ------
+    StudyDataError
+        If the selection is missing or names no chosen model among its rows.
+    """
+    path = folder / "select" / "selection.json"
+    if not path.is_file():
+        raise StudyDataError(f"{path}: missing (the run has not finished its selection)")
+    data = json.loads(path.read_text())
+    try:
+        chosen = data["chosen"]
+        row = next(r for r in data["candidates"] if r["name"] == chosen)
+        return Final(int(row["episodes"]), int(row["falls"]), float(row["forward_error_mps"]),
+                     float(row["mean_return"]), int(row["timesteps"]))
+    except (KeyError, StopIteration, TypeError, ValueError) as error:
+        raise StudyDataError(f"{path}: no figures of the chosen model ({error!r})") from None
+
+
+def read_study(study: Path) -> dict[str, list[tuple[Curve, Final]]]:
+    """Every trial folder under ``study``, by config, seeds in order."""
+    folders = sorted(p for p in study.iterdir() if p.is_dir() and _TRIAL.match(p.name)) \
+        if study.is_dir() else []
+    if not folders:
+        raise StudyDataError(f"{study}: no trial folders (<config>_seed=<seed>)")
+    by_config: dict[str, list[tuple[Curve, Final]]] = {}
+    for folder in folders:
+        curve = read_curve(folder)
+        by_config.setdefault(curve.config, []).append((curve, read_final(folder)))
+    for runs in by_config.values():
+        runs.sort(key=lambda run: run[0].seed)
+    return by_config
+
+
+def mean_curve(curves: Sequence[Curve], field: str) -> tuple[np.ndarray, np.ndarray]:
+    """The seeds' mean of ``field`` at the evaluation steps they all reached."""
+    common = sorted(set.intersection(*(set(c.steps.tolist()) for c in curves)))
+    if not common:
+        raise StudyDataError(f"{curves[0].config}: its seeds share no evaluation step")
+    values = [np.array([getattr(c, field)[c.steps.tolist().index(s)] for s in common])
+              for c in curves]
+    return np.array(common), np.mean(values, axis=0)
+
+
+def steps_to_target(curves: Sequence[Curve]) -> float | None:
+    """The first evaluation step at which the seed-mean fall rate is <= 5 % and the forward
+    error <= 0.1 m/s; None if never."""
+    steps, falls = mean_curve(curves, "fall_rate")
+    _, error = mean_curve(curves, "forward_error_mps")
+    reached = np.flatnonzero((falls <= FALL_TARGET) & (error <= FORWARD_TARGET_MPS))
+    return float(steps[reached[0]]) if len(reached) else None
+
+
+def table(by_config: dict[str, list[tuple[Curve, Final]]]) -> str:
+    """The Markdown table (module docstring)."""
+    lines = ["| config | seeds | steps to <= 5 % falls and <= 0.1 m/s | final falls (95 % CI) "
+             "| final forward error (m/s) | final return |",
+             "|---|---|---|---|---|---|"]
+    for config, runs in by_config.items():
+        curves = [c for c, _ in runs]
+        reached = steps_to_target(curves)
+        budget = max(c.steps[-1] for c in curves)
+        reach = "not within budget" if reached is None else f"{reached / 1e6:.2f} M"
+        episodes = sum(f.episodes for _, f in runs)
+        falls = sum(f.falls for _, f in runs)
+        low, high = wilson_interval(falls, episodes)
+        errors = [f.forward_error_mps for _, f in runs]
+        returns = [f.mean_return for _, f in runs]
+        lines.append(
+            f"| {config} | {len(runs)} | {reach} (budget {budget / 1e6:.2f} M) "
+            f"| {falls}/{episodes} = {100 * falls / episodes:.1f} % "
+            f"[{100 * low:.1f}, {100 * high:.1f}] "
+            f"| {np.mean(errors):.3f} +- {np.std(errors):.3f} "
+            f"| {np.mean(returns):.0f} +- {np.std(returns):.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def figure(by_config: dict[str, list[tuple[Curve, Final]]], out: Path) -> None:
+    """Fall rate, forward error and return against steps (top) and wall-clock (bottom)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fields = (("fall_rate", "fall rate", FALL_TARGET), ("forward_error_mps",
+              "forward error (m/s)", FORWARD_TARGET_MPS), ("mean_return", "return", None))
+    fig, axes = plt.subplots(2, 3, figsize=(13, 6.5), constrained_layout=True)
+    for colour, (config, runs) in zip(plt.rcParams["axes.prop_cycle"].by_key()["color"],
+                                      by_config.items(), strict=False):
+        curves = [c for c, _ in runs]
+        for column, (field, label, target) in enumerate(fields):
+            for row in range(2):
+                ax = axes[row, column]
+                for c in curves:
+                    x = c.steps / 1e6 if row == 0 else c.elapsed_s / 3600.0
+                    ax.plot(x, getattr(c, field), color=colour, alpha=0.3, linewidth=0.8)
+                # The seeds' mean at the steps they share, placed at their mean wall-clock.
+                steps, mean = mean_curve(curves, field)
+                x = steps / 1e6 if row == 0 else mean_curve(curves, "elapsed_s")[1] / 3600.0
+                ax.plot(x, mean, color=colour, linewidth=2.0,
+                        label=f"{config} (mean of {len(curves)})")
+                if target is not None:
+                    ax.axhline(target, color="grey", linestyle=":", linewidth=0.8)
+                ax.set_xlabel("training steps (M)" if row == 0 else "wall-clock (h)")
+                ax.set_ylabel(label)
+    axes[0, 0].legend(fontsize=8)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--study", required=True, help="the study's folder of run folders")
+    parser.add_argument("--out", default="docs/study.png", help="figure (default %(default)s)")
+    args = parser.parse_args(argv)
+    by_config = read_study(Path(args.study))
+    out = Path(args.out)
+    figure(by_config, out)
+    text = table(by_config)
+    out.with_suffix(".md").write_text(text)
+    print(text, end="")
+    print(f"wrote {out} and {out.with_suffix('.md')}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,134 @@
+"""The study: its file's trials, the figure script on fabricated run folders, the evaluation's
+per-episode metrics."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from train.eval_metrics import MetricsEval
+from train.study import load_study
+
+REPO = Path(__file__).resolve().parents[2]
+SCRIPT = REPO / "scripts" / "study_figure.py"
+
+
+def test_the_shipped_study_has_both_configs_three_seeds_and_one_budget() -> None:
+    name, trials = load_study(REPO / "train" / "configs" / "study_wbc_vs_joint.yaml")
+    assert name == "wbc_vs_joint"
+    assert sorted({t.config.env.id for t in trials}) == ["BonnieJointWalk-v2", "BonnieWalk-v2"]
+    assert len(trials) == 6 and {t.config.seed for t in trials} == {0, 1, 2}
+    assert {t.config.total_timesteps for t in trials} == {3_000_000}
+    assert len({t.folder for t in trials}) == 6
+    # The two arms differ in their environment only.
+    wbc = next(t.config for t in trials if t.base == "walk_v2_ppo_study")
+    joint = next(t.config for t in trials if t.base == "joint_ppo")
+    assert wbc.algo_kwargs == joint.algo_kwargs and wbc.policy_kwargs == joint.policy_kwargs
+    assert (wbc.eval_every, wbc.eval_episodes, wbc.curriculum) == (
+        joint.eval_every, joint.eval_episodes, joint.curriculum)
+
+
+def test_a_bad_study_file_names_its_fault(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("configs: [joint_ppo]\nseeds: []\n")
+    with pytest.raises(ValueError, match="seeds"):
+        load_study(bad)
+    bad.write_text("configs: [joint_ppo]\nseeds: [0]\ngrid:\n  env.n_envs: [0]\n")
+    with pytest.raises(ValueError, match=r"trial joint_ppo_n_envs=0_seed=0: .*n_envs"):
+        load_study(bad)
+    bad.write_text("configs: [joint_ppo]\nseeds: [0]\nbudget: 3\n")
+    with pytest.raises(ValueError, match="unknown keys"):
+        load_study(bad)
+
+
+def _fabricate(folder: Path, falls: list[float], errors: list[float], final_falls: int) -> None:
+    """A run folder with four evaluations of 10 episodes and a 100-episode selection."""
+    steps = np.array([100_000, 200_000, 300_000, 400_000])
+    n = len(steps)
+    rng = np.random.default_rng(0)
+    (folder / "eval").mkdir(parents=True)
+    np.savez(folder / "eval" / "evaluations.npz", timesteps=steps,
+             results=rng.uniform(100, 200, size=(n, 10)), ep_lengths=np.full((n, 10), 1000),
+             falls=np.array([[1.0] * round(10 * f) + [0.0] * (10 - round(10 * f))
+                             for f in falls]),
+             forward_error_mps=np.repeat(np.array(errors)[:, None], 10, axis=1),
+             elapsed_s=steps / 500.0)
+    (folder / "select").mkdir()
+    (folder / "select" / "selection.json").write_text(json.dumps({
+        "chosen": "best", "candidates": [
+            {"name": "final", "episodes": 100, "falls": 50, "forward_error_mps": 0.5,
+             "mean_return": 1.0, "timesteps": 400_000},
+            {"name": "best", "episodes": 100, "falls": final_falls, "forward_error_mps": 0.08,
+             "mean_return": 900.0, "timesteps": 300_000}]}))
+
+
+def test_the_figure_script_draws_and_tabulates_fabricated_runs(tmp_path: Path) -> None:
+    study = tmp_path / "study"
+    # Reaches both targets at 300k steps (seed mean), the other never.
+    _fabricate(study / "fast_seed=0", [0.5, 0.2, 0.0, 0.0], [0.3, 0.2, 0.09, 0.05], 2)
+    _fabricate(study / "fast_seed=1", [0.6, 0.1, 0.1, 0.0], [0.3, 0.1, 0.08, 0.05], 3)
+    _fabricate(study / "slow_seed=0", [0.9, 0.8, 0.5, 0.3], [0.5, 0.4, 0.3, 0.09], 30)
+    out = tmp_path / "docs" / "study.png"
+    done = subprocess.run([sys.executable, str(SCRIPT), "--study", str(study), "--out",
+                           str(out)], capture_output=True, text=True, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert out.stat().st_size > 10_000
+    rows = {line.split("|")[1].strip(): line for line in out.with_suffix(".md").read_text()
+            .splitlines()[2:]}
+    assert "0.30 M" in rows["fast"] and "not within budget" in rows["slow"]
+    # Final falls pooled over the seeds, with the Wilson interval of 5 in 200.
+    assert "5/200 = 2.5 %" in rows["fast"] and "[1.1, 5.7]" in rows["fast"]
+    assert "30/100 = 30.0 %" in rows["slow"]
+
+
+@pytest.mark.parametrize("damage", ["no_eval", "no_metrics", "no_selection", "ragged"])
+def test_the_figure_script_fails_loudly_on_missing_data(tmp_path: Path, damage: str) -> None:
+    study = tmp_path / "study"
+    folder = study / "joint_ppo_seed=0"
+    _fabricate(folder, [0.5, 0.2, 0.0, 0.0], [0.3, 0.2, 0.09, 0.05], 2)
+    path = folder / "eval" / "evaluations.npz"
+    if damage == "no_eval":
+        path.unlink()
+    elif damage == "no_selection":
+        (folder / "select" / "selection.json").unlink()
+    else:
+        with np.load(path) as data:
+            arrays = {k: data[k] for k in data.files}
+        if damage == "no_metrics":
+            del arrays["falls"]
+        else:
+            arrays["elapsed_s"] = arrays["elapsed_s"][:2]
+        np.savez(path, **arrays)
+    done = subprocess.run([sys.executable, str(SCRIPT), "--study", str(study), "--out",
+                           str(tmp_path / "x.png")], capture_output=True, text=True)
+    assert done.returncode != 0
+    assert "StudyDataError" in done.stderr and "joint_ppo_seed=0" in done.stderr
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_metrics_eval_records_falls_errors_and_the_clock() -> None:
+    clock = iter([10.0, 25.0])
+    callback = MetricsEval.__new__(MetricsEval)  # the recording alone, without an env
+    callback.clock = lambda: next(clock)
+    callback.__dict__.update(evaluations_falls=[], evaluations_forward_error=[],
+                             evaluations_elapsed_s=[], elapsed_before_s=100.0, _falls=[],
+                             _errors=[], _running={}, _is_success_buffer=[])
+    callback._start_s = callback.clock()
+    info = {"command": np.array([0.5, 0, 0]), "velocity_heading": np.array([0.3, 0, 0])}
+    callback._log_success_callback({"info": info, "i": 0, "done": False}, {})
+    callback._log_success_callback({"info": {**info, "velocity_heading": np.array([0.4, 0, 0]),
+                                             "fall": True}, "i": 0, "done": True}, {})
+    callback._log_success_callback({"info": {**info, "unstable": True}, "i": 0, "done": True},
+                                   {})
+    assert callback._falls == [1.0, 1.0]
+    assert callback._errors[0] == pytest.approx(0.15) and math.isnan(callback._errors[1])
+    history = {"timesteps": np.array([5]), "results": np.array([[1.0, 2.0]]),
+               "ep_lengths": np.array([[3, 4]])}
+    callback.restore(history)  # an old history: metric rows of NaN, the clock from 0
+    assert np.isnan(callback.evaluations_falls).all() and callback.elapsed_before_s == 0.0
