@@ -38,6 +38,8 @@ from wbc.locomotion import (
     physical_to_action,
 )
 from wbc.locomotion.action import standing_action
+from wbc.locomotion.command_filter import COMMAND_RATE_LIMIT
+from wbc.locomotion.ground import FLAT_GROUND_GAINS
 from wbc.locomotion.observation import check_observe, noise_scales, observe_from_tuples
 from wbc.locomotion.tick import INVALID_COMMAND, NON_FINITE_TORQUE
 from wbc.locomotion.wbc_config import default_wbc_config
@@ -47,7 +49,7 @@ __all__ = ["ACTION_SIZE", "ACTION_TABLE", "BonnieEnv", "action_to_physical", "ph
 
 #: The action layer's gains of the v1 environments: no touch-down detection, the ground's
 #: height held at the start's (what the shipped v1 policy was trained with).
-V1_GAINS = LocomotionGains(touchdown_progress=2.0, ground_from_feet=0.0)
+V1_GAINS = FLAT_GROUND_GAINS
 
 _IMU_FAILURE = "SensorFailure: the IMU stayed bad (non-finite, dropped or frozen)"
 
@@ -155,7 +157,7 @@ class BonnieEnv(BonnieTask):
         sim_hz: float = 1000.0,
         command_ranges: dict[str, tuple[float, float]] | None = None,
         command_resample_s: float = 10.0,
-        command_rate_limit: tuple[float, float, float] | None = (1.0, 1.0, 2.0),
+        command_rate_limit: tuple[float, float, float] | None = COMMAND_RATE_LIMIT,
         stand_only: bool = False,
         reward_weights: dict[str, float] | None = None,
         push_interval_s: tuple[float, float] | None = None,

@@ -26,6 +26,7 @@ from bonnie_env.terrain import TerrainParameters
 from wbc.estimation import EstimatorConfig
 from wbc.estimation.kalman import IMU_FAILED
 from wbc.locomotion import ACTION_SIZE, JOINT_NAMES, LocomotionGains
+from wbc.locomotion.command_filter import COMMAND_RATE_LIMIT
 from wbc.locomotion.observation import (
     OBSERVATION_SIZE,
     OBSERVATION_TABLE,
@@ -178,7 +179,7 @@ class BonnieJointEnv(BonnieTask):
         sim_hz: float = 1000.0,
         command_ranges: dict[str, tuple[float, float]] | None = None,
         command_resample_s: float = 10.0,
-        command_rate_limit: tuple[float, float, float] | None = (1.0, 1.0, 2.0),
+        command_rate_limit: tuple[float, float, float] | None = COMMAND_RATE_LIMIT,
         stand_only: bool = False,
         reward_weights: dict[str, float] | None = None,
         push_interval_s: tuple[float, float] | None = None,

@@ -198,6 +198,13 @@ class BonnieModel:
         if geom is not None:
             self.ground_geoms = np.append(self.ground_geoms, geom)
 
+    def fallen(self, ground_height_m: float = 0.0) -> bool:
+        """Whether the robot has fallen: CoM less than 0.3 m above the ground under it
+        (``ground_height_m``, m, world z), tilt beyond 60 degrees (the base's z axis below 0.5
+        of vertical), or anything but a foot on the floor or the terrain."""
+        return bool(self.com_position()[2] - ground_height_m < 0.3
+                    or self.base_rotation()[2, 2] < 0.5 or self.nonfoot_floor_contact())
+
     def nonfoot_floor_contact(self) -> bool:
         """Whether anything but a foot touches the floor or the terrain (a fall)."""
         geoms = self.data.contact.geom  # (ncon, 2); one array access, not one per contact

@@ -36,10 +36,6 @@ from bonnie_env.terrain import Terrain, TerrainParameters, check_terrain, terrai
 from wbc.estimation import StateEstimator, new_reading
 from wbc.locomotion.records import State
 
-#: The CoM height (m, above the ground) and tilt (``R_zz``) below which the robot has fallen.
-FALL_HEIGHT_M = 0.3
-FALL_UPRIGHT_ZZ = 0.5
-
 
 class BonnieTask(gym.Env):
     """The walking task without an action layer (see the module docstring).
@@ -382,9 +378,7 @@ class BonnieTask(gym.Env):
         return self.terrain.height_at(com[0], com[1])
 
     def _fallen(self) -> bool:
-        rotation = self.robot.base_rotation()
-        return bool(self.robot.com_position()[2] - self._ground_under_com() < FALL_HEIGHT_M
-                    or rotation[2, 2] < FALL_UPRIGHT_ZZ or self.robot.nonfoot_floor_contact())
+        return self.robot.fallen(self._ground_under_com())
 
     def _add_noise(self, observation: NDArray[np.float64],
                    noise_base: NDArray[np.float64]) -> NDArray[np.float32]:

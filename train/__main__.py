@@ -12,6 +12,7 @@ job is to publish a policy into the tracked ``models/policies/``. Examples::
     python -m train ship --run-dir runs/walk_ppo --out models/policies/walk
     python -m train select --run runs/walk_ppo --episodes 100   # re-pick best/ (training does)
     python -m train study --config study_wbc_vs_joint       # configs x seeds in turn; resumes
+    python -m train tune --config grid.yaml [--address ray://head:10001]   # needs .[tune]
 """
 
 from __future__ import annotations
@@ -86,11 +87,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--policy", required=True, help="run folder or shipped policy folder")
     p.add_argument("--trust-pickle", action="store_true", required=True, help=_TRUST)
 
-    p = verbs.add_parser("deploy", help="run an ONNX policy with onnxruntime + wbc (no torch)")
+    p = verbs.add_parser("deploy", help="run an ONNX policy against the simulator's process, "
+                                        "in real time (the controller: onnxruntime + wbc)")
     p.add_argument("--onnx", required=True, help="an exported policy.onnx")
-    p.add_argument("--env", default="BonnieWalk-v1", help="Gymnasium id (default %(default)s)")
     p.add_argument("--episodes", type=int, default=1, help="episodes (default 1)")
+    p.add_argument("--seconds", type=float, default=20.0, help="episode length (s, default 20)")
+    p.add_argument("--command", type=float, nargs=3, default=(0.5, 0.0, 0.0),
+                   metavar=("VX", "VY", "WZ"),
+                   help="velocity command (m/s, m/s, rad/s; default 0.5 0 0)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
+    p.add_argument("--no-randomize", action="store_true",
+                   help="no friction, mass or motor randomization")
+    p.add_argument("--timeout-ms", type=float, default=20.0,
+                   help="the controller damps after this long without a sample (default 20)")
 
     p = verbs.add_parser(
         "ship", help="publish a run's best policy: copy it into --out, export policy.onnx there",
@@ -122,6 +131,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--config", required=True,
                    help="study YAML path or name in train/configs (e.g. study_wbc_vs_joint)")
     p.add_argument("--only", help="run only the trials of this config (e.g. joint_ppo)")
+
+    p = verbs.add_parser(
+        "tune", help="train a grid of configs x seeds on Ray Tune (pip install -e '.[tune]')",
+        description="Each trial trains an ordinary run folder under the grid's runs_dir; a "
+                    "trial whose folder holds a run resumes it, so running the command again "
+                    "after a kill continues where it stopped. See train/tune.py for the grid "
+                    "file.")
+    p.add_argument("--config", required=True, help="the grid YAML file")
+    p.add_argument("--address", help="a Ray cluster (ray://head:10001); default: this machine")
 
     args = parser.parse_args(argv)
     if args.verb == "train":
@@ -171,8 +189,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.verb == "deploy":
         from train.deploy import deploy
 
-        deploy(args.onnx, args.env, args.episodes, args.seed)
-        return 0
+        out = deploy(args.onnx, args.episodes, args.seconds, tuple(args.command), args.seed,
+                     not args.no_randomize, args.timeout_ms)
+        return 0 if all(not e["damped"] for e in out["episodes"]) else 1
     if args.verb == "select":
         from train.selection import select_best
 
@@ -182,6 +201,12 @@ def main(argv: list[str] | None = None) -> int:
         from train.study import run_study
 
         run_study(args.config, only=args.only)
+        return 0
+    if args.verb == "tune":
+        from train.tune import tune
+
+        for result in tune(args.config, args.address):
+            print(result)
         return 0
     if args.verb == "ship":
         from train.train import ship

@@ -26,6 +26,11 @@ from numpy.typing import NDArray
 from wbc.jit import njit
 from wbc.locomotion.records import LocomotionGains, Memory, State
 
+#: Gains with both ground features off: no touch-down detection, the ground held at its reset
+#: height. The action layer of the v1 environments, which the first shipped policy was
+#: trained with.
+FLAT_GROUND_GAINS = LocomotionGains(touchdown_progress=2.0, ground_from_feet=0.0)
+
 
 @njit
 def detect_touchdown(gains: LocomotionGains, state: State, contact: NDArray[np.float64],
