@@ -11,7 +11,7 @@ job is to publish a policy into the tracked ``models/policies/``. Examples::
     python -m train deploy --onnx models/policies/walk/policy.onnx
     python -m train ship --run-dir runs/walk_ppo --out models/policies/walk
     python -m train select --run runs/walk_ppo --episodes 100   # re-pick best/ (training does)
-    python -m train study --config study_wbc_vs_joint       # configs x seeds in turn; resumes
+    python -m train study --config wbc_vs_joint              # configs x seeds in turn; resumes
     python -m train tune --config grid.yaml [--address ray://head:10001]   # needs .[tune]
 """
 
@@ -129,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
                     "trial is skipped and an unfinished one resumed, so running the command "
                     "again after a kill continues the study.")
     p.add_argument("--config", required=True,
-                   help="study YAML path or name in train/configs (e.g. study_wbc_vs_joint)")
+                   help="study YAML path or name in train/studies (e.g. wbc_vs_joint)")
     p.add_argument("--only", help="run only the trials of this config (e.g. joint_ppo)")
 
     p = verbs.add_parser(

@@ -13,6 +13,9 @@ held for the whole episode (no resampling, no ramp), as a user holding a joystic
 - ``rough``, ``slope``, ``steps``: that terrain (:mod:`bonnie_env.terrain`), commands up to
   0.6 m/s forward (-0.3..0.6), +-0.2 m/s lateral, +-0.6 rad/s yaw.
 
+Foot friction is drawn from 0.7..1.2 (v1's range) in every group but ``friction``, and the
+id's own random pushes are off; mass and motor randomization are the id's.
+
 Episode ``k`` of a group uses seed ``seed + k`` and draws its command from a generator seeded
 with ``(seed + k, group index)``, so every policy meets the same episodes. The fall rate comes
 with its Wilson 95 % interval: with 100 episodes 0 falls is [0, 3.7 %] and 5 falls [2.2, 11 %].
@@ -62,8 +65,10 @@ class Group:
     push_at_s: float = 5.0
 
 
-#: Pushes and terrain are the group's alone: the id's random pushes are off in every group.
-_QUIET = {"push_interval_s": None}
+#: Pushes, terrain and friction are the group's alone: the id's random pushes are off in every
+#: group, and foot friction is v1's range (0.7..1.2) but in the friction group. Mass and motor
+#: randomization are the id's.
+_QUIET = {"push_interval_s": None, "friction_range": (0.7, 1.2)}
 
 #: The protocols by name.
 PROTOCOLS: dict[str, tuple[Group, ...]] = {

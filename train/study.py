@@ -1,6 +1,7 @@
 """A study: several training configs x seeds, each trial an ordinary run folder, run in turn.
 
-``python -m train study --config study_wbc_vs_joint [--only joint_ppo]``
+``python -m train study --config wbc_vs_joint [--only joint_ppo]`` (study files live in
+``train/studies/``; the configs they name in ``train/configs/``)
 
 The study file names the configs to compare, the seeds and the budget::
 
@@ -29,9 +30,11 @@ from typing import Any
 
 import yaml
 
-from train.config import CONFIG_DIR, TrainConfig, from_dict, load_config
+from train.config import TrainConfig, from_dict, load_config
 
 #: Keys a study file may have.
+#: Where study files are found by name.
+STUDY_DIR = Path(__file__).resolve().parent / "studies"
 STUDY_KEYS = {"name", "configs", "seeds", "total_timesteps", "runs_dir", "grid"}
 _NAME = re.compile(r"[A-Za-z0-9_.-]+")
 
@@ -76,8 +79,8 @@ def load_study(path: str | Path) -> tuple[str, list[Trial]]:
         If the file, or a config it names, does not exist.
     """
     path = Path(path)
-    if not path.exists() and (CONFIG_DIR / f"{path}.yaml").exists():
-        path = CONFIG_DIR / f"{path}.yaml"
+    if not path.exists() and (STUDY_DIR / f"{path}.yaml").exists():
+        path = STUDY_DIR / f"{path}.yaml"
     data = yaml.safe_load(path.read_text())
     if not isinstance(data, dict):
         raise ValueError(f"{path}: expected a mapping of study keys")

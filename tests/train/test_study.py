@@ -20,7 +20,7 @@ SCRIPT = REPO / "scripts" / "study_figure.py"
 
 
 def test_the_shipped_study_has_both_configs_three_seeds_and_one_budget() -> None:
-    name, trials = load_study(REPO / "train" / "configs" / "study_wbc_vs_joint.yaml")
+    name, trials = load_study(REPO / "train" / "studies" / "wbc_vs_joint.yaml")
     assert name == "wbc_vs_joint"
     assert sorted({t.config.env.id for t in trials}) == ["BonnieJointWalk-v2", "BonnieWalk-v2"]
     assert len(trials) == 6 and {t.config.seed for t in trials} == {0, 1, 2}

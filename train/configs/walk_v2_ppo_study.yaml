@@ -1,4 +1,4 @@
-# walk_v2_ppo for the study of what the WBC layer buys (study_wbc_vs_joint.yaml): the same
+# walk_v2_ppo for the study of what the WBC layer buys (train/studies/wbc_vs_joint.yaml): the same
 # settings at the study's budget and evaluation interval, so that its curves and joint_ppo's
 # are sampled alike.
 name: walk_v2_ppo_study
