@@ -5,8 +5,9 @@ over 10^5 ticks of states recorded from a simulated walk (swing phases, touch-do
 each timed alone. As on a robot, the sensor values are written into one :class:`State` in place
 (not timed) and the command changes every ten ticks (a 50 Hz policy over a 500 Hz tick). For
 comparison: the compiled tick called with NamedTuple arguments (numba then types every record
-in Python, which is why ``step`` passes plain tuples), and the mean cost of a tick inside a
-compiled loop (what the environment's loop, or a compiled robot loop, pays: no Python call).
+in Python, which is why ``step`` passes them as one ``TickContext``), and the mean cost of a
+tick inside a compiled loop (what the environment's loop, or a compiled robot loop, pays: no
+Python call).
 Then the state estimator alone (``StateEstimator.step`` on the readings the walk produced) and
 the whole robot-side tick (estimator, its estimate into the action layer's state, action layer
 with its QP), as two Python calls and as one (``wbc.estimation.EstimatedController``).
@@ -150,7 +151,9 @@ def main() -> None:
         one_call.step(reading, contacts[k % len(contacts)], command, 0.002)
         t3 = time.perf_counter_ns()
         estimation[k], full[k], joined[k] = (t1 - t0) / 1e3, (t2 - t0) / 1e3, (t3 - t2) / 1e3
-    robot, gains, wbc, memory, outputs = c._flat
+    robot, gains, wbc, memory, outputs = (tuple(c.robot_record), tuple(c.gains),
+                                          tuple(c.wbc_constants), tuple(c.memory),
+                                          tuple(c.outputs))
     stacked = tuple(np.ascontiguousarray([state[f] for state in states]) for f in range(8))
     few = tuple(tuple(command) for command in commands[:20])
     live_tuple = tuple(live)

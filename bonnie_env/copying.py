@@ -48,7 +48,7 @@ _REBUILT_ENV = frozenset({
     *_PARTS,  # the parts are copied part by part, below
 })
 _REBUILT_CONTROLLER = frozenset({
-    "_robot", "_config", "_gains", "wbc", "_robot_record", "_wbc_constants", "_flat", "_last",
+    "_robot", "_config", "_gains", "wbc", "_robot_record", "_wbc_constants", "_context", "_last",
     "_a", "_hessian", "_linear",
 })
 _RANDOMIZED_MODEL_FIELDS = ("geom_friction", "body_mass", "body_inertia", "actuator_gear",

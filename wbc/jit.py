@@ -20,8 +20,10 @@ slow, but the same arithmetic, for debugging and for platforms without numba.
 
 from __future__ import annotations
 
+import collections
 import hashlib
 import os
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
@@ -70,3 +72,40 @@ def njit(function: F) -> F:
     if numba is None:
         return function
     return numba.njit(cache=True, nogil=True, error_model="numpy")(function)
+
+
+def reference_record(name: str, fields: tuple[str, ...], module: str, doc: str) -> type:
+    """A record of named ``fields`` that compiled code receives as one reference.
+
+    Calling a compiled function from Python costs numba the typing and unboxing of every
+    array it is handed (about 0.15 us each: a tick's records hold some 80); a numba
+    ``StructRef`` is typed and unboxed once, whatever it holds (about 1 us). Build the record
+    once, keep it, and pass it each call; its fields (arrays, floats, NamedTuples of them)
+    are the arrays it was built from, not copies, so updates in place reach both sides.
+
+    With numba this returns a ``StructRefProxy`` class, registered in ``module`` as ``name``'s
+    numba type class ``<name>Type`` (the disk cache finds the type by that name). Construct
+    it inside compiled code (``name(*values)`` in an ``@njit`` function of ``module``: cached,
+    where numba's own Python-side constructor compiles anew in each process). Without numba
+    it is a ``typing.NamedTuple`` of the same fields, which the uncompiled kernels read alike.
+    Python code never reads the fields back through it: it keeps the records it built it from.
+    """
+    if not COMPILED:
+        record = collections.namedtuple(name, fields)
+        record.__module__, record.__doc__ = module, doc
+        return record
+    from numba.core import types
+    from numba.experimental import structref
+
+    def preprocess_fields(self: Any, members: Any) -> tuple:
+        # Literal ints and strings would make a new type per value.
+        return tuple((field, types.unliteral(kind)) for field, kind in members)
+
+    owner = sys.modules[module]
+    type_class = type(f"{name}Type", (types.StructRef,),
+                      {"preprocess_fields": preprocess_fields, "__module__": module})
+    structref.register(type_class)
+    proxy = type(name, (structref.StructRefProxy,), {"__module__": module, "__doc__": doc})
+    structref.define_proxy(proxy, type_class, list(fields))
+    setattr(owner, type_class.__name__, type_class)
+    return proxy

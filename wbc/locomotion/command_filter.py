@@ -23,7 +23,8 @@ def approach(current: NDArray[np.float64], target: NDArray[np.float64],
     """``current`` moved towards ``target`` by at most ``rate_limit dt_s`` per entry (a new
     array); ``rate_limit`` (3,) per second, in the command's units."""
     limit = rate_limit * dt_s
-    return current + np.clip(target - current, -limit, limit)
+    # minimum(maximum()) is np.clip's arithmetic at a third of its cost on three numbers.
+    return current + np.minimum(np.maximum(target - current, -limit), limit)
 
 
 class VelocityCommand:

@@ -128,12 +128,12 @@ class LocomotionController:
         self._outputs: Outputs = new_outputs()
         #: The last tick's joint torques (N m, :data:`JOINT_NAMES` order).
         self.torque = np.zeros(len(JOINT_NAMES))
+        # The QP's A, P and q for a backend outside the compiled code (tick.prepare_in).
         self._a, self._hessian, self._linear = np.empty((6, 8)), np.empty((8, 8)), np.empty(8)
-        # The records as plain tuples for tick.control_tick_from_tuples (see there why), and
-        # the last command and state seen, checked once and kept while they are the same object.
-        self._flat = (tuple(self._robot_record), tuple(self._gains), tuple(self._wbc_constants),
-                      tuple(self._memory), tuple(self._outputs))
-        self._last: tuple[Any, tuple, Any, tuple] = (None, (), None, ())
+        # The last command and state seen, checked once and kept while they are the same
+        # object: the command as a plain tuple (tick.records says why), the state inside the
+        # tick's context with the other records (tick.TickContext: one reference per call).
+        self._last: tuple[Any, tuple, Any, Any] = (None, (), None, None)
         self._native = self._config.solver == NATIVE
         self.last_message = ""
         self.reset()
@@ -223,19 +223,20 @@ class LocomotionController:
         FloatingPointError
             If a torque came out non-finite (zeros are in :attr:`torque`).
         """
-        last_command, command_tuple, last_state, state_tuple = self._last
+        last_command, command_tuple, last_state, context = self._last
         if command is not last_command or state is not last_state:
             if command is not last_command:
                 command_tuple = tuple(check_command_record(command))
             if state is not last_state:
-                state_tuple = tuple(check_state_record(state))
-            self._last = (command, command_tuple, state, state_tuple)
+                context = tick.new_tick_context(
+                    self._robot_record, self._gains, self._wbc_constants, self._memory,
+                    check_state_record(state), self._outputs, self.torque, self._a,
+                    self._hessian, self._linear)
+            self._last = (command, command_tuple, state, context)
         if self._native:
-            robot, gains, wbc, memory, outputs = self._flat
-            code = tick.control_tick_from_tuples(robot, gains, wbc, command_tuple, memory,
-                                                 state_tuple, dt_s, outputs, self.torque)
+            code = tick.control_tick_in(context, command_tuple, dt_s)
         else:
-            code = self._step_with_backend(state, command_tuple, state_tuple, dt_s)
+            code = self._step_with_backend(context, state, command_tuple, dt_s)
         if code >= 0 or code not in _REFUSALS:  # solved, or a fallback wrench was sent
             return self.torque
         if code == kernels.INVALID_INPUT:
@@ -250,26 +251,19 @@ class LocomotionController:
             raise FloatingPointError("non-finite joint torque (zero sent)")
         return self.torque
 
-    def _step_with_backend(self, state: State, command: tuple, state_tuple: tuple,
+    def _step_with_backend(self, context: Any, state: State, command: tuple,
                            dt_s: float) -> int:
-        """:meth:`step` for a backend outside the compiled code: prepare, solve, finish (the
-        records as plain tuples, see :func:`wbc.locomotion.tick.records`)."""
-        o = self._outputs
+        """:meth:`step` for a backend outside the compiled code: prepare, solve, finish."""
         self.torque[:] = 0.0
-        robot, gains, wbc, memory, outputs = self._flat
-        code = tick.prepare_from_tuples(robot, gains, wbc, command, memory, state_tuple, dt_s,
-                                        outputs, self._a, self._hessian, self._linear)
+        code = tick.prepare_in(context, command, dt_s)
+        o = self._outputs
         if code != 1:
             o.status[0] = code
             return code
         u, status, self.last_message = self.wbc.solve_assembled(
             self._hessian, self._linear, self.contact, state.p_com_world_m, o.p_foot_world_m)
-        o.u[:] = u
-        np.dot(self._a, u, out=o.residual)
-        np.subtract(o.residual, o.b_d, out=o.residual)
         solved = 1 if status is WBCStatus.SOLVED else kernels.REJECTED
-        return tick.finish_from_tuples(robot, gains, wbc, command, memory, state_tuple, outputs,
-                                       solved, self.torque)
+        return tick.finish_in(context, command, u, solved)
 
 
 #: Return codes of a tick that sent zeros instead of the action layer's torques.

@@ -18,6 +18,10 @@
 For a QP backend other than ``native`` the same tick runs in two compiled halves around the
 backend's call: :func:`prepare` (steps 1-3 and the QP's ``P`` and ``q``) and :func:`finish`
 (step 5-6), so the action layer is the same code whatever the solver.
+
+From Python, :func:`control_tick_in`, :func:`prepare_in` and :func:`finish_in` take the tick's
+records as one :data:`TickContext` (built once, :func:`new_tick_context`): numba types and
+unboxes a reference in about 1 us, where the records' ~80 arrays one by one cost several.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from wbc.jit import njit
+from wbc.jit import njit, reference_record
 from wbc.kernels import INVALID_INPUT, WBCConstants, _all_finite, assemble, wbc_solve
 from wbc.kinematics import leg_kinematics
 from wbc.locomotion.gait import advance_clock, contact_schedule
@@ -242,19 +246,57 @@ def control_tick_from_tuples(robot: tuple, gains: tuple, wbc: tuple, command: tu
     return control_tick(r, g, w, c, m, s, dt_s, o, torque)
 
 
-@njit
-def prepare_from_tuples(robot: tuple, gains: tuple, wbc: tuple, command: tuple, memory: tuple,
-                        state: tuple, dt_s: float, outputs: tuple, a: NDArray[np.float64],
-                        hessian: NDArray[np.float64], linear: NDArray[np.float64]) -> int:
-    """:func:`prepare` with each record passed as a plain tuple (see :func:`records`)."""
-    r, g, w, c, m, s, o = records(robot, gains, wbc, command, memory, state, outputs)
-    return prepare(r, g, w, c, m, s, dt_s, o, a, hessian, linear)
+#: Everything a tick reads and writes but the command, as one reference for calls from Python
+#: (see :func:`wbc.jit.reference_record`): ``robot`` (:class:`RobotRecord`), ``gains``
+#: (:class:`LocomotionGains`), ``wbc`` (:class:`wbc.kernels.WBCConstants`), ``memory``,
+#: ``state``, ``outputs`` (the records), ``torque`` (10,) where the torques go (N m), and the
+#: work arrays of a backend outside the compiled code: ``a`` (6, 8), ``hessian`` (8, 8) and
+#: ``linear`` (8,), the QP's ``A``, ``P`` and ``q`` (:func:`prepare`).
+TickContext = reference_record(
+    "TickContext", ("robot", "gains", "wbc", "memory", "state", "outputs", "torque", "a",
+                    "hessian", "linear"), __name__,
+    "A tick's records and buffers, passed from Python as one reference (tick.TickContext).")
 
 
 @njit
-def finish_from_tuples(robot: tuple, gains: tuple, wbc: tuple, command: tuple, memory: tuple,
-                       state: tuple, outputs: tuple, status: int,
-                       torque: NDArray[np.float64]) -> int:
-    """:func:`finish` with each record passed as a plain tuple (see :func:`records`)."""
-    r, g, _, c, m, s, o = records(robot, gains, wbc, command, memory, state, outputs)
-    return finish(r, g, c, m, s, o, status, torque)
+def new_tick_context(robot: RobotRecord, gains: LocomotionGains, wbc: WBCConstants,
+                     memory: Memory, state: State, outputs: Outputs,
+                     torque: NDArray[np.float64], a: NDArray[np.float64],
+                     hessian: NDArray[np.float64], linear: NDArray[np.float64]) -> TickContext:
+    """A :data:`TickContext` of these records and arrays (not copied)."""
+    return TickContext(robot, gains, wbc, memory, state, outputs, torque, a, hessian, linear)
+
+
+@njit
+def control_tick_in(context: TickContext, command: tuple, dt_s: float) -> int:
+    """:func:`control_tick` on a :data:`TickContext`, the command as a plain tuple of its
+    fields (see :func:`records`)."""
+    c = context
+    return control_tick(c.robot, c.gains, c.wbc, Command(*command), c.memory, c.state, dt_s,
+                        c.outputs, c.torque)
+
+
+@njit
+def prepare_in(context: TickContext, command: tuple, dt_s: float) -> int:
+    """:func:`prepare` on a :data:`TickContext` (``P`` and ``q`` into its ``hessian`` and
+    ``linear``)."""
+    c = context
+    return prepare(c.robot, c.gains, c.wbc, Command(*command), c.memory, c.state, dt_s,
+                   c.outputs, c.a, c.hessian, c.linear)
+
+
+@njit
+def finish_in(context: TickContext, command: tuple, u: NDArray[np.float64],
+              solved: int) -> int:
+    """A backend's wrenches ``u`` (8,) into the tick: ``outputs.u``, the residual
+    ``A u - b_d`` into ``outputs.residual``, then :func:`finish` with status ``solved`` (its
+    torques into the context's ``torque``)."""
+    c = context
+    o = c.outputs
+    o.u[:] = u
+    for i in range(6):
+        total = 0.0
+        for j in range(8):
+            total += c.a[i, j] * u[j]
+        o.residual[i] = total - o.b_d[i]
+    return finish(c.robot, c.gains, Command(*command), c.memory, c.state, o, solved, c.torque)
