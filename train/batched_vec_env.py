@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import threading
+import time
 import traceback
 from collections.abc import Callable, Sequence
 from multiprocessing.connection import Connection
@@ -43,14 +45,40 @@ class WorkerError(RuntimeError):
     """An environment raised inside a worker process; the message carries its traceback."""
 
 
+def _trainer_alive(pid: int) -> bool:
+    """Whether process ``pid`` is still running (a zombie, dead but not yet reaped, is not)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return True  # no /proc: the signal check above is all there is
+
+
+def _watch_trainer(pid: int, period_s: float = 1.0) -> None:
+    """End this worker once the trainer is gone. A trainer killed while its workers start
+    up (SIGKILL, nothing to clean up) left them blocked before their first ``recv``, where the
+    closed pipe is never seen (found by ``tests/train/test_kills.py``: orphaned workers and
+    their forkserver lingered after the test)."""
+    while _trainer_alive(pid):
+        time.sleep(period_s)
+    os._exit(0)
+
+
 def _worker(remote: Connection, parent_remote: Connection,
-            env_fns: CloudpickleWrapper) -> None:
+            env_fns: CloudpickleWrapper, trainer_pid: int) -> None:
     """Build a block of environments and serve the parent's commands until ``close``.
 
     Every reply is ``(ok, payload)``: an exception in an environment is sent back as its
     traceback, so the trainer raises it with the environment's own message instead of a
-    broken pipe.
+    broken pipe. A daemon thread ends the worker if the trainer dies (:func:`_watch_trainer`).
     """
+    threading.Thread(target=_watch_trainer, args=(trainer_pid,), daemon=True).start()
     from stable_baselines3.common.env_util import is_wrapped
 
     parent_remote.close()
@@ -184,7 +212,8 @@ class BatchedSubprocVecEnv(VecEnv):
             remote, work_remote = context.Pipe()
             process = context.Process(
                 target=_worker, daemon=True,
-                args=(work_remote, remote, CloudpickleWrapper(list(env_fns[block]))))
+                args=(work_remote, remote, CloudpickleWrapper(list(env_fns[block])),
+                      os.getpid()))
             process.start()
             work_remote.close()
             self.remotes.append(remote)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from stable_baselines3.common.monitor import Monitor
@@ -84,3 +86,66 @@ def test_worker_counts_are_checked(workers: object) -> None:
 def test_default_workers_never_exceed_the_environments() -> None:
     assert default_workers(1) == 1
     assert 1 <= default_workers(1000) <= 1000
+
+
+def test_trainer_alive_tells_running_from_dead_and_zombie_processes() -> None:
+    import os
+    import subprocess
+    import time
+
+    from train.batched_vec_env import _trainer_alive
+
+    assert _trainer_alive(os.getpid())
+    child = subprocess.Popen(["sleep", "0"])
+    time.sleep(0.5)  # exited, not yet reaped: a zombie
+    assert not _trainer_alive(child.pid)
+    child.wait()
+    assert not _trainer_alive(child.pid)
+
+
+_STUCK_WORKER = """
+import multiprocessing as mp, os, sys, threading, time
+from train.batched_vec_env import _watch_trainer
+
+def stuck(trainer):
+    threading.Thread(target=_watch_trainer, args=(trainer, 0.05), daemon=True).start()
+    threading.Event().wait()  # blocked for good, as a worker caught mid start-up was
+
+if __name__ == "__main__":
+    worker = mp.get_context("forkserver").Process(target=stuck, args=(os.getpid(),))
+    worker.start()
+    print(worker.pid, flush=True)
+    time.sleep(60)
+"""
+
+
+def test_a_worker_blocked_at_start_up_ends_when_its_trainer_is_killed(tmp_path) -> None:
+    """SIGKILL the trainer: its forkserver worker, blocked before it could see the closed pipe,
+    is gone within seconds (it and its forkserver used to linger)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "trainer.py"
+    script.write_text(_STUCK_WORKER)
+    repo = str(Path(__file__).resolve().parents[2])
+    trainer = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True,
+                               cwd=repo, env={**os.environ, "PYTHONPATH": repo})
+    worker = int(trainer.stdout.readline())
+    os.kill(trainer.pid, signal.SIGKILL)
+    trainer.wait()
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline:
+        try:
+            os.kill(worker, 0)
+        except ProcessLookupError:
+            break
+        with open(f"/proc/{worker}/stat") as stat:
+            if stat.read().rsplit(")", 1)[1].split()[0] == "Z":
+                break  # exited; its forkserver reaps it
+        time.sleep(0.05)
+    else:
+        os.kill(worker, signal.SIGKILL)
+        raise AssertionError("the worker outlived its trainer by 10 s")
