@@ -188,6 +188,12 @@ class BonnieTask(gym.Env):
         """The action taken as the last one at reset (and filling the latency queue)."""
         raise NotImplementedError
 
+    @property
+    def heading_rad(self) -> float:
+        """The heading the task's velocities are measured in (rad, world yaw): the WBC's
+        commanded heading, or the base's own yaw for the joint-space twin."""
+        return self._heading_rad()
+
     def _heading_rad(self) -> float:
         """The heading (rad, world yaw) whose frame the reward's velocities are measured in."""
         raise NotImplementedError

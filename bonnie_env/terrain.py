@@ -72,6 +72,27 @@ class TerrainParameters:
     step_m: float = 0.05
     step_width_m: float = 0.5
 
+    def __post_init__(self) -> None:
+        for name in ("half_size_m", "cell_m", "start_radius_m", "rough_cell_m", "ramp_m",
+                     "plateau_m", "step_width_m"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"terrain_parameters.{name}: expected a positive number, got "
+                                 f"{value!r}")
+        if self.half_size_m / self.cell_m > 2000:
+            raise ValueError(f"terrain_parameters: {self.half_size_m} m at {self.cell_m} m "
+                             f"cells is over 4001 x 4001 samples")
+        limits = {"rough_m": self.rough_m, "step_m": self.step_m,
+                  "slope_deg": math.tan(math.radians(min(self.slope_deg, 89.0))) * self.ramp_m}
+        for name, height in limits.items():
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"terrain_parameters.{name}: expected a non-negative number, "
+                                 f"got {value!r}")
+            if height > MAX_HEIGHT_M:
+                raise ValueError(f"terrain_parameters.{name}: {value} reaches {height:.3f} m, "
+                                 f"beyond the field's +-{MAX_HEIGHT_M} m")
+
     @property
     def cells(self) -> int:
         """Samples along each side of the field."""

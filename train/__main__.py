@@ -98,6 +98,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
     p.add_argument("--no-randomize", action="store_true",
                    help="no friction, mass or motor randomization")
+    p.add_argument("--action-layer", choices=["auto", "v1", "v2"], default="auto",
+                   help="the action layer the policy was trained with: v1 (ground features "
+                        "off) or v2; auto reads the policy folder's config.yaml (default)")
     p.add_argument("--timeout-ms", type=float, default=20.0,
                    help="the controller damps after this long without a sample (default 20)")
 
@@ -190,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
         from train.deploy import deploy
 
         out = deploy(args.onnx, args.episodes, args.seconds, tuple(args.command), args.seed,
-                     not args.no_randomize, args.timeout_ms)
+                     not args.no_randomize, args.timeout_ms, args.action_layer)
         return 0 if all(not e["damped"] for e in out["episodes"]) else 1
     if args.verb == "select":
         from train.selection import select_best

@@ -76,24 +76,44 @@ def start_simulator(randomize: bool = True, extra: tuple[str, ...] = ()) -> tupl
     return process, port
 
 
-def trained_on_v1(onnx: Path) -> bool:
+def trained_on_v1(onnx: Path) -> bool | None:
     """Whether the policy beside ``onnx`` (a shipped policy or a run folder with its
     ``config.yaml``) was trained on a v1 environment, whose action layer has the ground
-    features off (:data:`wbc.locomotion.ground.FLAT_GROUND_GAINS`)."""
+    features off (:data:`wbc.locomotion.ground.FLAT_GROUND_GAINS`); None when there is no
+    config to tell (an ONNX file exported elsewhere)."""
     config = onnx.parent / "config.yaml"
     if not config.is_file():
-        return False
+        return None
     from train.config import load_config
 
     return load_config(config).env.id.endswith("-v1")
 
 
+def choose_action_layer(onnx: Path, action_layer: str) -> bool:
+    """Whether to run the v1 action layer: ``"v1"``/``"v2"`` as asked, or ``"auto"`` from the
+    policy's config, with a warning on stderr when there is none (v2 is then assumed)."""
+    if action_layer not in ("auto", "v1", "v2"):
+        raise ValueError(f"action_layer: expected auto, v1 or v2, got {action_layer!r}")
+    if action_layer != "auto":
+        return action_layer == "v1"
+    v1 = trained_on_v1(onnx)
+    if v1 is None:
+        print(f"deploy: no config.yaml beside {onnx}: running the v2 action layer (ground "
+              f"features on); pass --action-layer v1 for a policy trained on a v1 env",
+              file=sys.stderr)
+        return False
+    return v1
+
+
 def deploy(onnx_path: str | Path, episodes: int = 1, seconds: float = 20.0,
            command: tuple[float, float, float] = (0.5, 0.0, 0.0), seed: int = 0,
-           randomize: bool = True, timeout_ms: float = 20.0) -> dict[str, Any]:
+           randomize: bool = True, timeout_ms: float = 20.0,
+           action_layer: str = "auto") -> dict[str, Any]:
     """Run ``episodes`` seeded episodes through the process boundary in real time; returns the
-    controller's figures (:func:`wbc.deploy.__main__.run`, with ``forbidden_imports``)."""
+    controller's figures (:func:`wbc.deploy.__main__.run`, with ``forbidden_imports``).
+    ``action_layer`` is :func:`choose_action_layer`'s."""
     onnx = check_onnx(onnx_path)
+    flat_ground = choose_action_layer(onnx, action_layer)
     simulator, port = start_simulator(randomize)
     try:
         with tempfile.TemporaryDirectory() as folder:
@@ -104,7 +124,7 @@ def deploy(onnx_path: str | Path, episodes: int = 1, seconds: float = 20.0,
                           "--seconds", str(seconds), "--seed", str(seed),
                           "--timeout-ms", str(timeout_ms), "--json", str(figures),
                           "--command", *(str(float(c)) for c in command)]
-            if trained_on_v1(onnx):
+            if flat_ground:
                 controller.append("--flat-ground")
             result = subprocess.run(controller, cwd=_ROOT, env=_environment(), check=False)
             if not figures.exists():

@@ -9,7 +9,8 @@ held for the whole episode (no resampling, no ramp), as a user holding a joystic
 - ``push 8 N s`` / ``push 12 N s``: walking at 0.5 m/s on flat ground, one push of that impulse
   over 0.1 s at 5 s, from evenly spaced directions around the robot (episode ``k`` of ``n``
   from ``360 k / n`` degrees in the heading frame).
-- ``friction``: foot friction drawn from 0.4..1.2, the ``commands`` group's commands.
+- ``friction``: foot friction drawn from 0.4..1.2, commands from the ``commands`` group's
+  ranges.
 - ``rough``, ``slope``, ``steps``: that terrain (:mod:`bonnie_env.terrain`), commands up to
   0.6 m/s forward (-0.3..0.6), +-0.2 m/s lateral, +-0.6 rad/s yaw.
 
@@ -128,9 +129,15 @@ def wilson_interval(successes: int, trials: int,
 
 def episode_command(group_index: int, seed: int, ranges: CommandRanges) -> np.ndarray:
     """The held command of the episode seeded ``seed`` in group ``group_index``."""
-    rng = np.random.default_rng([seed, group_index])
+    # The salt keeps every group's stream apart from the env's own default_rng(seed) (its
+    # randomization): SeedSequence drops trailing zeros, so [seed, 0] alone would be that very
+    # stream, and group 0's commands would rise and fall with its friction and masses.
+    rng = np.random.default_rng([seed, group_index, _COMMAND_SALT])
     return np.array([rng.uniform(low, high) for low, high in ranges])
 
+
+#: Mixed into the command generators' seeds (see :func:`episode_command`).
+_COMMAND_SALT = 0xC0DE
 
 _WORKER: dict[str, Any] = {}
 
@@ -180,7 +187,7 @@ def run_group_episode(policy: Any, env_id: str, group: Group, group_index: int, 
     info: dict[str, Any] = {"fall": False, "unstable": False, "time_s": 0.0}
     while True:
         if not pushed and info["time_s"] >= group.push_at_s:
-            heading = raw.controller.heading_rad
+            heading = raw.heading_rad
             direction = np.array([math.cos(heading + angle), math.sin(heading + angle), 0.0])
             raw.apply_impulse(group.push_ns * direction)
             pushed = True
@@ -255,7 +262,7 @@ def _finite_mean(values: list[float]) -> float:
 def format_summary(title: str, rows: list[dict[str, Any]]) -> str:
     """The protocol's table as text (a Markdown table)."""
     lines = [title, "",
-             "| group | episodes | falls | 95 % CI | forward err (m/s) | lateral err (m/s) | "
+             "| group | episodes | fall rate | 95 % CI | forward err (m/s) | lateral err (m/s) | "
              "yaw-rate err (rad/s) |",
              "|---|---|---|---|---|---|---|"]
     for r in rows:

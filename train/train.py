@@ -28,7 +28,7 @@ from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize
 from train import atomic, manifest, normalization, replay_buffer, run_folder, safe_load
 from train.batched_vec_env import BatchedSubprocVecEnv
 from train.config import TrainConfig, load_config, save_config
-from train.curriculum import Curriculum
+from train.curriculum import Curriculum, difficulty
 from train.envs import make_vec_env
 from train.eval_metrics import MetricsEval
 from train.policy import check_spaces
@@ -258,7 +258,16 @@ def _build(config: TrainConfig, folder: Path, latest: tuple[Path, Path, int] | N
     if config.torch_threads is not None:
         torch.set_num_threads(config.torch_threads)
     gamma = float(config.algo_kwargs.get("gamma", 0.99))
-    venv = make_vec_env(config.env, config.seed)
+    # The curriculum's level from the first reset on (the callback moves it before each
+    # rollout, but SB3 resets the envs before the first): a fresh run starts at its start level,
+    # a resumed one where it stopped.
+    train_env = config.env
+    if config.curriculum:
+        steps = 0 if latest is None else latest[2]
+        level = difficulty(steps, config.curriculum["start"], config.curriculum["full_at_steps"])
+        train_env = dataclasses.replace(config.env,
+                                        kwargs={**config.env.kwargs, "difficulty": level})
+    venv = make_vec_env(train_env, config.seed)
     envs.append(venv)
     eval_venv = make_vec_env(config.env, config.seed + 10_000, n_envs=1)
     envs.append(eval_venv)

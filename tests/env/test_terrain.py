@@ -149,3 +149,11 @@ def test_a_terrain_scene_renders_its_height_field() -> None:
     assert frames["flat"].shape == (72, 96, 3)
     assert np.abs(frames["flat"] - frames["steps"]).mean() > 1.0  # the steps are visible
     assert np.abs(frames["steps"] - frames["steps_again"]).mean() > 0.1  # and redrawn
+
+
+@pytest.mark.parametrize(("field", "value"), [("cell_m", 0.0), ("half_size_m", -1.0),
+                                              ("step_m", math.nan), ("slope_deg", 30.0),
+                                              ("rough_m", 0.5), ("cell_m", 0.001)])
+def test_terrain_parameters_are_checked_by_name(field: str, value: float) -> None:
+    with pytest.raises(ValueError, match=f"terrain_parameters|{field}"):
+        T.TerrainParameters(**{field: value})

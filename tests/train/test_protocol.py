@@ -46,6 +46,12 @@ def test_episode_commands_are_seeded_and_inside_their_ranges() -> None:
                                   protocol.episode_command(0, 7, ranges))
     assert not np.array_equal(protocol.episode_command(0, 7, ranges),
                               protocol.episode_command(1, 7, ranges))
+    # Not the env's own stream (default_rng(seed) draws its friction, masses and motors):
+    # group 0's commands once rose and fell with those.
+    for seed in range(5):
+        env_stream = np.random.default_rng(seed)
+        own = [env_stream.uniform(low, high) for low, high in ranges]
+        assert not np.allclose(protocol.episode_command(0, seed, ranges), own)
 
 
 def test_a_push_group_pushes_and_the_table_counts_its_falls() -> None:
@@ -64,6 +70,18 @@ def test_a_push_group_pushes_and_the_table_counts_its_falls() -> None:
     assert all(e.length_s < 2.0 for e in results["hard"])
     table = protocol.format_summary("t", protocol.summary(results))
     assert "| hard | 3 | 100% |" in table
+
+
+class _Still:
+    def predict(self, observation):
+        return np.zeros(10, np.float32), None
+
+
+def test_a_push_group_runs_on_the_joint_space_twin_too() -> None:
+    group = protocol.Group("shove", ((0.0, 0.0),) * 3, {"push_interval_s": None},
+                           push_ns=40.0, push_at_s=0.2)
+    result = protocol.run_group_episode(_Still(), "BonnieJointWalk-v2", group, 0, 0, 1, 0, 1.5)
+    assert result.fell  # 40 N s knocks the standing twin over: the push came
 
 
 def test_the_command_line_runs_every_group_and_writes_json(tmp_path) -> None:

@@ -36,6 +36,6 @@ eval_episodes: 10
 # Pushes and terrain from 30 % of their size to full size over the first 3 M steps.
 curriculum:
   start: 0.3
-  full_at_steps: 3000000
+  full_at_steps: 2000000  # full size a million steps before the 3 M budget ends
 # One thread: torch's second thread competes with the environment workers for the two cores.
 torch_threads: 1

@@ -29,5 +29,5 @@ eval_every: 100000
 eval_episodes: 10
 curriculum:
   start: 0.3
-  full_at_steps: 3000000
+  full_at_steps: 2000000  # full size a million steps before the 3 M budget ends
 torch_threads: 1
