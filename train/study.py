@@ -31,6 +31,7 @@ from typing import Any
 import yaml
 
 from train.config import TrainConfig, from_dict, load_config
+from train.tune import set_dotted
 
 #: Keys a study file may have.
 #: Where study files are found by name.
@@ -47,17 +48,6 @@ class Trial:
     base: str
     folder: Path
     config: TrainConfig
-
-
-def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
-    """``data["a"]["b"] = value`` for ``key = "a.b"``."""
-    *parents, last = key.split(".")
-    for part in parents:
-        child = data.setdefault(part, {})
-        if not isinstance(child, dict):
-            raise ValueError(f"grid: {key!r}: {part!r} is not a mapping in the config")
-        data = child
-    data[last] = value
 
 
 def _integer_list(path: Path, key: str, value: Any) -> list[int]:
@@ -115,7 +105,7 @@ def load_study(path: str | Path) -> tuple[str, list[Trial]]:
                 trial = re.sub(r"[^A-Za-z0-9_.=-]", "-", f"{base.name}{label}_seed={seed}")
                 config_data = base.to_dict()
                 for key, value in zip(keys, values, strict=True):
-                    _set_dotted(config_data, key, value)
+                    set_dotted(config_data, key, value)
                 config_data.update(seed=seed, name=trial)
                 if budget is not None:
                     config_data["total_timesteps"] = budget

@@ -50,7 +50,7 @@ class Trial:
     config: TrainConfig
 
 
-def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
+def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
     """``data["a"]["b"] = value`` for ``key = "a.b"``."""
     *parents, last = key.split(".")
     for part in parents:
@@ -104,7 +104,7 @@ def load_grid(path: str | Path) -> tuple[str, list[Trial], float]:
             trial_name = re.sub(r"[^A-Za-z0-9_.=-]", "-", f"{label}_seed={seed}".lstrip("_"))
             config_data = base.to_dict()
             for key, value in zip(keys, values, strict=True):
-                _set_dotted(config_data, key, value)
+                set_dotted(config_data, key, value)
             config_data["seed"] = seed
             config_data["name"] = f"{name}-{trial_name}"
             if "total_timesteps" in data:
