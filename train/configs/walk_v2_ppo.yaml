@@ -30,9 +30,11 @@ normalize_reward: true
 checkpoint_every: 50000
 eval_every: 200000
 eval_episodes: 10
-# Pushes and terrain from 30 % of their size to full size over the first 3 M steps.
+# Pushes and terrain from 30 % of their size to full size over the first 5 M steps. A first run
+# that reached full size at 3 M fell back from 788 to 332 (full-difficulty evaluation return)
+# when it got there, and took 1 M steps to recover half of it.
 curriculum:
   start: 0.3
-  full_at_steps: 3000000
+  full_at_steps: 5000000
 # One thread: torch's second thread competes with the environment workers for the two cores.
 torch_threads: 1
