@@ -107,8 +107,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=300)
     args = parser.parse_args()
+    # v1: the simulator's own state; v2: sensors and the state estimator at every tick.
     for env_id, behaviour in (("BonnieStand-v1", "stand"), ("BonnieStand-v1", "step"),
-                              ("BonnieWalk-v1", "walk")):
+                              ("BonnieWalk-v1", "walk"), ("BonnieWalk-v2", "walk")):
         for python_loop in (False, True):
             env_time, bare_time = step_ratio(env_id, behaviour, args.steps, python_loop)
             loop = "Python loop, daqp" if python_loop else "compiled loop"

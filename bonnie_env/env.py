@@ -40,8 +40,8 @@ from wbc.locomotion import (
 from wbc.locomotion.action import standing_action
 from wbc.locomotion.command_filter import COMMAND_RATE_LIMIT
 from wbc.locomotion.ground import FLAT_GROUND_GAINS
-from wbc.locomotion.observation import check_observe, noise_scales, observe_from_tuples
-from wbc.locomotion.tick import INVALID_COMMAND, NON_FINITE_TORQUE
+from wbc.locomotion.observation import check_observe, noise_scales
+from wbc.locomotion.tick import INVALID_COMMAND, NON_FINITE_TORQUE, new_tick_context
 from wbc.locomotion.wbc_config import default_wbc_config
 
 __all__ = ["ACTION_SIZE", "ACTION_TABLE", "BonnieEnv", "action_to_physical", "physical_to_action"]
@@ -262,8 +262,10 @@ class BonnieEnv(BonnieTask):
             _warn_python_loop()
         # The loop's records as plain tuples (wbc.locomotion.tick.records says why).
         c = self.controller
-        self._loop_records = (tuple(c.robot_record), tuple(c.gains), tuple(c.wbc_constants),
-                              tuple(c.memory), tuple(c.outputs))
+        # The compiled loop's tick: the controller's records, its torques straight into ctrl.
+        self._tick_context = new_tick_context(
+            c.robot_record, c.gains, c.wbc_constants, c.memory, self.state, c.outputs,
+            self.data.ctrl, np.empty((6, 8)), np.empty((8, 8)), np.empty(8))
         self.observation_structure = observation_structure()
         self._noise_base = noise_scales()
         size = self._noise_base.shape[0]
@@ -348,42 +350,17 @@ class BonnieEnv(BonnieTask):
             self._advance_time(1)
         return energy, residual_sum, False, ""
 
-    def _advance_time(self, ticks: int) -> None:
-        # Time from an integer tick count: summing control_dt drifts (2.56 s read
-        # 2.5599999999999397), which moved push and command times by a tick.
-        self._ticks += ticks
-        self._time_s = self._ticks * self.control_dt
-
     def _run_ticks_compiled(self, command: Command, draws: NDArray[np.float64] | None,
                             ) -> tuple[float, float, bool, str]:
         """:meth:`_run_ticks_python` as one compiled call per push-free stretch of ticks
         (:func:`bonnie_env.loop.control_loop`): a push is drawn here, at the tick it is due,
         with the same random draws in the same order."""
-        dt, pushes = self.control_dt, self.pushes
-        robot, gains, wbc, memory, outputs = self._loop_records
-        arguments = (robot, gains, wbc, tuple(command), memory, self._state_tuple)
-        totals = self._totals
-        for total in totals:
-            total[0] = 0.0
-        done = 0
-        while done < self.n_control:
-            if self._time_s >= pushes.next_s:
-                pushes.start_due(self.np_random, self._time_s)
-            # Run up to the next tick at which a push falls due (or to the end).
-            count = 1
-            while (done + count < self.n_control
-                   and (self._ticks + count) * dt < pushes.next_s):
-                count += 1
-            code, ran = self._compiled_loop(
-                self._model_address, self._data_address, count, self.n_substeps,
-                pushes.state_tuple, self.data.qfrc_actuator, self.data.qvel, self._joint_dofs,
-                self._totals_tuple, arguments, dt, outputs, self.data.ctrl, self._xfrc_base,
-                self._touch, rewards.CONTACT_THRESHOLD_N, self._estimation,
-                None if draws is None else draws[done:])
-            self._advance_time(ran)
-            done += ran
-            if code != 1:
-                break
+        command_tuple, loop_context, tick_context = tuple(command), self._loop_context, \
+            self._tick_context
+        estimation, totals = self._estimation_context, self._totals
+        code = self._run_stretches(lambda count, done: self._compiled_loop(
+            loop_context, tick_context, count, command_tuple, estimation,
+            None if draws is None else draws[done:]))
         self._fallbacks += int(totals.fallbacks[0])
         reason = {kernels.INVALID_INPUT: "InvalidInput: state: the measured state is not finite",
                   NON_FINITE_TORQUE: "FloatingPointError: non-finite joint torque (zero sent)",
@@ -391,19 +368,14 @@ class BonnieEnv(BonnieTask):
                   IMU_FAILED: _IMU_FAILURE}.get(code, "")
         return float(totals.energy_j[0]), float(totals.residual_n[0]), bool(reason), reason
 
-
     def _observe(self) -> NDArray[np.float32]:
         """The policy's observation of the current state (noise added), through the action
         layer's own builder; the legs' kinematics it computes stay in ``_feet``/``_jacobians``
         for the reward."""
-        self._sense_contact()
-        c = self.controller
-        robot = self._loop_records[0]
-        written = observe_from_tuples(robot, self._state_tuple, self.description.q_stand_rad,
-                                      self._foot_contact, c.heading_rad, c.phase,
-                                      c.ground_height_m, self.commands.current,
-                                      self._last_action, self._feet,
-                                      self._jacobians, self._observation_buffer)
+        memory = self.controller.memory
+        written = self._read_observation(float(memory.heading_rad[0]), float(memory.phase[0]),
+                                         self.controller.ground_height_m,
+                                         self._observation_buffer)
         if not self._observe_checked:
             check_observe(written)
             self._observe_checked = True

@@ -31,7 +31,6 @@ from wbc.locomotion.observation import (
     OBSERVATION_SIZE,
     OBSERVATION_TABLE,
     ObservationEntry,
-    observe_from_tuples,
 )
 from wbc.locomotion.tick import NON_FINITE_TORQUE
 
@@ -314,28 +313,11 @@ class BonnieJointEnv(BonnieTask):
     def _run_ticks_compiled(self, draws: NDArray[np.float64] | None) -> tuple[float, bool, str]:
         """:meth:`_run_ticks_python` as one compiled call per push-free stretch of ticks
         (:func:`bonnie_env.loop.joint_loop`); a push is drawn here, at the tick it is due."""
-        dt, pushes, totals = self.control_dt, self.pushes, self._totals
-        for total in totals:
-            total[0] = 0.0
-        done, code = 0, 1
-        while done < self.n_control:
-            if self._time_s >= pushes.next_s:
-                pushes.start_due(self.np_random, self._time_s)
-            # Run up to the next tick at which a push falls due (or to the end).
-            count = 1
-            while (done + count < self.n_control
-                   and (self._ticks + count) * dt < pushes.next_s):
-                count += 1
-            code, ran = self._compiled_loop(
-                self._model_address, self._data_address, count, self.n_substeps,
-                pushes.state_tuple, self.data.qfrc_actuator, self.data.qvel, self._joint_dofs,
-                self._totals_tuple, self._pd_tuple, self._robot_tuple, self._state_tuple, dt,
-                self.data.ctrl, self._xfrc_base, self._touch, rewards.CONTACT_THRESHOLD_N,
-                self._estimation, None if draws is None else draws[done:])
-            self._advance_time(ran)
-            done += ran
-            if code != 1:
-                break
+        loop_context, pd, estimation = self._loop_context, self._pd_tuple, \
+            self._estimation_context
+        code = self._run_stretches(lambda count, done: self._compiled_loop(
+            loop_context, pd, count, estimation, None if draws is None else draws[done:]))
+        totals = self._totals
         reason = _REASONS.get(code, "")
         return float(totals.energy_j[0]), bool(reason), reason
 
@@ -343,13 +325,10 @@ class BonnieJointEnv(BonnieTask):
         """The policy's observation (noise added), from the WBC environment's builder on the
         action layer's state, with the base's yaw as the heading and the clock as the phase;
         the legs' kinematics stay in ``_feet``/``_jacobians`` for the reward."""
-        self._sense_contact()
         R = self.state.R_body_to_world
         heading = math.atan2(R[1, 0], R[0, 0])
         phase = (self._time_s / self.clock_period_s) % 1.0
-        observe_from_tuples(self._robot_tuple, self._state_tuple, self.description.q_stand_rad,
-                            self._foot_contact, heading, phase, 0.0, self.commands.current,
-                            self._last_action, self._feet, self._jacobians, self._wbc_layout)
+        self._read_observation(heading, phase, 0.0, self._wbc_layout)
         return self._add_noise(self._wbc_layout[self._picked], self._noise_base)
 
     def _action_layer_info(self) -> dict[str, Any]:

@@ -1,7 +1,8 @@
 """The reward: one small function per term, its weight beside it, all in this file.
 
 After each policy step :func:`inputs` gathers what the terms need into a :class:`RewardInputs`
-(the simulation's side measured by the compiled :func:`measure`); each term is then a plain
+(the simulation's side measured by the compiled :func:`measure`, which the environment calls
+through :func:`bonnie_env.readout.measure_in`); each term is then a plain
 function of it, and :data:`TERMS` maps its name to its default weight and function. The
 environment multiplies each raw term by its weight (override with the ``reward_weights``
 keyword), reports every weighted term in ``info`` as ``reward_<name>``, and returns their sum.
@@ -146,23 +147,17 @@ TERMS: dict[str, Term] = {
 DEFAULT_WEIGHTS: dict[str, float] = {name: term.weight for name, term in TERMS.items()}
 
 
-def inputs(robot: tuple, state: tuple, heading_rad: float, foot_contact: NDArray[np.float64],
-           p_foot_world_m: NDArray[np.float64], jacobian_world: NDArray[np.float64],
-           step_command: NDArray[np.float64], height_target_m: float, power_w: float,
-           action: NDArray[np.float64], previous_action: NDArray[np.float64],
-           wbc_residual: float, fell: bool) -> RewardInputs:
-    """What the terms are computed from, after a policy step (see :class:`RewardInputs`).
-
-    ``robot`` and ``state`` are the :class:`wbc.locomotion.RobotRecord` and the simulator's
-    true :class:`wbc.locomotion.State`, as plain tuples (see :func:`measure`);
-    ``p_foot_world_m`` and ``jacobian_world`` are work arrays for the legs' kinematics."""
-    velocity_heading, gravity_body = np.empty(3), np.empty(3)
-    slip = measure(robot, state, heading_rad, foot_contact, p_foot_world_m, jacobian_world,
-                   velocity_heading, gravity_body)
+def inputs(step_command: NDArray[np.float64], velocity_heading: NDArray[np.float64],
+           gravity_body: NDArray[np.float64], foot_slip_sq_mps2: float, com_height_m: float,
+           height_target_m: float, power_w: float, action: NDArray[np.float64],
+           previous_action: NDArray[np.float64], wbc_residual: float,
+           fell: bool) -> RewardInputs:
+    """What the terms are computed from, after a policy step (see :class:`RewardInputs`): the
+    simulation's side as :func:`measure` measured it, and the step's own quantities."""
     delta = action - previous_action
-    return RewardInputs(step_command, velocity_heading, gravity_body,
-                        float(State(*state).p_com_world_m[2]), height_target_m, power_w,
-                        float(delta @ delta), slip, wbc_residual, float(fell))
+    return RewardInputs(step_command, velocity_heading, gravity_body, com_height_m,
+                        height_target_m, power_w, float(delta @ delta), foot_slip_sq_mps2,
+                        wbc_residual, float(fell))
 
 
 def weighted_terms(x: RewardInputs, weights: dict[str, float]) -> dict[str, float]:
@@ -173,18 +168,17 @@ def weighted_terms(x: RewardInputs, weights: dict[str, float]) -> dict[str, floa
 
 
 @njit
-def measure(robot_tuple: tuple, state_tuple: tuple, heading_rad: float,
+def measure(robot: RobotRecord, state: State, heading_rad: float,
             foot_contact: NDArray[np.float64],
             p_foot_world_m: NDArray[np.float64], jacobian_world: NDArray[np.float64],
             velocity_heading: NDArray[np.float64], gravity_body: NDArray[np.float64]) -> float:
-    """The simulation's side of :class:`RewardInputs`: the heading-frame CoM velocity and yaw
-    rate into ``velocity_heading``, gravity in the base frame into ``gravity_body``; returns the
-    squared horizontal speed of the feet on the ground. The legs' kinematics at ``state`` go
-    to ``p_foot_world_m`` and ``jacobian_world`` (:func:`wbc.locomotion.tick.legs_in_world`).
-    The robot and the state come as plain tuples of their fields: numba types a NamedTuple
-    in Python, several us per call (:func:`wbc.locomotion.tick.records`)."""
-    state = State(*state_tuple)
-    legs_in_world(RobotRecord(*robot_tuple), state, p_foot_world_m, jacobian_world)
+    """The simulation's side of :class:`RewardInputs`, at the simulator's true ``state``: the
+    heading-frame CoM velocity and yaw rate into ``velocity_heading``, gravity in the base
+    frame into ``gravity_body``; returns the squared horizontal speed of the feet on the ground
+    (``foot_contact``). The legs' kinematics at ``state`` go to ``p_foot_world_m`` and
+    ``jacobian_world`` (:func:`wbc.locomotion.tick.legs_in_world`). Called from Python through
+    :func:`bonnie_env.readout.measure_in`."""
+    legs_in_world(robot, state, p_foot_world_m, jacobian_world)
     c, s = math.cos(heading_rad), math.sin(heading_rad)
     R, v = state.R_body_to_world, state.v_com_world_mps
     omega = np.empty(3)

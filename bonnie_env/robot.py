@@ -12,6 +12,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from wbc.jit import njit
 from wbc.kinematics import LEG_JOINT_NAMES as LEG_JOINTS
 from wbc.kinematics import LegGeometry
 from wbc.locomotion import JOINT_NAMES, SIDES, RobotDescription, State
@@ -66,6 +67,11 @@ class BonnieModel:
         self.floor_geom = m.geom("floor").id
         #: Geoms a robot may only touch with its feet (the floor; terrain, once added).
         self.ground_geoms = np.array([self.floor_geom])
+        # Each geom's role in the fall check (GROUND, FOOT or 0), indexed by geom id: a table
+        # lookup per contact, where np.isin cost 80 us per policy step.
+        self._geom_role = np.zeros(m.ngeom, np.int64)
+        self._geom_role[self.foot_geom] = FOOT
+        self._geom_role[self.ground_geoms] = GROUND
         self.stand_key = m.key("stand").id
         self.mass_kg = float(mujoco.mj_getTotalmass(m))
         # Per leg, the dof columns of its five joints in a full Jacobian.
@@ -197,6 +203,7 @@ class BonnieModel:
         adds nothing."""
         if geom is not None:
             self.ground_geoms = np.append(self.ground_geoms, geom)
+            self._geom_role[geom] = GROUND
 
     def fallen(self, ground_height_m: float = 0.0) -> bool:
         """Whether the robot has fallen: CoM less than 0.3 m above the ground under it
@@ -207,9 +214,22 @@ class BonnieModel:
 
     def nonfoot_floor_contact(self) -> bool:
         """Whether anything but a foot touches the floor or the terrain (a fall)."""
-        geoms = self.data.contact.geom  # (ncon, 2); one array access, not one per contact
-        # The ground's partner in each contact.
-        others = geoms[:, ::-1][np.isin(geoms, self.ground_geoms)]
-        right, left = self.foot_geom
-        return bool(((others != right) & (others != left)).any())
+        # (ncon, 2): one array access, not one per contact.
+        return bool(touches_ground_off_foot(self.data.contact.geom, self._geom_role))
+
+
+#: Roles of a geom in :func:`touches_ground_off_foot`.
+GROUND, FOOT = 1, 2
+
+
+@njit
+def touches_ground_off_foot(contact_geoms: NDArray[np.int32],
+                            geom_role: NDArray[np.int64]) -> bool:
+    """Whether a contact of ``contact_geoms`` (ncon, 2: the geom ids of each contact) pairs a
+    :data:`GROUND` geom with anything but a :data:`FOOT` (``geom_role``: each geom's role)."""
+    for k in range(contact_geoms.shape[0]):
+        first, second = geom_role[contact_geoms[k, 0]], geom_role[contact_geoms[k, 1]]
+        if (first == GROUND and second != FOOT) or (second == GROUND and first != FOOT):
+            return True
+    return False
 

@@ -12,6 +12,7 @@ step; the rest is here.
 from __future__ import annotations
 
 import collections
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -19,7 +20,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from bonnie_env import copying, loop, rewards, validation
+from bonnie_env import copying, loop, readout, rewards, validation
 from bonnie_env.commands import DEFAULT_RANGES, CommandProcess
 from bonnie_env.pushes import PushProcess
 from bonnie_env.randomization import DomainRandomization
@@ -130,6 +131,8 @@ class BonnieTask(gym.Env):
         self._touch = self.data.sensordata[self.robot.touch_slice]
         self._joint_dofs = self.robot.joint_qvel.astype(np.int64)
         self._xfrc_base = self.data.xfrc_applied[self.robot.base_body, :3]
+        # MuJoCo's warning counters (a view: one attribute read per step, not a struct walk).
+        self._warnings = self.data.warning.number
         self.commands = CommandProcess(self.command_ranges, self.command_resample_s,
                                        self.command_rate_limit, self.stand_only)
         self.pushes = PushProcess(self.push_interval_s, self.push_impulse_ns,
@@ -139,6 +142,14 @@ class BonnieTask(gym.Env):
         self._true_state_tuple = tuple(self._true_state)
         self._totals = loop.new_totals()
         self._totals_tuple = tuple(self._totals)
+        # The compiled loops' simulation and buffers, as one reference (loop.LoopContext).
+        self._loop_context = loop.new_loop_context(
+            self._model_address, self._data_address, self.n_substeps, self.control_dt,
+            self._robot_tuple, self._state_tuple, self.pushes.state_tuple,
+            self.data.qfrc_actuator, self.data.qvel, self._joint_dofs, self._totals_tuple,
+            self._xfrc_base, self._touch, rewards.CONTACT_THRESHOLD_N, self.data.ctrl)
+        self._estimation_context = (None if self._estimation is None
+                                    else loop.new_estimation_context(self._estimation))
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.robot.stand_key)
         mujoco.mj_forward(self.model, self.data)
         self._stand_qpos = self.data.qpos.copy()
@@ -152,6 +163,12 @@ class BonnieTask(gym.Env):
         self._foot_contact = np.zeros(2)
         self._velocity_heading = np.zeros(3)
         self._gravity_body = np.zeros(3)
+        # ... and the compiled readout of them: one reference per call (bonnie_env.readout).
+        self._readout = readout.new_readout(
+            self._robot_tuple, self._state_tuple, self._true_state_tuple,
+            self.description.q_stand_rad, self._touch, rewards.CONTACT_THRESHOLD_N,
+            self._foot_contact, self._feet, self._jacobians, self._velocity_heading,
+            self._gravity_body)
 
         self.renderer = SceneRenderer(self.model, self.data, self.render_mode, self.width,
                                       self.height)
@@ -260,7 +277,8 @@ class BonnieTask(gym.Env):
         if self._needs_reset:
             raise RuntimeError(f"{type(self).__name__}.step: call reset() first (after "
                                "termination too)")
-        action = np.clip(validation.action(action, size), -1.0, 1.0)
+        # minimum(maximum()) is np.clip's arithmetic at a third of its cost.
+        action = np.minimum(np.maximum(validation.action(action, size), -1.0), 1.0)
         self._queue.append(action)
         self._pending_action = action
         return self._queue.popleft()
@@ -274,11 +292,11 @@ class BonnieTask(gym.Env):
         physics loop reported, ``wbc_residual`` the reward's WBC term input (0 without one).
         """
         d, m = self.data, self.model
-        if not unstable and not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+        if not unstable and not loop.all_finite(d.qpos, d.qvel):
             unstable, reason = True, "non-finite state"
-        if not unstable and d.warning.number.any():
+        if not unstable and self._warnings.any():
             unstable, reason = True, "MuJoCo warning " + ", ".join(
-                mujoco.mjtWarning(i).name for i in np.flatnonzero(d.warning.number))
+                mujoco.mjtWarning(i).name for i in np.flatnonzero(self._warnings))
         step_command = self.commands.current
         self.commands.advance(self.np_random, self._time_s, self.policy_dt)
         self._step_energy_j = energy_j
@@ -297,7 +315,6 @@ class BonnieTask(gym.Env):
             observation = self._observe()
             inputs = self._reward_inputs(step_command, energy_j / self.policy_dt, action,
                                          previous, wbc_residual, fall)
-            self._velocity_heading[:] = inputs.velocity_heading
             terms = rewards.weighted_terms(inputs, self.reward_weights)
         reward = float(sum(terms.values()))
         terminated = unstable or fall
@@ -313,11 +330,20 @@ class BonnieTask(gym.Env):
                        action: NDArray[np.float64], previous: NDArray[np.float64],
                        wbc_residual: float, fall: bool) -> rewards.RewardInputs:
         """The reward's inputs at the current (true) state, after :meth:`_observe` (whose
-        foot contact the reward reads)."""
-        return rewards.inputs(self._robot_tuple, self._true_state_tuple, self._heading_rad(),
-                              self._foot_contact, self._feet, self._jacobians, step_command,
+        foot contact the reward reads); the measurement's velocities stay in
+        ``_velocity_heading`` for ``info``."""
+        slip = readout.measure_in(self._readout, self._heading_rad())
+        return rewards.inputs(step_command, self._velocity_heading, self._gravity_body, slip,
+                              float(self._true_state.p_com_world_m[2]),
                               self._height_target_m(), power_w, action, previous,
                               wbc_residual, fall)
+
+    def _read_observation(self, heading_rad: float, phase: float, ground_height_m: float,
+                          out: NDArray[np.float64]) -> int:
+        """Sense the feet and write the WBC observation's table into ``out``, noise-free
+        (:func:`bonnie_env.readout.observe_in`); returns the number of entries written."""
+        return readout.observe_in(self._readout, heading_rad, phase, ground_height_m,
+                                  self.commands.current, self._last_action, out)
 
     def _height_target_m(self) -> float:
         """The CoM height the reward asks for (m, world z): the standing height above the
@@ -326,8 +352,7 @@ class BonnieTask(gym.Env):
 
     def _sense_contact(self) -> None:
         """The feet's contact flags from the soles' touch sensors, into ``_foot_contact``."""
-        np.greater(self.robot.foot_contact_forces(), rewards.CONTACT_THRESHOLD_N,
-                   out=self._foot_contact, casting="unsafe")
+        readout.sense_feet(self._readout)
 
     def set_difficulty(self, difficulty: float) -> None:
         """The curriculum's factor in [0, 1] on the pushes' largest impulse and the terrain's
@@ -378,6 +403,31 @@ class BonnieTask(gym.Env):
         self._ticks += ticks
         self._time_s = self._ticks * self.control_dt
 
+    def _run_stretches(self, run: Callable[[int, int], tuple[int, int]]) -> int:
+        """The policy step's ticks as compiled calls, one per push-free stretch: a push is
+        drawn here, at the tick it is due (the same random draws in the same order as a
+        Python loop). ``run(count, done)`` runs ``count`` ticks after the ``done`` already
+        run and returns ``(code, ticks run)``; the totals are zeroed first. Returns the last
+        call's code (1, or the code that stopped the step)."""
+        dt, pushes = self.control_dt, self.pushes
+        for total in self._totals:
+            total[0] = 0.0
+        done, code = 0, 1
+        while done < self.n_control:
+            if self._time_s >= pushes.next_s:
+                pushes.start_due(self.np_random, self._time_s)
+            # Run up to the next tick at which a push falls due (or to the end).
+            count = 1
+            while (done + count < self.n_control
+                   and (self._ticks + count) * dt < pushes.next_s):
+                count += 1
+            code, ran = run(count, done)
+            self._advance_time(ran)
+            done += ran
+            if code != 1:
+                break
+        return code
+
     def _ground_under_com(self) -> float:
         """The true ground height (m, world z) under the CoM."""
         com = self.robot.com_position()
@@ -400,9 +450,7 @@ class BonnieTask(gym.Env):
         """``command`` is the one the step ran with (the one tracking was scored against)."""
         info: dict[str, Any] = {f"reward_{name}": value for name, value in terms.items()}
         if step_command is None:  # at reset
-            rewards.measure(self._robot_tuple, self._true_state_tuple, self._heading_rad(),
-                            self._foot_contact, self._feet, self._jacobians,
-                            self._velocity_heading, self._gravity_body)
+            readout.measure_in(self._readout, self._heading_rad())
         info.update(
             fall=fall, unstable=unstable,
             command=(self.commands.current if step_command is None else step_command).copy(),

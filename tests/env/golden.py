@@ -13,6 +13,17 @@ the code of the day to it:
 
 Scenarios are built from :class:`bonnie_env.BonnieEnv` and explicit keyword arguments (not
 registered ids), so a renamed or re-versioned id does not change them.
+
+A whole trajectory integrates MuJoCo, whose round-off is its own build's and CPU's: MuJoCo 4.1
+chooses its SIMD kernels per CPU, and a rough-ground walk recorded on one x86-64 machine
+parted from its replay on another (an AMD EPYC) by 6e-6 in ``qpos`` after one policy step,
+with the action layer's code unchanged. So each scenario also records a physics probe
+(:func:`physics_probe`: the robot collapsing under zero torque, no controller at all), and the
+trajectory test compares a scenario only where the probe reproduces bit for bit. The tick
+replays do not integrate and run everywhere.
+
+``python tests/env/golden.py [name ...]`` records the named scenarios (all without names) and
+every scenario's probe, keeping the other scenarios' recordings.
 """
 
 from __future__ import annotations
@@ -101,12 +112,33 @@ def run(name: str, on_env: Callable[[Any], None] | None = None) -> dict[str, np.
             "qpos": np.array(qpos)}
 
 
-def record() -> dict[str, np.ndarray]:
-    """Every scenario on today's code, with the first ticks' inputs and torques."""
+#: Physics steps of :func:`physics_probe`.
+PROBE_STEPS = 300
+
+
+def physics_probe(name: str) -> np.ndarray:
+    """``qpos`` after :data:`PROBE_STEPS` bare ``mj_step`` calls from scenario ``name``'s
+    reset with zero torques: the robot collapsing onto the scenario's ground (feet, knees and
+    trunk in contact), MuJoCo's physics alone."""
+    import mujoco
+
+    kwargs, _, seed, _ = SCENARIOS[name]
+    env = make_env(kwargs)
+    env.reset(seed=seed)
+    env.data.ctrl[:] = 0.0
+    for _ in range(PROBE_STEPS):
+        mujoco.mj_step(env.model, env.data)
+    qpos = env.data.qpos.copy()
+    env.close()
+    return qpos
+
+
+def record(names: tuple[str, ...] = tuple(SCENARIOS)) -> dict[str, np.ndarray]:
+    """The scenarios ``names`` on today's code, with the first ticks' inputs and torques."""
     from wbc.locomotion import State
 
     out: dict[str, np.ndarray] = {}
-    for name in SCENARIOS:
+    for name in names:
         ticks: list[dict[str, np.ndarray]] = []
 
         def one_tick_at_a_time(env: Any, _ticks: list = ticks) -> None:
@@ -115,8 +147,7 @@ def record() -> dict[str, np.ndarray]:
             # observable. (A test tool may reach into the environment; nothing else does.)
             original = env._compiled_loop
 
-            def loop(model, data, count, substeps, push, qfrc, qvel, dofs, totals, arguments,
-                     dt, outputs, ctrl, xfrc, touch, threshold, estimation, draws):
+            def loop(context, tick, count, command, estimation, draws):
                 done = 0
                 for _ in range(count):
                     memory = env.controller.memory
@@ -124,14 +155,12 @@ def record() -> dict[str, np.ndarray]:
                     if keep:
                         entry = {"qpos": env.data.qpos.copy(), "qvel": env.data.qvel.copy(),
                                  "command": np.concatenate([np.ravel(field) for field in
-                                                            arguments[3]]),
+                                                            command]),
                                  **{f: np.array(getattr(memory, m)) for f, m in _MEMORY.items()}}
-                    code, ran = original(model, data, 1, substeps, push, qfrc, qvel, dofs,
-                                         totals, arguments, dt, outputs, ctrl, xfrc, touch,
-                                         threshold, estimation,
+                    code, ran = original(context, tick, 1, command, estimation,
                                          None if draws is None else draws[done:])
                     if keep:
-                        entry["torque"] = ctrl.copy()
+                        entry["torque"] = env.data.ctrl.copy()
                         # As the loop sensed it at the start of the tick.
                         entry["foot_contact"] = env.state.foot_contact.copy()
                         if env.state_source == "estimated":
@@ -163,6 +192,17 @@ _MEMORY = {"heading": "heading_rad", "phase": "phase", "was_stance": "was_stance
 
 
 if __name__ == "__main__":
-    data = record()
+    import sys
+
+    names = tuple(sys.argv[1:]) or tuple(SCENARIOS)
+    unknown = set(names) - set(SCENARIOS)
+    if unknown:
+        raise SystemExit(f"unknown scenarios {sorted(unknown)}; known: {sorted(SCENARIOS)}")
+    data = {}
+    if GOLDEN.is_file():
+        with np.load(GOLDEN) as kept:
+            data = {key: kept[key] for key in kept.files if key.split("/")[0] not in names}
+    data.update(record(names))
+    data.update({f"{name}/physics_probe": physics_probe(name) for name in SCENARIOS})
     np.savez_compressed(GOLDEN, **data)
     print(f"wrote {GOLDEN} ({GOLDEN.stat().st_size / 1e6:.2f} MB, {len(data)} arrays)")

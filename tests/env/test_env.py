@@ -506,6 +506,34 @@ def test_fall_terminates(make_env: MakeEnv, pose: str) -> None:
     assert not terminated and not info["fall"]
 
 
+def test_the_fall_check_finds_ground_contacts_off_the_feet() -> None:
+    """The compiled contact scan against a set-based oracle, on random contact lists over the
+    real model's geoms, and on the real simulator: standing (feet only) and lying on its back."""
+    from bonnie_env.robot import FOOT, GROUND, BonnieModel, touches_ground_off_foot
+
+    robot = BonnieModel()
+    ground, feet = set(robot.ground_geoms.tolist()), set(robot.foot_geom.tolist())
+    rng = np.random.default_rng(3)
+    verdicts = []
+    for _ in range(300):
+        geoms = rng.integers(0, robot.model.ngeom, size=(int(rng.integers(0, 6)), 2),
+                             dtype=np.int32)
+        oracle = any((a in ground and b not in feet) or (b in ground and a not in feet)
+                     for a, b in geoms.tolist())
+        assert touches_ground_off_foot(geoms, robot._geom_role) == oracle
+        verdicts.append(oracle)
+    assert any(verdicts) and not all(verdicts)
+    assert set(robot._geom_role.tolist()) == {0, FOOT, GROUND}
+    data, model = robot.data, robot.model
+    mujoco.mj_resetDataKeyframe(model, data, robot.stand_key)
+    mujoco.mj_forward(model, data)
+    assert data.ncon > 0 and not robot.nonfoot_floor_contact()
+    data.qpos[2] = 0.05  # on its back, the trunk's box touching the floor
+    data.qpos[3:7] = _quat_about(1, -math.pi / 2.0)
+    mujoco.mj_forward(model, data)
+    assert robot.nonfoot_floor_contact()
+
+
 @pytest.mark.parametrize("corrupt", ["huge", "nan"])
 def test_unstable_simulation_terminates_and_needs_reset(
         make_env: MakeEnv, corrupt: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -6,8 +6,9 @@ Two checks of different strength:
   memory and command), sends the recorded torques to within 1e-9 N m: this holds whatever the
   code's layout, and whatever round-off a rewrite changes, because no trajectory is integrated;
 - whole scenarios (stand, stepping in place, the shipped policy walking, a walk with frequent
-  pushes) reproduce the recorded observations, rewards and ``qpos`` to round-off
-  (:data:`TOLERANCE`).
+  pushes, a rough-ground walk on estimated state) reproduce the recorded observations, rewards
+  and ``qpos`` to round-off (:data:`TOLERANCE`), wherever MuJoCo's physics reproduce the
+  recording's (the scenario's physics probe, ``golden.physics_probe``).
 """
 
 from __future__ import annotations
@@ -82,6 +83,13 @@ TOLERANCE = {"qpos": 1e-10, "observation": 1e-6, "reward": 1e-10}
 
 @pytest.mark.parametrize("name", list(golden.SCENARIOS))
 def test_scenarios_reproduce_their_recorded_trajectories(recorded, name: str) -> None:
+    probe = golden.physics_probe(name)
+    difference = float(np.abs(probe - recorded[f"{name}/physics_probe"]).max())
+    if difference != 0.0:
+        pytest.skip(f"{name}: MuJoCo {mujoco.__version__} on this machine integrates the "
+                    f"scenario's ground differently from the recording's machine (the physics "
+                    f"probe differs by {difference:.2g} in qpos): its trajectory cannot be "
+                    "compared here; the tick replays still run")
     result = golden.run(name)
     for key, tolerance in TOLERANCE.items():
         np.testing.assert_allclose(result[key], recorded[f"{name}/{key}"], rtol=0.0,

@@ -89,9 +89,9 @@ def runner() -> PolicyRunner:
     return runner
 
 
-def test_the_shipped_policy_walks_through_the_process_boundary(simulator) -> None:
-    """The controller's own process (python -m wbc.deploy) for 3 s of walking: it stays up,
-    moves forward, answers its samples, and imports no simulator or learning package."""
+def _walk_through_the_boundary(simulator) -> tuple[subprocess.CompletedProcess, dict]:
+    """3 s of the shipped policy walking in the controller's own process (python -m
+    wbc.deploy) against a new simulator process; its exit and its JSON report."""
     sim = simulator()
     out_file = REPO / "runs" / f"test_boundary_{os.getpid()}.json"
     out_file.parent.mkdir(exist_ok=True)
@@ -105,11 +105,30 @@ def test_the_shipped_policy_walks_through_the_process_boundary(simulator) -> Non
     assert result.returncode == 0, result.stdout + result.stderr
     out = json.loads(out_file.read_text())
     out_file.unlink()
-    episode = out["episodes"][0]
+    sim.close()  # its report is in ``out``; a second run gets the machine to itself
+    return result, out
+
+
+#: A run whose simulator missed more of its 1 ms deadlines than this (%) ran on an overloaded
+#: machine: late torques, not the controller, may have felled it, so it is run once more.
+OVERLOADED_MISSED_PERCENT = 5.0
+
+
+def test_the_shipped_policy_walks_through_the_process_boundary(simulator) -> None:
+    """The controller's own process for 3 s of walking: it stays up, moves forward, answers its
+    samples, and imports no simulator or learning package. A fall on a machine too loaded to
+    keep real time (:data:`OVERLOADED_MISSED_PERCENT`) gets one more run, which must pass."""
+    result, out = _walk_through_the_boundary(simulator)
+    episode, simulated = out["episodes"][0], out["simulator"]
+    if ((episode["fell"] or episode["damped"] or simulated["falls"])
+            and simulated["period"]["missed_percent"] > OVERLOADED_MISSED_PERCENT):
+        print(f"overloaded: {simulated['period']['missed_percent']:.1f} % of the simulator's "
+              "deadlines missed and the robot fell; running again")
+        result, out = _walk_through_the_boundary(simulator)
+        episode, simulated = out["episodes"][0], out["simulator"]
     assert not episode["fell"] and not episode["damped"] and episode["seconds"] >= 3.0 - 1e-9
     assert out["forbidden_imports"] == []
     assert out["controller"]["ticks"] >= 1000  # of the 1500 samples in 3 s
-    simulated = out["simulator"]
     assert simulated["falls"] == 0 and simulated["limp_events"] == 0
     assert simulated["period"]["ticks"] >= 3000
     tracking = simulated["episodes"][0]

@@ -182,7 +182,7 @@ class LocomotionController:
     @property
     def ground_height_m(self) -> float:
         """Height of the ground under the robot (m, world z) as the feet have felt it."""
-        return float(ground.ground_height(self.memory))
+        return float(ground.mean_ground_height(self.memory.ground_z_m))
 
     @property
     def phase(self) -> float:

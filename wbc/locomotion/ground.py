@@ -60,5 +60,13 @@ def record_ground(gains: LocomotionGains, state: State, contact: NDArray[np.floa
 
 @njit
 def ground_height(memory: Memory) -> float:
-    """Height of the ground under the robot (m, world): the mean of the feet's last heights."""
-    return 0.5 * (memory.ground_z_m[0] + memory.ground_z_m[1])
+    """Height of the ground under the robot (m, world): :func:`mean_ground_height` of the
+    memory's ``ground_z_m``."""
+    return mean_ground_height(memory.ground_z_m)
+
+
+@njit
+def mean_ground_height(ground_z_m: NDArray[np.float64]) -> float:
+    """The mean of the feet's last ground heights ``ground_z_m`` (2,) (m, world z). From
+    Python, this array alone is cheaper to pass than the whole :class:`Memory`."""
+    return 0.5 * (ground_z_m[0] + ground_z_m[1])
