@@ -5,7 +5,9 @@ control loop runs between reading its sensors and writing its motors: the state 
 the IMU and the encoders (:class:`wbc.estimation.StateEstimator`), its estimate becomes the
 action layer's :class:`wbc.locomotion.State`, and :class:`wbc.locomotion.LocomotionController`
 turns it into joint torques, all inside one numba call (two Python calls would cost more
-typing than the estimator's arithmetic).
+typing than the estimator's arithmetic). The records go in as one reference built once
+(:data:`EstimatedTickContext`, :func:`wbc.jit.reference_record`): handed over as plain tuples,
+their typing cost 12 us per tick, a third of the tick.
 """
 
 from __future__ import annotations
@@ -17,30 +19,44 @@ from wbc.estimation.estimator import StateEstimator, check_reading
 from wbc.estimation.kalman import IMU_FAILED, estimator_step, write_state
 from wbc.estimation.records import Estimate, EstimatorConfig, EstimatorMemory, SensorReading
 from wbc.exceptions import InvalidInput, SensorFailure
-from wbc.jit import njit
+from wbc.jit import njit, reference_record
 from wbc.kernels import INVALID_INPUT
 from wbc.locomotion import tick
 from wbc.locomotion.controller import LocomotionController, check_command_record
-from wbc.locomotion.records import State
+from wbc.locomotion.records import Command, State
+
+#: The estimator's records (``config``, ``memory``, ``estimate``) and the action layer's
+#: :data:`wbc.locomotion.tick.TickContext` (``tick``, its state the one the estimate fills),
+#: as one reference.
+EstimatedTickContext = reference_record(
+    "EstimatedTickContext", ("config", "memory", "estimate", "tick"), __name__,
+    "The estimator's and the action layer's records, as one reference "
+    "(robot_tick.EstimatedTickContext).")
 
 
 @njit
-def _estimate_then_control(estimation: tuple, control: tuple, reading: tuple, command: tuple,
-                           contact: NDArray[np.float64], dt_s: float,
-                           torque: NDArray[np.float64]) -> int:
-    """Estimator step, ``write_state`` and the control tick; the records as plain tuples
+def _new_context(config: tuple, memory: tuple, estimate: tuple,
+                 tick_context: tick.TickContext) -> EstimatedTickContext:
+    """An :data:`EstimatedTickContext` (the estimator's records as plain tuples)."""
+    return EstimatedTickContext(EstimatorConfig(*config), EstimatorMemory(*memory),
+                                Estimate(*estimate), tick_context)
+
+
+@njit
+def _estimate_then_control(context: EstimatedTickContext, reading: tuple, command: tuple,
+                           contact: NDArray[np.float64], dt_s: float) -> int:
+    """Estimator step, ``write_state`` and the control tick (torques into the tick context's
+    ``torque``); the reading and the command as plain tuples
     (:func:`wbc.locomotion.tick.records`). Returns the tick's code, or ``IMU_FAILED``."""
-    config, memory_t, estimate_t, state_t = estimation
-    robot_c, gains, wbc, memory_c, outputs = control
-    memory, estimate = EstimatorMemory(*memory_t), Estimate(*estimate_t)
+    c, t = context, context.tick
     sample = SensorReading(*reading)
-    r, g, w, c, m, s, o = tick.records(robot_c, gains, wbc, command, memory_c, state_t, outputs)
-    torque[:] = 0.0
-    code = estimator_step(EstimatorConfig(*config), r, memory, sample, contact, dt_s, estimate)
+    t.torque[:] = 0.0
+    code = estimator_step(c.config, t.robot, c.memory, sample, contact, dt_s, c.estimate)
     if code != 1:
         return code
-    write_state(memory, sample, estimate, s)
-    return tick.control_tick(r, g, w, c, m, s, dt_s, o, torque)
+    write_state(c.memory, sample, c.estimate, t.state)
+    return tick.control_tick(t.robot, t.gains, t.wbc, Command(*command), t.memory, t.state,
+                             dt_s, t.outputs, t.torque)
 
 
 class EstimatedController:
@@ -67,11 +83,12 @@ class EstimatedController:
         e = estimator
         if e.robot is not controller.robot:
             raise InvalidInput("estimator, controller: built for different robot descriptions")
-        self._estimation = (tuple(e.config), tuple(e.memory), tuple(e.estimate),
-                            tuple(self.state))
         c = controller
-        self._control = (tuple(c.robot_record), tuple(c.gains), tuple(c.wbc_constants),
-                         tuple(c.memory), tuple(c.outputs))
+        self._context = _new_context(
+            tuple(e.config), tuple(e.memory), tuple(e.estimate),
+            tick.new_tick_context(c.robot_record, c.gains, c.wbc_constants, c.memory,
+                                  self.state, c.outputs, c.torque, np.empty((6, 8)),
+                                  np.empty((8, 8)), np.empty(8)))
         # The contact flags the estimator fuses are the state's: the action layer detects
         # touch-downs and the ground's height from the same sensors.
         self._contact = self.state.foot_contact
@@ -99,8 +116,8 @@ class EstimatedController:
         self._contact[0] = 1.0 if contact[0] else 0.0
         self._contact[1] = 1.0 if contact[1] else 0.0
         torque = self.controller.torque
-        code = _estimate_then_control(self._estimation, self._control, reading_tuple,
-                                      command_tuple, self._contact, dt_s, torque)
+        code = _estimate_then_control(self._context, reading_tuple, command_tuple,
+                                      self._contact, dt_s)
         if code == IMU_FAILED:
             raise SensorFailure("IMU bad for too many samples in a row (non-finite, dropped or "
                                 "frozen)")
