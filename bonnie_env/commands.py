@@ -69,5 +69,5 @@ class CommandProcess:
             self._next_s += self.resample_s
         if self.rate_limit is None:
             self.current = self.target
-        elif not np.array_equal(self.current, self.target):
+        elif self.current.tolist() != self.target.tolist():  # np.array_equal costs 5 us
             self.current = approach(self.current, self.target, self.rate_limit, dt_s)

@@ -289,8 +289,8 @@ class BonnieEnv(BonnieTask):
         # The WBC holds the commanded heading (integrated from the yaw-rate command).
         return self.controller.heading_rad
 
-    def _height_target_m(self) -> float:
-        return self.controller.gains.com_height_m + self._ground_under_com()
+    def _height_target_m(self, ground_m: float) -> float:
+        return self.controller.gains.com_height_m + ground_m
 
     def step(self, action: Any):
         applied = self._start_step(action, ACTION_SIZE)

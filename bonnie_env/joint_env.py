@@ -259,8 +259,8 @@ class BonnieJointEnv(BonnieTask):
         R = self.robot.base_rotation()
         return math.atan2(R[1, 0], R[0, 0])
 
-    def _height_target_m(self) -> float:
-        return self._height_m + self._ground_under_com()
+    def _height_target_m(self, ground_m: float) -> float:
+        return self._height_m + ground_m
 
     def joint_targets(self, action: Any) -> NDArray[np.float64]:
         """The joint targets (rad, (10,)) that ``action`` (clipped to [-1, 1]) sets."""

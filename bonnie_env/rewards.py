@@ -13,7 +13,7 @@ Adding a term is one function and one line of :data:`TERMS`, in this file (and a
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -57,9 +57,9 @@ class RewardInputs(NamedTuple):
         1.0 if the step ended in a fall.
     """
 
-    command: NDArray[np.float64]
-    velocity_heading: NDArray[np.float64]
-    gravity_body: NDArray[np.float64]
+    command: Sequence[float]
+    velocity_heading: Sequence[float]
+    gravity_body: Sequence[float]
     com_height_m: float
     height_target_m: float
     power_w: float
@@ -155,9 +155,10 @@ def inputs(step_command: NDArray[np.float64], velocity_heading: NDArray[np.float
     """What the terms are computed from, after a policy step (see :class:`RewardInputs`): the
     simulation's side as :func:`measure` measured it, and the step's own quantities."""
     delta = action - previous_action
-    return RewardInputs(step_command, velocity_heading, gravity_body, com_height_m,
-                        height_target_m, power_w, float(delta @ delta), foot_slip_sq_mps2,
-                        wbc_residual, float(fell))
+    # The terms index these: Python floats cost a tenth of numpy scalars per operation.
+    return RewardInputs(step_command.tolist(), velocity_heading.tolist(), gravity_body.tolist(),
+                        com_height_m, height_target_m, power_w, float(delta @ delta),
+                        foot_slip_sq_mps2, wbc_residual, float(fell))
 
 
 def weighted_terms(x: RewardInputs, weights: dict[str, float]) -> dict[str, float]:

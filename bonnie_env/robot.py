@@ -91,6 +91,12 @@ class BonnieModel:
                 and np.array_equal(self.joint_qvel, np.arange(6, 16))):
             raise ValueError("model: the base's free joint must come first, then the ten leg "
                              "joints in JOINT_NAMES order")
+        # Views of the state, made once (a view costs a microsecond; the env reads these at
+        # every step).
+        d = self.data
+        self._rotation = d.xmat[self.base_body].reshape(3, 3)
+        self._com = d.subtree_com[self.base_body]
+        self._com_velocity = d.sensordata[self._com_vel]
 
     def description(self) -> RobotDescription:
         """The robot as the action layer knows it, read from the compiled model.
@@ -183,16 +189,17 @@ class BonnieModel:
 
     # -- state -------------------------------------------------------------------------------
     def base_rotation(self) -> NDArray[np.float64]:
-        """``R_body_to_world`` of the base (3, 3)."""
-        return self.data.xmat[self.base_body].reshape(3, 3)
+        """``R_body_to_world`` of the base (3, 3), a view of ``MjData``."""
+        return self._rotation
 
     def com_position(self) -> NDArray[np.float64]:
-        """Whole-robot CoM (m, world)."""
-        return self.data.subtree_com[self.base_body]
+        """Whole-robot CoM (m, world), a view of ``MjData``."""
+        return self._com
 
     def com_velocity(self) -> NDArray[np.float64]:
-        """Whole-robot CoM velocity (m/s, world): the ``com_vel`` sensor (``subtreelinvel``)."""
-        return self.data.sensordata[self._com_vel]
+        """Whole-robot CoM velocity (m/s, world): the ``com_vel`` sensor (``subtreelinvel``), a
+        view of ``MjData``."""
+        return self._com_velocity
 
     def foot_contact_forces(self) -> NDArray[np.float64]:
         """Normal force on each sole (N), from the touch sensors: (2,)."""

@@ -89,6 +89,7 @@ class BonnieTask(gym.Env):
                                    else np.array(rate_limit, dtype=float).reshape(3))
         defaults = {name: rewards.DEFAULT_WEIGHTS[name] for name in self.REWARD_TERMS}
         self.reward_weights = {**defaults, **(a["reward_weights"] or {})}
+        self._reward_keys = {name: f"reward_{name}" for name in rewards.TERMS}
         unknown = set(self.reward_weights) - set(defaults)
         if unknown:
             raise ValueError(f"reward_weights: unknown terms {sorted(unknown)}; this "
@@ -300,9 +301,11 @@ class BonnieTask(gym.Env):
         step_command = self.commands.current
         self.commands.advance(self.np_random, self._time_s, self.policy_dt)
         self._step_energy_j = energy_j
+        ground_m = 0.0
         if not unstable:
             mujoco.mj_forward(m, d)  # observation and rewards see the state after the step
-        fall = (not unstable) and self._fallen()
+            ground_m = self._ground_under_com()
+        fall = (not unstable) and self._fallen(ground_m)
         # An unstable simulation ends the episode with the fall penalty: it must never be the
         # cheaper way out for a policy.
         action = self._pending_action
@@ -314,7 +317,7 @@ class BonnieTask(gym.Env):
         else:
             observation = self._observe()
             inputs = self._reward_inputs(step_command, energy_j / self.policy_dt, action,
-                                         previous, wbc_residual, fall)
+                                         previous, wbc_residual, fall, ground_m)
             terms = rewards.weighted_terms(inputs, self.reward_weights)
         reward = float(sum(terms.values()))
         terminated = unstable or fall
@@ -328,14 +331,18 @@ class BonnieTask(gym.Env):
 
     def _reward_inputs(self, step_command: NDArray[np.float64], power_w: float,
                        action: NDArray[np.float64], previous: NDArray[np.float64],
-                       wbc_residual: float, fall: bool) -> rewards.RewardInputs:
+                       wbc_residual: float, fall: bool,
+                       ground_m: float | None = None) -> rewards.RewardInputs:
         """The reward's inputs at the current (true) state, after :meth:`_observe` (whose
         foot contact the reward reads); the measurement's velocities stay in
-        ``_velocity_heading`` for ``info``."""
+        ``_velocity_heading`` for ``info``. ``ground_m`` is the ground's height under the CoM
+        (m, world z; None: found here)."""
         slip = readout.measure_in(self._readout, self._heading_rad())
+        if ground_m is None:
+            ground_m = self._ground_under_com()
         return rewards.inputs(step_command, self._velocity_heading, self._gravity_body, slip,
                               float(self._true_state.p_com_world_m[2]),
-                              self._height_target_m(), power_w, action, previous,
+                              self._height_target_m(ground_m), power_w, action, previous,
                               wbc_residual, fall)
 
     def _read_observation(self, heading_rad: float, phase: float, ground_height_m: float,
@@ -345,9 +352,9 @@ class BonnieTask(gym.Env):
         return readout.observe_in(self._readout, heading_rad, phase, ground_height_m,
                                   self.commands.current, self._last_action, out)
 
-    def _height_target_m(self) -> float:
+    def _height_target_m(self, ground_m: float) -> float:
         """The CoM height the reward asks for (m, world z): the standing height above the
-        ground under the CoM."""
+        ground under the CoM, ``ground_m`` (m, world z)."""
         raise NotImplementedError
 
     def _sense_contact(self) -> None:
@@ -433,8 +440,9 @@ class BonnieTask(gym.Env):
         com = self.robot.com_position()
         return self.terrain.height_at(com[0], com[1])
 
-    def _fallen(self) -> bool:
-        return self.robot.fallen(self._ground_under_com())
+    def _fallen(self, ground_m: float) -> bool:
+        """Whether the robot has fallen, with the ground under its CoM at ``ground_m``."""
+        return self.robot.fallen(ground_m)
 
     def _add_noise(self, observation: NDArray[np.float64],
                    noise_base: NDArray[np.float64]) -> NDArray[np.float32]:
@@ -448,7 +456,8 @@ class BonnieTask(gym.Env):
     def _info(self, reward: float, terms: dict[str, float], fall: bool, unstable: bool,
               step_command: NDArray[np.float64] | None = None) -> dict[str, Any]:
         """``command`` is the one the step ran with (the one tracking was scored against)."""
-        info: dict[str, Any] = {f"reward_{name}": value for name, value in terms.items()}
+        keys = self._reward_keys
+        info: dict[str, Any] = {keys[name]: value for name, value in terms.items()}
         if step_command is None:  # at reset
             readout.measure_in(self._readout, self._heading_rad())
         info.update(
