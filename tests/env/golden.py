@@ -14,13 +14,13 @@ the code of the day to it:
 Scenarios are built from :class:`bonnie_env.BonnieEnv` and explicit keyword arguments (not
 registered ids), so a renamed or re-versioned id does not change them.
 
-A whole trajectory integrates MuJoCo, whose round-off is its own build's and CPU's: MuJoCo 4.1
-chooses its SIMD kernels per CPU, and a rough-ground walk recorded on one x86-64 machine
-parted from its replay on another (an AMD EPYC) by 6e-6 in ``qpos`` after one policy step,
-with the action layer's code unchanged. So each scenario also records a physics probe
-(:func:`physics_probe`: the robot collapsing under zero torque, no controller at all), and the
-trajectory test compares a scenario only where the probe reproduces bit for bit. The tick
-replays do not integrate and run everywhere.
+A whole trajectory integrates MuJoCo, whose round-off is its own build's and CPU's (4.1 added
+SIMD kernels, AVX/FMA and scalar): a rough-ground walk recorded on one machine parted from its
+replay on another (an AMD EPYC VM) by 6e-6 in ``qpos`` after one policy step, with the same
+code, while the flat-ground scenarios reproduced to 1e-13. So each scenario also records a
+physics probe (:func:`physics_probe`: the robot collapsing under zero torque, no controller at
+all), and the trajectory test compares a scenario only where the probe reproduces
+(:func:`probe_tolerance`). The tick replays do not integrate and run everywhere.
 
 ``python tests/env/golden.py [name ...]`` records the named scenarios (all without names) and
 every scenario's probe, keeping the other scenarios' recordings.
@@ -114,6 +114,15 @@ def run(name: str, on_env: Callable[[Any], None] | None = None) -> dict[str, np.
 
 #: Physics steps of :func:`physics_probe`.
 PROBE_STEPS = 300
+
+
+def probe_tolerance(name: str) -> float:
+    """How far scenario ``name``'s physics probe may differ from its recording (m and rad of
+    ``qpos``) for its trajectory to be comparable: round-off for the simulator's own state, but
+    nothing on estimated state, whose 14-bit encoders turn any difference that crosses one of
+    their steps into a 4e-4 rad reading."""
+    kwargs = SCENARIOS[name][0]
+    return 0.0 if kwargs.get("state_source", "estimated") == "estimated" else 1e-10
 
 
 def physics_probe(name: str) -> np.ndarray:

@@ -85,7 +85,7 @@ TOLERANCE = {"qpos": 1e-10, "observation": 1e-6, "reward": 1e-10}
 def test_scenarios_reproduce_their_recorded_trajectories(recorded, name: str) -> None:
     probe = golden.physics_probe(name)
     difference = float(np.abs(probe - recorded[f"{name}/physics_probe"]).max())
-    if difference != 0.0:
+    if difference > golden.probe_tolerance(name):
         pytest.skip(f"{name}: MuJoCo {mujoco.__version__} on this machine integrates the "
                     f"scenario's ground differently from the recording's machine (the physics "
                     f"probe differs by {difference:.2g} in qpos): its trajectory cannot be "
