@@ -140,18 +140,24 @@ def valid_pair(folder: Path, model: Path, stats: Path, steps: int | None = None)
     return stats_steps is None or stats_steps == saved
 
 
+def checkpoint_steps(folder: Path) -> list[int]:
+    """The step counts of the checkpoint models in ``folder/checkpoints``, newest first
+    (whether or not they are valid)."""
+    steps = []
+    for path in (Path(folder) / "checkpoints").glob("model_*_steps.zip"):
+        match = _CHECKPOINT.search(path.name)
+        if match is not None:
+            steps.append(int(match.group(1)))
+    return sorted(steps, reverse=True)
+
+
 def latest_checkpoint(folder: Path) -> tuple[Path, Path, int] | None:
     """``(model, vecnormalize, steps)`` of the newest valid checkpoint, or ``None``.
 
     A checkpoint counts only if :func:`valid_pair`: a process killed while writing one, or a
     file damaged since, leaves the previous checkpoint as the latest.
     """
-    candidates = []
-    for path in (Path(folder) / "checkpoints").glob("model_*_steps.zip"):
-        match = _CHECKPOINT.search(path.name)
-        if match is not None:
-            candidates.append(int(match.group(1)))
-    for steps in sorted(candidates, reverse=True):
+    for steps in checkpoint_steps(folder):
         model, stats, _ = checkpoint_files(folder, steps)
         if valid_pair(folder, model, stats, steps):
             return model, stats, steps
