@@ -260,7 +260,6 @@ class BonnieEnv(BonnieTask):
                                else None)
         if self.controller.native and compiled_loop and self._compiled_loop is None:
             _warn_python_loop()
-        # The loop's records as plain tuples (wbc.locomotion.tick.records says why).
         c = self.controller
         # The compiled loop's tick: the controller's records, its torques straight into ctrl.
         self._tick_context = new_tick_context(

@@ -39,7 +39,7 @@ _STOPS = (INVALID_INPUT, INVALID_COMMAND, NON_FINITE_TORQUE, IMU_FAILED)
 
 
 class PushState(NamedTuple):
-    """A push under way (arrays of one entry, updated in place by :func:`apply_push`).
+    """A push under way (arrays of one entry, updated in place by :func:`push_base`).
 
     Attributes
     ----------
@@ -77,19 +77,6 @@ def joint_power(qfrc_actuator: NDArray[np.float64], qvel: NDArray[np.float64],
     for k in dofs:
         total += abs(qfrc_actuator[k] * qvel[k])
     return total
-
-
-@njit
-def all_finite(qpos: NDArray[np.float64], qvel: NDArray[np.float64]) -> bool:
-    """Whether every entry of ``qpos`` and ``qvel`` is finite (the check after each policy
-    step; numpy's ``isfinite(...).all()`` twice cost 9 us of it)."""
-    for x in qpos:
-        if not math.isfinite(x):
-            return False
-    for x in qvel:
-        if not math.isfinite(x):
-            return False
-    return True
 
 
 @njit

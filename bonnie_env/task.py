@@ -35,6 +35,7 @@ from bonnie_env.sensors import (
 )
 from bonnie_env.terrain import Terrain, TerrainParameters, check_terrain, terrain_model
 from wbc.estimation import StateEstimator, new_reading
+from wbc.kernels import all_finite
 from wbc.locomotion.records import State
 
 
@@ -293,7 +294,7 @@ class BonnieTask(gym.Env):
         physics loop reported, ``wbc_residual`` the reward's WBC term input (0 without one).
         """
         d, m = self.data, self.model
-        if not unstable and not loop.all_finite(d.qpos, d.qvel):
+        if not unstable and not (all_finite(d.qpos) and all_finite(d.qvel)):
             unstable, reason = True, "non-finite state"
         if not unstable and self._warnings.any():
             unstable, reason = True, "MuJoCo warning " + ", ".join(

@@ -5,9 +5,10 @@ A session's machine does not outlive it: only what is committed reaches the next
 ``python -m train train --resume`` and ``python -m train select`` need, and nothing that can be
 rebuilt: the config, metadata and manifest, the resume point (the final save, or the newest
 valid checkpoint), ``best/``, the evaluations (the learning curve), the TensorBoard logs, and
-the newest ``--checkpoints`` valid checkpoints (what ``select`` compares). Every staged model is
-checked against the run's manifest first (``train.run_folder.valid_pair``); the others stay on
-disk, unstaged. No file of a run folder is a pickle (``train/run_folder.py``).
+the newest ``--checkpoints`` valid checkpoints (what ``select`` compares; the newest one's
+replay buffer too, for an off-policy run). Every staged model is checked against the run's
+manifest first (``train.run_folder.valid_pair``); the others stay on disk, unstaged. No
+file of a run folder is a pickle (``train/run_folder.py``).
 
     python scripts/carry_run.py runs/walk_v2_ppo [--checkpoints 4] [--dry-run]
 
@@ -24,7 +25,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from train import run_folder  # noqa: E402
+from train import manifest, run_folder  # noqa: E402
 
 
 def carried_files(folder: Path, checkpoints: int) -> list[Path]:
@@ -32,7 +33,7 @@ def carried_files(folder: Path, checkpoints: int) -> list[Path]:
     resume = run_folder.resume_point(folder)
     if resume is None:
         raise SystemExit(f"{folder}: no valid save to resume from (is a run still writing?)")
-    files = [folder / run_folder.CONFIG, folder / run_folder.META, folder / "manifest.json",
+    files = [folder / run_folder.CONFIG, folder / run_folder.META, folder / manifest.MANIFEST,
              resume[0], resume[1]]
     best = folder / run_folder.BEST_MODEL
     best_stats = best.with_name(run_folder.VECNORMALIZE)
@@ -42,9 +43,11 @@ def carried_files(folder: Path, checkpoints: int) -> list[Path]:
     for step in run_folder.checkpoint_steps(folder):
         if kept == checkpoints:
             break
-        model, stats, _ = run_folder.checkpoint_files(folder, step)
+        model, stats, replay = run_folder.checkpoint_files(folder, step)
         if run_folder.valid_pair(folder, model, stats, step):
             files += [model, stats]
+            if kept == 0 and replay.exists() and manifest.matches(folder, replay):
+                files.append(replay)  # an off-policy run resumes with its buffer
             kept += 1
     for sub in ("eval", "tb"):
         files += sorted(path for path in (folder / sub).rglob("*") if path.is_file())
@@ -58,6 +61,8 @@ def main() -> int:
                         help="newest valid checkpoints to carry (default 4)")
     parser.add_argument("--dry-run", action="store_true", help="list, do not stage")
     args = parser.parse_args()
+    if args.checkpoints < 0:
+        parser.error("--checkpoints: expected 0 or more")
     files = carried_files(args.run, args.checkpoints)
     size = sum(path.stat().st_size for path in files)
     for path in files:

@@ -121,7 +121,8 @@ def pack_config(config: WBCConfig) -> WBCConstants:
 
 
 @njit
-def _all_finite(values: NDArray[np.float64]) -> bool:
+def all_finite(values: NDArray[np.float64]) -> bool:
+    """Whether every entry of ``values`` (any shape) is finite."""
     for value in values.ravel():
         if not np.isfinite(value):
             return False
@@ -158,9 +159,9 @@ def assemble(
     finite. :class:`wbc.SingleRigidBodyWBC` calls this for every backend; :func:`wbc_solve`
     adds the native QP, the check and the fallback.
     """
-    if not (_all_finite(p_com) and _all_finite(v_com) and _all_finite(rotation)
-            and _all_finite(omega) and _all_finite(feet) and _all_finite(reference)
-            and _all_finite(desired[0:2]) and _all_finite(u_prev)):
+    if not (all_finite(p_com) and all_finite(v_com) and all_finite(rotation)
+            and all_finite(omega) and all_finite(feet) and all_finite(reference)
+            and all_finite(desired[0:2]) and all_finite(u_prev)):
         return False
     error = np.empty(3)
     rate = np.empty(3)

@@ -22,8 +22,10 @@ physics probe (:func:`physics_probe`: the robot collapsing under zero torque, no
 all), and the trajectory test compares a scenario only where the probe reproduces
 (:func:`probe_tolerance`). The tick replays do not integrate and run everywhere.
 
-``python tests/env/golden.py [name ...]`` records the named scenarios (all without names) and
-every scenario's probe, keeping the other scenarios' recordings.
+``python tests/env/golden.py [name ...]`` records the named scenarios (all without names), each
+with its probe and the machine it was recorded on, keeping the other scenarios' recordings.
+(The v1 scenarios were recorded before probes existed: they are compared everywhere, and have
+reproduced to 1e-13 on every machine tried.)
 """
 
 from __future__ import annotations
@@ -125,21 +127,52 @@ def probe_tolerance(name: str) -> float:
     return 0.0 if kwargs.get("state_source", "estimated") == "estimated" else 1e-10
 
 
-def physics_probe(name: str) -> np.ndarray:
-    """``qpos`` after :data:`PROBE_STEPS` bare ``mj_step`` calls from scenario ``name``'s
-    reset with zero torques: the robot collapsing onto the scenario's ground (feet, knees and
-    trunk in contact), MuJoCo's physics alone."""
+def physics_probe(name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Scenario ``name``'s reset and MuJoCo's physics from it, apart.
+
+    Returns what the reset made, which is the project's own arithmetic and must reproduce
+    everywhere (the reset ``qpos``, the randomized masses, foot frictions and motor gears, and
+    every 16th sample of the height field in each direction), and ``qpos`` after
+    :data:`PROBE_STEPS` bare ``mj_step`` calls from there with zero torques: the robot
+    collapsing onto the scenario's ground (feet, knees and trunk in contact), MuJoCo alone.
+    """
     import mujoco
 
     kwargs, _, seed, _ = SCENARIOS[name]
     env = make_env(kwargs)
     env.reset(seed=seed)
+    m = env.model
+    field = np.zeros(0)
+    if env.terrain.hfield_id is not None:
+        h = env.terrain.hfield_id
+        n = int(m.hfield_nrow[h])
+        start = int(m.hfield_adr[h])
+        field = m.hfield_data[start:start + n * n].reshape(n, n)[::16, ::16].ravel()
+    made = np.concatenate([env.data.qpos, m.body_mass, m.geom_friction[:, 0],
+                           m.actuator_gear[:, 0], field])
     env.data.ctrl[:] = 0.0
     for _ in range(PROBE_STEPS):
-        mujoco.mj_step(env.model, env.data)
+        mujoco.mj_step(m, env.data)
     qpos = env.data.qpos.copy()
     env.close()
-    return qpos
+    return made, qpos
+
+
+def machine() -> str:
+    """The MuJoCo version and the CPU model this runs on: where both are a recording's, its
+    physics probe must reproduce bit for bit."""
+    import platform
+
+    import mujoco
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as info:
+            cpu = next(line.split(":", 1)[1].strip() for line in info
+                       if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return f"mujoco {mujoco.__version__} on {cpu}"
 
 
 def record(names: tuple[str, ...] = tuple(SCENARIOS)) -> dict[str, np.ndarray]:
@@ -212,6 +245,9 @@ if __name__ == "__main__":
         with np.load(GOLDEN) as kept:
             data = {key: kept[key] for key in kept.files if key.split("/")[0] not in names}
     data.update(record(names))
-    data.update({f"{name}/physics_probe": physics_probe(name) for name in SCENARIOS})
+    for name in names:  # a probe belongs with the trajectory recorded beside it
+        made, probe = physics_probe(name)
+        data[f"{name}/reset"], data[f"{name}/physics_probe"] = made, probe
+        data[f"{name}/machine"] = np.array(machine())
     np.savez_compressed(GOLDEN, **data)
     print(f"wrote {GOLDEN} ({GOLDEN.stat().st_size / 1e6:.2f} MB, {len(data)} arrays)")

@@ -81,15 +81,28 @@ def test_every_recorded_tick_replays_to_its_torques(recorded, name: str) -> None
 TOLERANCE = {"qpos": 1e-10, "observation": 1e-6, "reward": 1e-10}
 
 
+def _skip_unless_the_physics_reproduce(recorded: dict[str, np.ndarray], name: str) -> None:
+    """Fail if the scenario's reset differs from its recording (the project's own code);
+    skip if MuJoCo's physics from it differ on another MuJoCo or CPU; fail if they differ on
+    the recording's own."""
+    made, probe = golden.physics_probe(name)
+    np.testing.assert_allclose(made, recorded[f"{name}/reset"], rtol=0.0, atol=1e-12,
+                               err_msg=f"{name}: the reset (pose, randomization, terrain)")
+    difference = float(np.abs(probe - recorded[f"{name}/physics_probe"]).max())
+    if difference <= golden.probe_tolerance(name):
+        return
+    here, there = golden.machine(), str(recorded[f"{name}/machine"])
+    assert here != there, (f"{name}: the physics probe differs by {difference:.2g} on the "
+                           f"recording's own machine ({here})")
+    pytest.skip(f"{name}: {here} integrates the scenario's ground differently from the "
+                f"recording's {there} (the physics probe differs by {difference:.2g} in qpos): "
+                "its trajectory cannot be compared here; the tick replays still run")
+
+
 @pytest.mark.parametrize("name", list(golden.SCENARIOS))
 def test_scenarios_reproduce_their_recorded_trajectories(recorded, name: str) -> None:
-    probe = golden.physics_probe(name)
-    difference = float(np.abs(probe - recorded[f"{name}/physics_probe"]).max())
-    if difference > golden.probe_tolerance(name):
-        pytest.skip(f"{name}: MuJoCo {mujoco.__version__} on this machine integrates the "
-                    f"scenario's ground differently from the recording's machine (the physics "
-                    f"probe differs by {difference:.2g} in qpos): its trajectory cannot be "
-                    "compared here; the tick replays still run")
+    if f"{name}/physics_probe" in recorded:
+        _skip_unless_the_physics_reproduce(recorded, name)
     result = golden.run(name)
     for key, tolerance in TOLERANCE.items():
         np.testing.assert_allclose(result[key], recorded[f"{name}/{key}"], rtol=0.0,

@@ -110,7 +110,9 @@ def _walk_through_the_boundary(simulator) -> tuple[subprocess.CompletedProcess, 
 
 
 #: A run whose simulator missed more of its 1 ms deadlines than this (%) ran on an overloaded
-#: machine: late torques, not the controller, may have felled it, so it is run once more.
+#: machine: late torques, not the controller, may have felled it, so it is run once more. The
+#: simulator's figure, not the controller's: the controller misses its 0.7 ms budget on about
+#: 10 % of ticks even on an idle 2-core machine (two busy processes), the simulator on < 1 %.
 OVERLOADED_MISSED_PERCENT = 5.0
 
 

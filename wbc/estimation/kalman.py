@@ -38,7 +38,7 @@ from wbc.estimation.records import (
     SensorReading,
 )
 from wbc.jit import njit
-from wbc.kernels import _all_finite
+from wbc.kernels import all_finite
 from wbc.kinematics import leg_kinematics
 from wbc.locomotion.records import RobotRecord, State
 from wbc.mass_properties import com_in_base, com_rate_in_base
@@ -55,8 +55,8 @@ def _check_imu(config: EstimatorConfig, memory: EstimatorMemory,
                reading: SensorReading) -> bool:
     """Whether the IMU sample is usable; keeps the last good one and the frozen counter."""
     counters = memory.counters
-    finite = (_all_finite(reading.R_body_to_world) and _all_finite(reading.gyro_body_radps)
-              and _all_finite(reading.accel_body_mps2))
+    finite = (all_finite(reading.R_body_to_world) and all_finite(reading.gyro_body_radps)
+              and all_finite(reading.accel_body_mps2))
     same = True
     for i in range(3):
         if (reading.gyro_body_radps[i] != memory.last_raw[i]
@@ -161,7 +161,7 @@ def estimator_step(config: EstimatorConfig, robot: RobotRecord, memory: Estimato
         foot = 6 + 3 * side
         if contact[side] == 0.0:
             continue
-        if not (_all_finite(q_leg) and _all_finite(qd_leg)):
+        if not (all_finite(q_leg) and all_finite(qd_leg)):
             flags |= ENCODER_REJECTED
             continue
         leg_kinematics(robot.leg_offsets[side], q_leg, p_local, R_foot, J)
@@ -217,7 +217,7 @@ def estimator_step(config: EstimatorConfig, robot: RobotRecord, memory: Estimato
 
     # Output: base, feet, and the CoM from the legs' masses.
     com, com_rate = np.empty(3), np.empty(3)
-    q_ok = _all_finite(reading.q_rad) and _all_finite(reading.qd_radps)
+    q_ok = all_finite(reading.q_rad) and all_finite(reading.qd_radps)
     if q_ok:
         com_in_base(robot, reading.q_rad, com)
         com_rate_in_base(robot, reading.q_rad, reading.qd_radps, com_rate)

@@ -126,8 +126,7 @@ class LocomotionController:
         self._wbc_constants = kernels.pack_config(self._config)
         self._memory: Memory = new_memory()
         self._outputs: Outputs = new_outputs()
-        #: The last tick's joint torques (N m, :data:`JOINT_NAMES` order).
-        self.torque = np.zeros(len(JOINT_NAMES))
+        self._torque = np.zeros(len(JOINT_NAMES))
         # The QP's A, P and q for a backend outside the compiled code (tick.prepare_in).
         self._a, self._hessian, self._linear = np.empty((6, 8)), np.empty((8, 8)), np.empty(8)
         # The last command and state seen, checked once and kept while they are the same
@@ -147,6 +146,8 @@ class LocomotionController:
     wbc_constants = property(lambda self: self._wbc_constants, doc="The WBC, as compiled.")
     memory = property(lambda self: self._memory, doc="Memory across ticks (updated in place).")
     outputs = property(lambda self: self._outputs, doc="The last tick's outputs (in place).")
+    torque = property(lambda self: self._torque,
+                      doc="The last tick's joint torques (N m, JOINT_NAMES order; in place).")
 
     @property
     def native(self) -> bool:

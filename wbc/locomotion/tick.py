@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wbc.jit import njit, reference_record
-from wbc.kernels import INVALID_INPUT, WBCConstants, _all_finite, assemble, wbc_solve
+from wbc.kernels import INVALID_INPUT, WBCConstants, all_finite, assemble, wbc_solve
 from wbc.kinematics import leg_kinematics
 from wbc.locomotion.gait import advance_clock, contact_schedule
 from wbc.locomotion.ground import detect_touchdown, ground_height, record_ground
@@ -50,11 +50,11 @@ INVALID_COMMAND = -21
 @njit
 def state_is_finite(state: State) -> bool:
     """Whether every measured quantity is finite (the tick refuses anything else)."""
-    return (_all_finite(state.R_body_to_world) and _all_finite(state.gyro_body_radps)
-            and _all_finite(state.q_rad) and _all_finite(state.qd_radps)
-            and _all_finite(state.p_base_world_m) and _all_finite(state.v_base_world_mps)
-            and _all_finite(state.p_com_world_m) and _all_finite(state.v_com_world_mps)
-            and _all_finite(state.foot_contact))
+    return (all_finite(state.R_body_to_world) and all_finite(state.gyro_body_radps)
+            and all_finite(state.q_rad) and all_finite(state.qd_radps)
+            and all_finite(state.p_base_world_m) and all_finite(state.v_base_world_mps)
+            and all_finite(state.p_com_world_m) and all_finite(state.v_com_world_mps)
+            and all_finite(state.foot_contact))
 
 
 @njit
@@ -62,9 +62,9 @@ def command_is_valid(command: Command, dt_s: float) -> bool:
     """Whether the command can drive the clock and the reference: every field finite, a
     positive period and time step, a duty in [0.5, 1]. (Finiteness alone would let a zero
     period or a NaN yaw rate poison the clock for good.)"""
-    return (_all_finite(command.a_com_feedforward_mps2)
-            and _all_finite(command.foothold_offset_m)
-            and _all_finite(command.velocity_command)
+    return (all_finite(command.a_com_feedforward_mps2)
+            and all_finite(command.foothold_offset_m)
+            and all_finite(command.velocity_command)
             and np.isfinite(command.roll_rad) and np.isfinite(command.pitch_rad)
             and np.isfinite(command.yaw_offset_rad) and np.isfinite(command.swing_height_m)
             and command.period_s > 0.0 and np.isfinite(command.period_s)
@@ -187,7 +187,7 @@ def finish(robot: RobotRecord, gains: LocomotionGains, command: Command, memory:
                       jacobian, omega, v_command, memory.ground_z_m[1 - side], torque)
     # Finiteness before the clip: the clip keeps NaN but would turn an infinite torque into
     # the limit.
-    if not _all_finite(torque):
+    if not all_finite(torque):
         torque[:] = 0.0
         return NON_FINITE_TORQUE
     for i in range(torque.shape[0]):
