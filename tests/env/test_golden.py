@@ -86,7 +86,9 @@ def _skip_unless_the_physics_reproduce(recorded: dict[str, np.ndarray], name: st
     skip if MuJoCo's physics from it differ on another MuJoCo or CPU; fail if they differ on
     the recording's own."""
     made, probe = golden.physics_probe(name)
-    np.testing.assert_allclose(made, recorded[f"{name}/reset"], rtol=0.0, atol=1e-12,
+    # 1e-6: a float32 height-field sample's last bit (6e-8) may go either way on another
+    # CPU's numpy; a changed terrain, randomization or pose moves these by orders more.
+    np.testing.assert_allclose(made, recorded[f"{name}/reset"], rtol=0.0, atol=1e-6,
                                err_msg=f"{name}: the reset (pose, randomization, terrain)")
     difference = float(np.abs(probe - recorded[f"{name}/physics_probe"]).max())
     if difference <= golden.probe_tolerance(name):
