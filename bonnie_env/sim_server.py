@@ -18,6 +18,13 @@ Reactions to a late or silent link, each reported on stdout once when it starts:
 - the process fell behind real time by more than ``resync_s`` (it was paused, or starved):
   it does not run physics faster to catch up; its clock starts again from now.
 
+``lockstep=True`` (``--lockstep``) is the software-in-the-loop mode of PX4's and CARLA's
+simulators: each sample's physics step waits for its torques for up to ``lockstep_wait_s``
+(1 s) instead of ``torque_wait_s``, and the clock follows the wait instead of counting it as a
+missed deadline. The physics then no longer depends on how loaded the machine is: the same
+seeds give the same closed loop as an ideal controller. Tests use it to check the process
+boundary on shared CI machines; real-time figures come from the default mode.
+
 A fall (:meth:`bonnie_env.robot.BonnieModel.fallen`) sets FALLEN on every later sample of the
 episode; a RESET message starts a new episode; STOP answers the session's timing figures
 (STATS) and ends the process, as does a silent link for ``silence_exit_s``.
@@ -60,6 +67,9 @@ from wbc.jit import njit
 WALK_RANDOMIZATION = {"friction_range": (0.7, 1.2), "mass_scale_range": (0.9, 1.1),
                       "motor_strength_range": (0.9, 1.1)}
 _TORQUE, _DAMP = 0, 1
+#: In lockstep, a sample still unanswered is sent again this often (s): UDP may drop it, and
+#: the controller ignores a sequence number it has already read.
+_LOCKSTEP_RESEND_S = 0.005
 
 
 @njit
@@ -98,16 +108,24 @@ class SimServer:
     silence_exit_s
         End the process after this long without any datagram from the controller, once one
         has been heard (s).
+    lockstep
+        Wait for every sample's torques (up to ``lockstep_wait_s``) and let the clock follow,
+        instead of keeping real time (see the module's docstring).
+    lockstep_wait_s
+        In lockstep, how long a sample waits for its torques before the link counts as late
+        (s); the hold-then-limp timer then counts the simulation's time, not the wall's.
     """
 
     def __init__(self, port: int = 0, *, sim_hz: float = 1000.0, control_hz: float = 500.0,
                  sensor_noise: SensorNoise | None = None, randomize: bool = False,
                  hold_s: float = 0.05, torque_wait_s: float = 0.0007, resync_s: float = 0.02,
-                 silence_exit_s: float = 10.0) -> None:
+                 silence_exit_s: float = 10.0, lockstep: bool = False,
+                 lockstep_wait_s: float = 1.0) -> None:
         if sim_hz % control_hz:
             raise ValueError(f"rates must divide: sim_hz {sim_hz}, control_hz {control_hz}")
         for name, value in (("hold_s", hold_s), ("torque_wait_s", torque_wait_s),
-                            ("resync_s", resync_s), ("silence_exit_s", silence_exit_s)):
+                            ("resync_s", resync_s), ("silence_exit_s", silence_exit_s),
+                            ("lockstep_wait_s", lockstep_wait_s)):
             if not (np.isfinite(value) and value >= 0.0):
                 raise ValueError(f"{name}: expected a finite number >= 0, got {value!r}")
         if torque_wait_s >= 1.0 / sim_hz:
@@ -124,6 +142,7 @@ class SimServer:
                            {name: (1.0, 1.0) for name in WALK_RANDOMIZATION}))
         self.hold_s, self.torque_wait_s = hold_s, torque_wait_s
         self.resync_s, self.silence_exit_s = resync_s, silence_exit_s
+        self.lockstep, self.lockstep_wait_s = bool(lockstep), lockstep_wait_s
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.robot.stand_key)
         mujoco.mj_forward(self.model, self.data)
         self._stand_qpos = self.data.qpos.copy()
@@ -176,6 +195,7 @@ class SimServer:
             if self._limp:
                 _say(f"episode {self.episode}: torques again at t={self._time_s():.3f} s")
             self._mode, self._limp, self._torque_at = _TORQUE, False, time.monotonic()
+            self._torque_sim_s = self._time_s()
             self._answered = message.sequence
         elif message.kind == protocol.DAMP:
             if self._mode != _DAMP and self._running:
@@ -223,7 +243,7 @@ class SimServer:
         self.episode, self._steps = episode, 0
         self._torque = np.zeros(10)
         self._mode, self._limp, self._fallen, self._kd = _TORQUE, False, False, 0.0
-        self._torque_at = time.monotonic()
+        self._torque_at, self._torque_sim_s = time.monotonic(), 0.0
         self._answered = -1
         self._start = time.monotonic()
         self._running = True
@@ -256,7 +276,11 @@ class SimServer:
         m, d = self.model, self.data
         deadline = self._start + self._steps * self.dt
         now = time.monotonic()
-        if now - deadline > self.resync_s:
+        if self.lockstep and now > deadline:
+            # The wait for torques set the pace: the clock follows it, nothing was missed.
+            self._start = now - self._steps * self.dt
+            deadline = now
+        elif now - deadline > self.resync_s:
             self.counts["resyncs"] += 1
             _say(f"episode {self.episode}: {1e3 * (now - deadline):.1f} ms behind real time at "
                  f"t={self._time_s():.3f} s: clock restarted (physics is never run faster)")
@@ -297,23 +321,37 @@ class SimServer:
         sample.time_s = self._time_s()
         sample.sequence = self.counts["samples"]
         self.counts["samples"] += 1
-        self._send(protocol.encode_sample(sample, self.episode))
-        if self._mode != _TORQUE:
+        datagram = protocol.encode_sample(sample, self.episode)
+        self._send(datagram)
+        if self._mode != _TORQUE or self._limp:  # nothing to wait for on a damped or dead link
             return
-        until = deadline + self.torque_wait_s
-        while self._answered != sample.sequence:
-            left = until - time.monotonic()
-            if left <= 0.0:
+        until = (time.monotonic() + self.lockstep_wait_s if self.lockstep
+                 else deadline + self.torque_wait_s)
+        episode, resend = self.episode, time.monotonic() + _LOCKSTEP_RESEND_S
+        while (self._answered != sample.sequence and self._mode == _TORQUE
+               and self.episode == episode and not self._stopped):  # a RESET or STOP ends it
+            now = time.monotonic()
+            left = until - now
+            if self.lockstep and now >= resend:  # a lost datagram must not stall the loop
+                self._send(datagram)
+                resend = now + _LOCKSTEP_RESEND_S
+            # Drained even when the time is up: after a pause (SIGSTOP) the answer, or a DAMP,
+            # may be waiting.
+            self._poll(max(min(left, resend - now) if self.lockstep else left, 0.0))
+            if left <= 0.0 and self._answered != sample.sequence:
                 self.counts["late_torques"] += 1
                 return
-            self._poll(left)
 
     def _apply_torques(self) -> None:
         ctrl = self.data.ctrl
         if self._mode == _DAMP:
             ctrl[:] = -self._kd * self.data.qvel[self._joint_qvel]
             return
-        if time.monotonic() - self._torque_at <= self.hold_s:
+        # The drivers' hold timer: wall time, as on hardware; in lockstep the simulation's
+        # time, which is the only clock the controller there keeps up with.
+        age_s = (self._time_s() - self._torque_sim_s if self.lockstep
+                 else time.monotonic() - self._torque_at)
+        if age_s <= self.hold_s:
             ctrl[:] = self._torque
             return
         if not self._limp:
@@ -358,7 +396,8 @@ class SimServer:
         within ``torque_wait_s``), limp events, resyncs, falls and episodes, and each
         episode's tracking errors (until a fall)."""
         self._close_episode()
-        return {"period": self.periods.summary(), **self.counts, "episodes": self.episodes}
+        return {"period": self.periods.summary(), "lockstep": self.lockstep, **self.counts,
+                "episodes": self.episodes}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -376,11 +415,14 @@ def main(argv: list[str] | None = None) -> int:
                         help="wait this long for a sample's torques (default 0.7)")
     parser.add_argument("--silence-exit-s", type=float, default=10.0,
                         help="exit after this long without a datagram (default 10)")
+    parser.add_argument("--lockstep", action="store_true",
+                        help="wait for every sample's torques (up to 1 s) instead of keeping "
+                             "real time: results independent of the machine's load")
     args = parser.parse_args(argv)
     server = SimServer(args.port, sensor_noise=NO_NOISE if args.no_noise else None,
                        randomize=args.randomize, hold_s=args.hold_ms / 1e3,
                        torque_wait_s=args.torque_wait_ms / 1e3,
-                       silence_exit_s=args.silence_exit_s)
+                       silence_exit_s=args.silence_exit_s, lockstep=args.lockstep)
     try:
         server.serve()
     except KeyboardInterrupt:

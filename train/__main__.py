@@ -103,6 +103,9 @@ def main(argv: list[str] | None = None) -> int:
                         "off) or v2; auto reads the policy folder's config.yaml (default)")
     p.add_argument("--timeout-ms", type=float, default=20.0,
                    help="the controller damps after this long without a sample (default 20)")
+    p.add_argument("--lockstep", action="store_true",
+                   help="the simulator waits for every sample's torques instead of keeping "
+                        "real time: figures that do not depend on the machine's load")
 
     p = verbs.add_parser(
         "ship", help="publish a run's best policy: copy it into --out, export policy.onnx there",
@@ -193,7 +196,8 @@ def main(argv: list[str] | None = None) -> int:
         from train.deploy import deploy
 
         out = deploy(args.onnx, args.episodes, args.seconds, tuple(args.command), args.seed,
-                     not args.no_randomize, args.timeout_ms, args.action_layer)
+                     not args.no_randomize, args.timeout_ms, args.action_layer,
+                     lockstep=args.lockstep)
         return 0 if all(not e["damped"] for e in out["episodes"]) else 1
     if args.verb == "select":
         from train.selection import select_best

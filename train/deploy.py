@@ -108,13 +108,14 @@ def choose_action_layer(onnx: Path, action_layer: str) -> bool:
 def deploy(onnx_path: str | Path, episodes: int = 1, seconds: float = 20.0,
            command: tuple[float, float, float] = (0.5, 0.0, 0.0), seed: int = 0,
            randomize: bool = True, timeout_ms: float = 20.0,
-           action_layer: str = "auto") -> dict[str, Any]:
-    """Run ``episodes`` seeded episodes through the process boundary in real time; returns the
-    controller's figures (:func:`wbc.deploy.__main__.run`, with ``forbidden_imports``).
-    ``action_layer`` is :func:`choose_action_layer`'s."""
+           action_layer: str = "auto", *, lockstep: bool = False) -> dict[str, Any]:
+    """Run ``episodes`` seeded episodes through the process boundary in real time (with
+    ``lockstep``, the simulator waits for each sample's torques: ``bonnie_env.sim_server``);
+    returns the controller's figures (:func:`wbc.deploy.__main__.run`, with
+    ``forbidden_imports``). ``action_layer`` is :func:`choose_action_layer`'s."""
     onnx = check_onnx(onnx_path)
     flat_ground = choose_action_layer(onnx, action_layer)
-    simulator, port = start_simulator(randomize)
+    simulator, port = start_simulator(randomize, ("--lockstep",) if lockstep else ())
     try:
         with tempfile.TemporaryDirectory() as folder:
             figures = Path(folder) / "deploy.json"

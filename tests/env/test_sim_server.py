@@ -1,6 +1,7 @@
-"""The simulator's process and the controller across the process boundary, in real time: the
-shipped policy walks a few seconds; pausing the simulator sends the controller to damping;
-a silent controller makes the simulator hold its torques, then go limp."""
+"""The simulator's process and the controller across the process boundary: the shipped policy
+walks a few seconds, in lockstep and in real time; lockstep waits for a slow controller;
+pausing the simulator sends the controller to damping; a silent controller makes the simulator
+hold its torques, then go limp."""
 
 from __future__ import annotations
 
@@ -89,16 +90,19 @@ def runner() -> PolicyRunner:
     return runner
 
 
-def _walk_through_the_boundary(simulator) -> tuple[subprocess.CompletedProcess, dict]:
+def _walk_through_the_boundary(simulator, *simulator_args: str, timeout_ms: float = 200.0
+                               ) -> tuple[subprocess.CompletedProcess, dict]:
     """3 s of the shipped policy walking in the controller's own process (python -m
-    wbc.deploy) against a new simulator process; its exit and its JSON report."""
-    sim = simulator()
+    wbc.deploy) against a new simulator process; its exit and its JSON report. The
+    controller's sensor timeout is loose (0.2 s): CI machines are shared, and this is about
+    walking."""
+    sim = simulator(*simulator_args)
     out_file = REPO / "runs" / f"test_boundary_{os.getpid()}.json"
     out_file.parent.mkdir(exist_ok=True)
-    # A loose timeout (0.2 s): CI machines are shared, and this test is about walking.
     result = subprocess.run(
         [sys.executable, "-m", "wbc.deploy", "--onnx", str(POLICY), "--description",
-         str(DESCRIPTION), "--port", str(sim.port), "--seconds", "3", "--timeout-ms", "200",
+         str(DESCRIPTION), "--port", str(sim.port), "--seconds", "3",
+         "--timeout-ms", str(timeout_ms),
          "--json", str(out_file), "--flat-ground"],  # the shipped policy is a v1 policy
         cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)},
         capture_output=True, text=True, timeout=600)  # compiling the kernels comes first
@@ -109,28 +113,11 @@ def _walk_through_the_boundary(simulator) -> tuple[subprocess.CompletedProcess, 
     return result, out
 
 
-#: A run whose simulator missed more of its 1 ms deadlines than this (%) ran on an overloaded
-#: machine: late torques, not the controller, may have felled it, so it is run once more. The
-#: simulator's figure, not the controller's: the controller misses its 0.7 ms budget on about
-#: 10 % of ticks even on an idle 2-core machine (two busy processes), the simulator on < 1 %.
-OVERLOADED_MISSED_PERCENT = 5.0
-
-
-def test_the_shipped_policy_walks_through_the_process_boundary(simulator) -> None:
-    """The controller's own process for 3 s of walking: it stays up, moves forward, answers its
-    samples, and imports no simulator or learning package. A fall on a machine too loaded to
-    keep real time (:data:`OVERLOADED_MISSED_PERCENT`) gets one more run, which must pass."""
-    result, out = _walk_through_the_boundary(simulator)
+def _assert_walked(result: subprocess.CompletedProcess, out: dict) -> None:
     episode, simulated = out["episodes"][0], out["simulator"]
-    if ((episode["fell"] or episode["damped"] or simulated["falls"])
-            and simulated["period"]["missed_percent"] > OVERLOADED_MISSED_PERCENT):
-        print(f"overloaded: {simulated['period']['missed_percent']:.1f} % of the simulator's "
-              "deadlines missed and the robot fell; running again")
-        result, out = _walk_through_the_boundary(simulator)
-        episode, simulated = out["episodes"][0], out["simulator"]
-    assert not episode["fell"] and not episode["damped"] and episode["seconds"] >= 3.0 - 1e-9
+    assert not episode["fell"] and not episode["damped"] and episode["seconds"] >= 3.0 - 1e-9, (
+        result.stdout)
     assert out["forbidden_imports"] == []
-    assert out["controller"]["ticks"] >= 1000  # of the 1500 samples in 3 s
     assert simulated["falls"] == 0 and simulated["limp_events"] == 0
     assert simulated["period"]["ticks"] >= 3000
     tracking = simulated["episodes"][0]
@@ -138,25 +125,111 @@ def test_the_shipped_policy_walks_through_the_process_boundary(simulator) -> Non
     assert "imported mujoco, gymnasium, torch, SB3 or bonnie_env: none" in result.stdout
 
 
+def test_the_shipped_policy_walks_through_the_process_boundary(simulator) -> None:
+    """The controller's own process for 3 s of walking against a simulator in lockstep, whose
+    closed loop does not depend on the machine's load: it stays up, moves forward, answers
+    every sample, and imports no simulator or learning package. Exact sensors: this checks the
+    boundary, not the policy's robustness to noise, which the protocol's tables measure (the
+    shipped v1 policy, trained on true state, falls in 1 of 6 noisy 5 s episodes here)."""
+    # The sensor timeout is a real-time reaction; in lockstep a starved simulator only slows
+    # the loop down, so the controller may wait long (2 s).
+    result, out = _walk_through_the_boundary(simulator, "--lockstep", "--no-noise",
+                                             timeout_ms=2000.0)
+    _assert_walked(result, out)
+    simulated = out["simulator"]
+    assert simulated["lockstep"] and simulated["resyncs"] == 0
+    # Every sample answered before its physics step went on: none late, none skipped.
+    assert simulated["late_torques"] == 0
+    assert out["controller"]["ticks"] >= 1499  # of the 1500 samples in 3 s
+
+
+#: A real-time run whose simulator missed more of its 1 ms deadlines than this (%) ran on a
+#: machine too loaded to keep real time: late torques, not the controller, may have felled
+#: it. The simulator's figure, not the controller's: the controller misses its 0.7 ms budget
+#: on about 10 % of ticks even on an idle 2-core machine (two busy processes), the simulator
+#: on < 1 % (0.6 % measured).
+OVERLOADED_MISSED_PERCENT = 2.0
+
+
+def test_the_shipped_policy_walks_in_real_time(simulator) -> None:
+    """The same walk with the simulator keeping real time (1 kHz, 0.7 ms for the torques). A
+    fall on a machine too loaded to keep real time (:data:`OVERLOADED_MISSED_PERCENT`) gets
+    one more run; a second overloaded fall skips, naming the figures: the lockstep test above
+    has already checked the boundary, and a loaded machine cannot say anything about real
+    time. A fall on a machine that kept time fails."""
+    for attempt in range(2):
+        result, out = _walk_through_the_boundary(simulator, "--no-noise")
+        episode, simulated = out["episodes"][0], out["simulator"]
+        missed = simulated["period"]["missed_percent"]
+        walked = not (episode["fell"] or episode["damped"] or simulated["falls"]
+                      or simulated["limp_events"])
+        if walked or missed <= OVERLOADED_MISSED_PERCENT:
+            break
+        print(f"overloaded: {missed:.1f} % of the simulator's deadlines missed and the robot "
+              f"fell or went limp (run {attempt + 1})")
+    else:
+        pytest.skip(f"the machine could not keep real time: {missed:.1f} % of the simulator's "
+                    f"deadlines missed in both runs (> {OVERLOADED_MISSED_PERCENT} %)")
+    _assert_walked(result, out)
+    assert not simulated["lockstep"]
+    assert out["controller"]["ticks"] >= 1000  # of the 1500 samples in 3 s
+
+
+def _slow_controller(sim: Simulator, samples: int, think_s: float) -> dict:
+    """Answer ``samples`` samples with zero torques, each ``think_s`` after it came (longer
+    than the simulator's torque wait); the simulator's figures."""
+    robot = UdpRobot(sim.port)
+    robot.start()
+    robot.start_episode(0)
+    for _ in range(samples):
+        sample = robot.read(1.0)
+        assert sample is not None
+        time.sleep(think_s)
+        robot.write_torques(np.zeros(10), sample.sequence)
+    stats = robot.close_session()
+    robot.stop()
+    return stats
+
+
+def test_lockstep_waits_for_a_slow_controller_and_real_time_does_not(simulator) -> None:
+    """A controller taking 3 ms per sample (the simulator's torque wait is 0.7 ms): in lockstep
+    every torque is waited for and the clock follows; in real time most are late."""
+    lockstep = _slow_controller(simulator("--lockstep", "--no-noise"), 60, 0.003)
+    assert lockstep["lockstep"] and lockstep["samples"] >= 60
+    assert lockstep["late_torques"] == 0 and lockstep["resyncs"] == 0
+    real_time = _slow_controller(simulator("--no-noise"), 60, 0.003)
+    assert not real_time["lockstep"]
+    assert real_time["late_torques"] >= 30  # of the >= 60 samples, each answered 3 ms late
+
+
 def test_a_paused_simulator_sends_the_controller_to_damping(simulator, runner) -> None:
-    sim = simulator()
+    # In lockstep, so that a loaded machine's late torques cannot end the episode before the
+    # pause: only the pause can starve the controller of samples.
+    sim = simulator("--lockstep")
     robot = UdpRobot(sim.port)
     robot.start()
     runner.reset(robot.start_episode(0), velocity_command=(0.3, 0.0, 0.0))
-    results = []
-    thread = threading.Thread(target=lambda: results.append(
-        run_episode(robot, runner, seconds=30.0, timeout_s=0.02)))
+    results, ended = [], []
+
+    def run() -> None:
+        results.append(run_episode(robot, runner, seconds=30.0, timeout_s=0.05))
+        ended.append(time.monotonic())
+
+    thread = threading.Thread(target=run)
     thread.start()
     time.sleep(1.0)
     sim.process.send_signal(signal.SIGSTOP)
     paused = time.monotonic()
-    thread.join(timeout=5.0)
-    reacted = time.monotonic() - paused
+    thread.join(timeout=10.0)
     assert results, "the controller did not react"
     result = results[0]
     assert result.reason == "sensor timeout" and result.damped and not result.fell
-    assert "no fresh sensor sample for 20 ms" in result.message
-    assert 0.5 < result.seconds < 2.0 and reacted < 1.0
+    assert "no fresh sensor sample for 50 ms" in result.message
+    # It ended because of the pause, soon after it (50 ms, and a loaded machine's delays: up
+    # to 2.8 s measured with 7 busy processes on 2 cores), after walking some of the 1 s
+    # before it.
+    assert paused < ended[0] < paused + 5.0
+    assert 0.1 < result.seconds < 2.0 and result.ticks > 50
     sim.process.send_signal(signal.SIGCONT)  # it finds the DAMP request waiting
     sim.wait_for(r"damping \(kd 2 N m s/rad\).*as the controller asked")
     robot.stop()

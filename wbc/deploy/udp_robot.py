@@ -51,6 +51,9 @@ class UdpRobot:
         self.episode = 0
         self._socket: socket.socket | None = None
         self._last_sequence = -1
+        #: Datagrams that came after a request's answer in the same batch (the first sample
+        #: of an episode follows its STARTED at once), kept for :meth:`read`.
+        self._pending: list[protocol.Message] = []
 
     # -- Robot ---------------------------------------------------------------------------------
     def start(self) -> None:
@@ -134,9 +137,11 @@ class UdpRobot:
             self._send(request)
             resend = min(deadline, time.monotonic() + resend_s)
             while time.monotonic() < resend:
-                for message in self._drain():
+                messages = self._drain()
+                for i, message in enumerate(messages):
                     if message.kind == kind and (kind == protocol.STATS
                                                  or message.episode == self.episode):
+                        self._pending.extend(messages[i + 1:])
                         return message
                 self._wait(max(0.0, resend - time.monotonic()))
         raise TimeoutError(f"simulator at {self.address[0]}:{self.address[1]}: no answer to "
@@ -158,8 +163,9 @@ class UdpRobot:
         return bool(readable)
 
     def _drain(self) -> list[protocol.Message]:
-        """Every datagram waiting, decoded (foreign ones dropped)."""
-        messages = []
+        """Every datagram waiting, decoded (foreign ones dropped), after those kept
+        pending."""
+        messages, self._pending = self._pending, []
         while True:
             try:
                 data = self._socket.recv(protocol.MAX_SIZE)  # type: ignore[union-attr]
