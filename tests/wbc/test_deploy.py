@@ -201,3 +201,29 @@ def test_a_missed_sample_is_integrated_over_the_ticks_that_passed(description) -
     assert calls == [0, 8, 18]  # robot ticks 0, 10 and 20 are samples 0, 8 and 18
     steps = np.diff(phases)
     np.testing.assert_allclose(steps[4], 3 * steps[3], rtol=1e-9)  # 6 ms against 2 ms
+
+
+def test_the_sample_that_follows_started_is_not_lost() -> None:
+    """A simulator in lockstep sends an episode's first sample right after STARTED and waits
+    for its torques: a client that dropped it while it waited for STARTED would stall."""
+    fake = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    fake.bind(("127.0.0.1", 0))
+    fake.settimeout(2.0)
+    client = UdpRobot(fake.getsockname()[1])
+    client.start()
+    client._send(b"hello")  # the fake learns the client's address from it
+    _, peer = fake.recvfrom(protocol.MAX_SIZE)
+    sample = RobotSample()
+    sample.time_s, sample.sequence = 0.0, 7
+    # Both wait in the client's socket before it first looks: one batch, STARTED first.
+    fake.sendto(protocol.encode(protocol.STARTED, np.array([0.0, 0.0, 0.536]), episode=1), peer)
+    fake.sendto(protocol.encode_sample(sample, episode=1), peer)
+    time.sleep(0.05)
+    start = client.start_episode(0)  # episode 1
+    assert np.allclose(start, [0.0, 0.0, 0.536])
+    assert protocol.decode(fake.recvfrom(protocol.MAX_SIZE)[0]).kind == protocol.RESET
+    read = client.read(0.01)  # nothing more comes: it must be the one kept
+    assert read is not None and read.sequence == 7 and client.skipped == 0
+    assert client.read(0.01) is None  # and it is read once
+    client.stop()
+    fake.close()
