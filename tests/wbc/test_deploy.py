@@ -106,15 +106,22 @@ def test_no_nan_reaches_a_motor() -> None:
     robot_side.close()
 
 
-def _fake_robot(samples: int, status: int = 0):
-    """A socket standing in for the simulator, and a client that has sent it a RESET."""
+def _fake_link() -> tuple[socket.socket, UdpRobot, tuple]:
+    """A socket standing in for the simulator, a started client, and the client's address
+    (which the fake learns from a first datagram)."""
     fake = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     fake.bind(("127.0.0.1", 0))
     fake.settimeout(2.0)
     client = UdpRobot(fake.getsockname()[1])
     client.start()
-    client._send(b"hello")  # the fake learns the client's address from it
+    client._send(b"hello")
     _, peer = fake.recvfrom(protocol.MAX_SIZE)
+    return fake, client, peer
+
+
+def _fake_robot(samples: int, status: int = 0):
+    """A fake simulator that has sent ``samples`` samples of episode 1, and its client."""
+    fake, client, peer = _fake_link()
     client.episode = 1
     sample = RobotSample()
     rng = np.random.default_rng(1)
@@ -206,13 +213,7 @@ def test_a_missed_sample_is_integrated_over_the_ticks_that_passed(description) -
 def test_the_sample_that_follows_started_is_not_lost() -> None:
     """A simulator in lockstep sends an episode's first sample right after STARTED and waits
     for its torques: a client that dropped it while it waited for STARTED would stall."""
-    fake = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    fake.bind(("127.0.0.1", 0))
-    fake.settimeout(2.0)
-    client = UdpRobot(fake.getsockname()[1])
-    client.start()
-    client._send(b"hello")  # the fake learns the client's address from it
-    _, peer = fake.recvfrom(protocol.MAX_SIZE)
+    fake, client, peer = _fake_link()
     sample = RobotSample()
     sample.time_s, sample.sequence = 0.0, 7
     # Both wait in the client's socket before it first looks: one batch, STARTED first.
