@@ -1,0 +1,57 @@
+#!/usr/bin/env bash
+# After a training run has finished: every measurement the shipped policy's issues ask for, in
+# order, each step's output kept in RUN/finish/ (a step already done is skipped, so a killed
+# run of this script resumes). Nothing is shipped: the candidate lands in RUN/finish/candidate,
+# and copying it to models/policies/walk is a reviewed commit of its own.
+#
+#   bash scripts/finish_retrain.sh runs/walk_v2_ppo [ENV_ID]
+#
+# EPISODES (100), DEPLOY_EPISODES (20) and DEPLOY_SECONDS (20) shrink it for a smoke run.
+#
+# 1. select: best/ among the newest checkpoints, 100 seeded episodes each (train/selection.py)
+# 2. ship into RUN/finish/candidate (policy.zip, VecNormalize statistics, policy.onnx)
+# 3. the envelope protocol, 100 episodes per group, for the candidate and the scripted walker
+# 4. 20 seeded 20 s episodes through the process boundary, in real time and in lockstep
+# 5. the terrain filmstrip with the candidate (docs/terrain.png is redrawn from it by hand)
+set -euo pipefail
+RUN=${1:?usage: finish_retrain.sh RUN_DIR [ENV_ID]}
+ENV_ID=${2:-BonnieWalk-v2}
+PYTHON=${PYTHON:-.venv/bin/python}
+EPISODES=${EPISODES:-100}
+DEPLOY_EPISODES=${DEPLOY_EPISODES:-20}
+DEPLOY_SECONDS=${DEPLOY_SECONDS:-20}
+cd "$(dirname "$0")/.."
+OUT="$RUN/finish"
+mkdir -p "$OUT"
+log() { echo "finish: $*" | tee -a "$OUT/finish.log"; }
+step() {  # step NAME OUTPUT COMMAND...: run COMMAND unless OUTPUT exists; output to NAME.log
+    local name=$1 done_file=$2
+    shift 2
+    if [[ -e "$done_file" ]]; then log "$name: done before ($done_file)"; return; fi
+    log "$name: $* ($(date -u +%FT%TZ))"
+    local began=$SECONDS
+    "$@" > "$OUT/$name.log" 2>&1
+    log "$name: finished in $((SECONDS - began)) s"
+}
+
+step select "$RUN/select/selection.json" \
+    "$PYTHON" -m train select --run "$RUN" --last 4 --episodes "$EPISODES" --workers 2
+step ship "$OUT/candidate/policy.onnx" \
+    "$PYTHON" -m train ship --run-dir "$RUN" --out "$OUT/candidate"
+step protocol_policy "$OUT/protocol_policy.json" \
+    "$PYTHON" -m train eval --onnx "$OUT/candidate/policy.onnx" --env "$ENV_ID" \
+    --protocol envelope --episodes "$EPISODES" --workers 2 --out "$OUT/protocol_policy.json"
+step protocol_scripted "$OUT/protocol_scripted.json" \
+    "$PYTHON" -m train eval --scripted walk --env "$ENV_ID" \
+    --protocol envelope --episodes "$EPISODES" --workers 2 --out "$OUT/protocol_scripted.json"
+# deploy exits 1 when an episode ended in damping: that is a figure here, not a failure.
+step deploy_lockstep "$OUT/deploy_lockstep.log.done" bash -c \
+    "'$PYTHON' -m train deploy --onnx '$OUT/candidate/policy.onnx' --episodes $DEPLOY_EPISODES \
+     --seconds $DEPLOY_SECONDS --lockstep || true; touch '$OUT/deploy_lockstep.log.done'"
+step deploy_realtime "$OUT/deploy_realtime.log.done" bash -c \
+    "'$PYTHON' -m train deploy --onnx '$OUT/candidate/policy.onnx' --episodes $DEPLOY_EPISODES \
+     --seconds $DEPLOY_SECONDS || true; touch '$OUT/deploy_realtime.log.done'"
+step filmstrip "$OUT/terrain.png" \
+    "$PYTHON" scripts/terrain_filmstrip.py --onnx "$OUT/candidate/policy.onnx" \
+    --out "$OUT/terrain.png"
+log "all done: tables in $OUT/protocol_*.json, boundary runs in $OUT/deploy_*.log"
