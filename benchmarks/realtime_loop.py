@@ -8,8 +8,12 @@ tick and missed deadlines: a physics step that ended after the next was due; a c
 that took longer than the simulator waits for its torques (0.7 ms), and the torques that came
 back too late to the simulator.
 
-    python benchmarks/realtime_loop.py              # 60 s
+    python benchmarks/realtime_loop.py                   # 60 s, normal scheduling
     python benchmarks/realtime_loop.py --seconds 5
+    python benchmarks/realtime_loop.py --rt-priority 80  # both loops under SCHED_FIFO
+
+The action layer is the one the shipped policy was trained with (its ``config.yaml``: a v1 id
+runs the v1 action layer, ``--flat-ground``).
 """
 
 from __future__ import annotations
@@ -19,6 +23,8 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -30,16 +36,21 @@ from wbc.deploy.timing import format_summary  # noqa: E402
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="loop time (s, default 60)")
+    parser.add_argument("--rt-priority", type=int, default=0,
+                        help="SCHED_FIFO priority of both loops (default 0: normal scheduling)")
     args = parser.parse_args()
-    simulator = subprocess.Popen([sys.executable, "-m", "bonnie_env.sim_server", "--port", "0"],
+    policy = ROOT / "models" / "policies" / "walk"
+    trained_on = yaml.safe_load((policy / "config.yaml").read_text())["env"]["id"]
+    simulator = subprocess.Popen([sys.executable, "-m", "bonnie_env.sim_server", "--port", "0",
+                                  "--rt-priority", str(args.rt_priority)],
                                  cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)},
                                  stdout=subprocess.PIPE, text=True)
     try:
         port = int(simulator.stdout.readline().rsplit(":", 1)[1])  # type: ignore[union-attr]
         episodes = max(1, round(args.seconds / 20.0))
-        out = run(ROOT / "models" / "policies" / "walk" / "policy.onnx",
-                  ROOT / "models" / "bonnie_description.json", port, episodes=episodes,
-                  seconds=args.seconds / episodes)
+        out = run(policy / "policy.onnx", ROOT / "models" / "bonnie_description.json", port,
+                  episodes=episodes, seconds=args.seconds / episodes,
+                  flat_ground=trained_on.endswith("-v1"), rt_priority=args.rt_priority)
     finally:
         try:
             simulator.wait(timeout=5.0)
@@ -48,7 +59,8 @@ def main() -> int:
     sim = out["simulator"]
     load = os.getloadavg()[0]
     print(f"{args.seconds:.0f} s of the loop on {os.cpu_count()} cores, load average "
-          f"{load:.1f} while it ran")
+          f"{load:.1f} while it ran; the policy trained on {trained_on}")
+    print(f"scheduling: controller {out['realtime']}; simulator {sim['realtime']}")
     print(format_summary("simulator 1 kHz", sim["period"]))
     print(format_summary("controller 500 Hz", out["controller"]))
     late = sim["late_torques"]

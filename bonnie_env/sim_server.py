@@ -58,9 +58,11 @@ from bonnie_env.sensors import (
     sensor_views,
 )
 from wbc.deploy import protocol
+from wbc.deploy.realtime import check_priority, enter_realtime
 from wbc.deploy.robot_interface import DAMPING, FALLEN, LIMP, RobotSample
 from wbc.deploy.timing import PeriodRecorder
 from wbc.estimation.records import SensorReading
+from wbc.exceptions import InvalidInput
 from wbc.jit import njit
 
 #: The walking task's per-episode randomization (``BonnieWalk-v1``'s ranges).
@@ -164,6 +166,8 @@ class SimServer:
         self._stopped = False
         self.periods = PeriodRecorder(self.dt)
         self.episodes: list[dict[str, Any]] = []
+        #: The scheduling the process obtained (:func:`wbc.deploy.realtime.enter_realtime`).
+        self.realtime = "normal scheduling (no --rt-priority)"
         self.counts = {"samples": 0, "late_torques": 0, "limp_events": 0, "resyncs": 0,
                        "falls": 0, "episodes_started": 0}
 
@@ -259,6 +263,7 @@ class SimServer:
     def serve(self) -> None:
         """Run until STOP or a silent link: idle until a RESET, then physics in real time."""
         _say(f"listening on 127.0.0.1:{self.port}")
+        _say(self.realtime)
         while not self._stopped:
             if self._peer is not None and time.monotonic() - self._last_heard \
                     > self.silence_exit_s:
@@ -396,8 +401,8 @@ class SimServer:
         within ``torque_wait_s``), limp events, resyncs, falls and episodes, and each
         episode's tracking errors (until a fall)."""
         self._close_episode()
-        return {"period": self.periods.summary(), "lockstep": self.lockstep, **self.counts,
-                "episodes": self.episodes}
+        return {"period": self.periods.summary(), "lockstep": self.lockstep,
+                "realtime": self.realtime, **self.counts, "episodes": self.episodes}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -415,14 +420,24 @@ def main(argv: list[str] | None = None) -> int:
                         help="wait this long for a sample's torques (default 0.7)")
     parser.add_argument("--silence-exit-s", type=float, default=10.0,
                         help="exit after this long without a datagram (default 10)")
+    parser.add_argument("--rt-priority", type=int, default=0,
+                        help="run the physics loop under SCHED_FIFO at this priority (1-99; "
+                             "needs root or CAP_SYS_NICE; default 0: normal scheduling)")
     parser.add_argument("--lockstep", action="store_true",
                         help="wait for every sample's torques (up to 1 s) instead of keeping "
                              "real time: results independent of the machine's load")
     args = parser.parse_args(argv)
+    try:
+        check_priority(args.rt_priority)
+    except InvalidInput as error:
+        parser.error(str(error))
     server = SimServer(args.port, sensor_noise=NO_NOISE if args.no_noise else None,
                        randomize=args.randomize, hold_s=args.hold_ms / 1e3,
                        torque_wait_s=args.torque_wait_ms / 1e3,
                        silence_exit_s=args.silence_exit_s, lockstep=args.lockstep)
+    # After the model is loaded and the sensor model compiled (the constructor's warm-up);
+    # serve() reports it after its first line.
+    server.realtime = enter_realtime(args.rt_priority)
     try:
         server.serve()
     except KeyboardInterrupt:

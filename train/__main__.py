@@ -106,6 +106,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--lockstep", action="store_true",
                    help="the simulator waits for every sample's torques instead of keeping "
                         "real time: figures that do not depend on the machine's load")
+    p.add_argument("--rt-priority", type=int, default=0,
+                   help="both processes' loops under SCHED_FIFO at this priority (1-99; needs "
+                        "root or CAP_SYS_NICE; default 0: normal scheduling)")
 
     p = verbs.add_parser(
         "ship", help="publish a run's best policy: copy it into --out, export policy.onnx there",
@@ -197,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
 
         out = deploy(args.onnx, args.episodes, args.seconds, tuple(args.command), args.seed,
                      not args.no_randomize, args.timeout_ms, args.action_layer,
-                     lockstep=args.lockstep)
+                     lockstep=args.lockstep, rt_priority=args.rt_priority)
         return 0 if all(not e["damped"] for e in out["episodes"]) else 1
     if args.verb == "select":
         from train.selection import select_best

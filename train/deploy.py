@@ -108,14 +108,20 @@ def choose_action_layer(onnx: Path, action_layer: str) -> bool:
 def deploy(onnx_path: str | Path, episodes: int = 1, seconds: float = 20.0,
            command: tuple[float, float, float] = (0.5, 0.0, 0.0), seed: int = 0,
            randomize: bool = True, timeout_ms: float = 20.0,
-           action_layer: str = "auto", *, lockstep: bool = False) -> dict[str, Any]:
+           action_layer: str = "auto", *, lockstep: bool = False,
+           rt_priority: int = 0) -> dict[str, Any]:
     """Run ``episodes`` seeded episodes through the process boundary in real time (with
     ``lockstep``, the simulator waits for each sample's torques: ``bonnie_env.sim_server``);
     returns the controller's figures (:func:`wbc.deploy.__main__.run`, with
-    ``forbidden_imports``). ``action_layer`` is :func:`choose_action_layer`'s."""
+    ``forbidden_imports``). ``action_layer`` is :func:`choose_action_layer`'s; ``rt_priority``
+    > 0 runs both processes' loops under ``SCHED_FIFO`` (:mod:`wbc.deploy.realtime`)."""
+    from wbc.deploy.realtime import check_priority
+
     onnx = check_onnx(onnx_path)
     flat_ground = choose_action_layer(onnx, action_layer)
-    simulator, port = start_simulator(randomize, ("--lockstep",) if lockstep else ())
+    priority = ("--rt-priority", str(check_priority(rt_priority)))
+    simulator, port = start_simulator(randomize, priority + (("--lockstep",) if lockstep
+                                                             else ()))
     try:
         with tempfile.TemporaryDirectory() as folder:
             figures = Path(folder) / "deploy.json"
@@ -124,7 +130,7 @@ def deploy(onnx_path: str | Path, episodes: int = 1, seconds: float = 20.0,
                           "--port", str(port), "--episodes", str(episodes),
                           "--seconds", str(seconds), "--seed", str(seed),
                           "--timeout-ms", str(timeout_ms), "--json", str(figures),
-                          "--command", *(str(float(c)) for c in command)]
+                          "--command", *(str(float(c)) for c in command), *priority]
             if flat_ground:
                 controller.append("--flat-ground")
             result = subprocess.run(controller, cwd=_ROOT, env=_environment(), check=False)

@@ -90,7 +90,8 @@ def runner() -> PolicyRunner:
     return runner
 
 
-def _walk_through_the_boundary(simulator, *simulator_args: str, timeout_ms: float = 200.0
+def _walk_through_the_boundary(simulator, *simulator_args: str, timeout_ms: float = 200.0,
+                               controller_args: tuple[str, ...] = (),
                                ) -> tuple[subprocess.CompletedProcess, dict]:
     """3 s of the shipped policy walking in the controller's own process (python -m
     wbc.deploy) against a new simulator process; its exit and its JSON report. The
@@ -103,7 +104,8 @@ def _walk_through_the_boundary(simulator, *simulator_args: str, timeout_ms: floa
         [sys.executable, "-m", "wbc.deploy", "--onnx", str(POLICY), "--description",
          str(DESCRIPTION), "--port", str(sim.port), "--seconds", "3",
          "--timeout-ms", str(timeout_ms),
-         "--json", str(out_file), "--flat-ground"],  # the shipped policy is a v1 policy
+         "--json", str(out_file), "--flat-ground",  # the shipped policy is a v1 policy
+         *controller_args],
         cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)},
         capture_output=True, text=True, timeout=600)  # compiling the kernels comes first
     assert result.returncode == 0, result.stdout + result.stderr
@@ -157,8 +159,11 @@ def test_the_shipped_policy_walks_in_real_time(simulator) -> None:
     one more run; a second overloaded fall skips, naming the figures: the lockstep test above
     has already checked the boundary, and a loaded machine cannot say anything about real
     time. A fall on a machine that kept time fails."""
+    # Both loops under SCHED_FIFO where permitted (root or CAP_SYS_NICE), as on a robot: with a
+    # training run beside it, 0.1 % of the simulator's deadlines missed instead of 13 %.
     for attempt in range(2):
-        result, out = _walk_through_the_boundary(simulator, "--no-noise")
+        result, out = _walk_through_the_boundary(simulator, "--no-noise", "--rt-priority", "80",
+                                                 controller_args=("--rt-priority", "80"))
         episode, simulated = out["episodes"][0], out["simulator"]
         missed = simulated["period"]["missed_percent"]
         walked = not (episode["fell"] or episode["damped"] or simulated["falls"]
@@ -172,6 +177,9 @@ def test_the_shipped_policy_walks_in_real_time(simulator) -> None:
                     f"deadlines missed in both runs (> {OVERLOADED_MISSED_PERCENT} %)")
     _assert_walked(result, out)
     assert not simulated["lockstep"]
+    for obtained in (out["realtime"], simulated["realtime"]):  # root: real-time obtained
+        assert ("SCHED_FIFO priority 80" in obtained) or (
+            os.geteuid() != 0 and "not permitted" in obtained), obtained
     assert out["controller"]["ticks"] >= 1000  # of the 1500 samples in 3 s
 
 
@@ -254,3 +262,11 @@ def test_a_silent_controller_makes_the_simulator_hold_then_go_limp(simulator, ru
     assert sample is not None and sample.status & LIMP and sample.status_names() == ["limp"]
     assert np.isfinite(sample.reading.q_rad).all()
     robot.stop()
+
+
+def test_a_bad_realtime_priority_stops_the_simulator_at_once() -> None:
+    result = subprocess.run([sys.executable, "-m", "bonnie_env.sim_server", "--rt-priority",
+                             "200"], cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)},
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and "rt priority: expected 0 (off) or 1..99, got 200" in (
+        result.stderr)

@@ -4,8 +4,11 @@ reactions to a link that falls silent or reports a fall (a plain socket plays th
 from __future__ import annotations
 
 import json
+import os
 import pathlib
 import socket
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -24,6 +27,7 @@ from wbc.deploy import (
     protocol,
 )
 from wbc.deploy.control_loop import run_episode
+from wbc.deploy.realtime import check_priority, enter_realtime, scheduling
 from wbc.deploy.timing import PeriodRecorder
 from wbc.deploy.udp_robot import UdpRobot
 from wbc.locomotion import RobotDescription
@@ -228,3 +232,29 @@ def test_the_sample_that_follows_started_is_not_lost() -> None:
     assert client.read(0.01) is None  # and it is read once
     client.stop()
     fake.close()
+
+
+@pytest.mark.parametrize("priority", [-1, 100, 1.5, True, "80"])
+def test_a_bad_realtime_priority_is_refused(priority) -> None:
+    with pytest.raises(InvalidInput, match="rt priority"):
+        check_priority(priority)
+
+
+def test_realtime_scheduling_is_entered_where_permitted() -> None:
+    """In a child process (the policy is per thread and inherited): SCHED_FIFO and locked
+    memory as root, a sentence saying so and the normal scheduler otherwise; 0 changes
+    nothing."""
+    assert check_priority(0) == 0 and check_priority(99) == 99
+    before = scheduling()
+    assert enter_realtime(0) == "normal scheduling (no --rt-priority)" and scheduling() == before
+    code = ("from wbc.deploy.realtime import enter_realtime, scheduling; "
+            "print(enter_realtime(10)); print(scheduling())")
+    lines = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           check=True, cwd=pathlib.Path(__file__).resolve().parents[2]
+                           ).stdout.splitlines()
+    if os.geteuid() == 0:
+        assert lines == ["SCHED_FIFO priority 10, memory locked", "SCHED_FIFO priority 10"]
+    elif "not permitted" in lines[0]:  # no CAP_SYS_NICE
+        assert lines[1].startswith("SCHED_OTHER")
+    else:
+        assert lines[1] == "SCHED_FIFO priority 10"

@@ -18,9 +18,11 @@ from typing import Any
 import numpy as np
 
 from wbc.deploy.control_loop import SENSOR_TIMEOUT_S, EpisodeResult, run_episode
+from wbc.deploy.realtime import check_priority, enter_realtime
 from wbc.deploy.runner import PolicyRunner
 from wbc.deploy.timing import PeriodRecorder, format_summary
 from wbc.deploy.udp_robot import UdpRobot
+from wbc.exceptions import InvalidInput
 from wbc.locomotion import RobotDescription
 from wbc.locomotion.ground import FLAT_GROUND_GAINS
 
@@ -36,18 +38,24 @@ def forbidden_imports() -> list[str]:
 def run(onnx: str | Path, description: str | Path, port: int, *, episodes: int = 1,
         seconds: float = 20.0, command: tuple[float, float, float] = (0.5, 0.0, 0.0),
         seed: int = 0, timeout_s: float = SENSOR_TIMEOUT_S,
-        stop_simulator: bool = True, flat_ground: bool = False) -> dict[str, Any]:
+        stop_simulator: bool = True, flat_ground: bool = False,
+        rt_priority: int = 0) -> dict[str, Any]:
     """Run the episodes; returns each episode's :class:`EpisodeResult` (as dicts), the
-    controller's tick timing and the simulator's figures. ``flat_ground`` runs the action
-    layer with :data:`wbc.locomotion.ground.FLAT_GROUND_GAINS` (a policy trained on the v1
-    environments)."""
+    controller's tick timing, the scheduling it obtained and the simulator's figures.
+    ``flat_ground`` runs the action layer with :data:`wbc.locomotion.ground.FLAT_GROUND_GAINS`
+    (a policy trained on the v1 environments); ``rt_priority`` > 0 runs the loop under
+    ``SCHED_FIFO`` at that priority (:func:`wbc.deploy.realtime.enter_realtime`)."""
     from wbc.locomotion.onnx_policy import OnnxPolicy
 
     with open(description) as file:
         robot_description = RobotDescription.from_dict(json.load(file))
     runner = PolicyRunner(robot_description, OnnxPolicy(onnx),
                           gains=FLAT_GROUND_GAINS if flat_ground else None)
+    check_priority(rt_priority)
     runner.warm_up()
+    # After the warm-up (compiling runs at normal priority), before the loop.
+    realtime = enter_realtime(rt_priority)
+    print(f"controller: {realtime}", flush=True)
     robot = UdpRobot(port)
     robot.start()
     recorder = PeriodRecorder(runner.control_dt)
@@ -70,7 +78,7 @@ def run(onnx: str | Path, description: str | Path, port: int, *, episodes: int =
         robot.stop()
     return {"episodes": [vars(r) | {"damped": r.damped} for r in results],
             "controller": recorder.summary(), "skipped_samples": robot.skipped,
-            "simulator": simulator}
+            "realtime": realtime, "simulator": simulator}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -91,10 +99,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--flat-ground", action="store_true",
                         help="the action layer of the v1 environments (no touch-down detection, "
                              "fixed ground): for a policy trained on them")
+    parser.add_argument("--rt-priority", type=int, default=0,
+                        help="run the loop under SCHED_FIFO at this priority (1-99; needs "
+                             "root or CAP_SYS_NICE; default 0: normal scheduling)")
     args = parser.parse_args(argv)
+    try:
+        check_priority(args.rt_priority)
+    except InvalidInput as error:
+        parser.error(str(error))
     out = run(args.onnx, args.description, args.port, episodes=args.episodes,
               seconds=args.seconds, command=tuple(args.command), seed=args.seed,
-              timeout_s=args.timeout_ms / 1e3, flat_ground=args.flat_ground)
+              timeout_s=args.timeout_ms / 1e3, flat_ground=args.flat_ground,
+              rt_priority=args.rt_priority)
     falls = sum(e["fell"] for e in out["episodes"])
     print(f"controller: {len(out['episodes'])} episodes, {falls} falls; "
           f"{out['skipped_samples']} samples skipped", flush=True)
