@@ -11,7 +11,8 @@
 # 1. select: best/ among the newest checkpoints, 100 seeded episodes each (train/selection.py)
 # 2. ship into RUN/finish/candidate (policy.zip, VecNormalize statistics, policy.onnx)
 # 3. the envelope protocol, 100 episodes per group, for the candidate and the scripted walker
-# 4. 20 seeded 20 s episodes through the process boundary, in real time and in lockstep
+# 4. 20 seeded 20 s episodes through the process boundary, in lockstep and in real time
+#    (SCHED_FIFO 80 where permitted: wbc/deploy/realtime.py)
 # 5. the terrain filmstrip with the candidate (docs/terrain.png is redrawn from it by hand)
 set -euo pipefail
 RUN=${1:?usage: finish_retrain.sh RUN_DIR [ENV_ID]}
@@ -50,7 +51,7 @@ step deploy_lockstep "$OUT/deploy_lockstep.log.done" bash -c \
      --seconds $DEPLOY_SECONDS --lockstep || true; touch '$OUT/deploy_lockstep.log.done'"
 step deploy_realtime "$OUT/deploy_realtime.log.done" bash -c \
     "'$PYTHON' -m train deploy --onnx '$OUT/candidate/policy.onnx' --episodes $DEPLOY_EPISODES \
-     --seconds $DEPLOY_SECONDS || true; touch '$OUT/deploy_realtime.log.done'"
+     --seconds $DEPLOY_SECONDS --rt-priority 80 || true; touch '$OUT/deploy_realtime.log.done'"
 step filmstrip "$OUT/terrain.png" \
     "$PYTHON" scripts/terrain_filmstrip.py --onnx "$OUT/candidate/policy.onnx" \
     --out "$OUT/terrain.png"
