@@ -15,7 +15,15 @@ The floor is numpy's 8x8 ``np.linalg.solve``, timed in the same run between bloc
 Prints median, p99.9 and max, and the medians over the floor. The machine is shared: absolute
 times drift, ratios hold.
 
-    python benchmarks/locomotion_tick.py [--ticks 100000]
+    python benchmarks/locomotion_tick.py [--ticks 100000] [--rt-priority 80]
+
+``--rt-priority`` times the ticks under ``SCHED_FIFO`` with locked memory
+(:mod:`wbc.deploy.realtime`), as a robot's control thread runs, paced at 500 Hz (one sample per
+2 ms period, sleeping between): the max then measures the code, not the neighbours the
+scheduler lets in. Pacing is what a control loop does, and it is needed: Linux throttles
+real-time threads that never sleep (50 ms of every second, ``sched_rt_runtime_us``), which
+an unpaced loop would time as 50-100 ms ticks. Paced, 10^5 ticks take about 7 minutes; use
+``--ticks 20000``.
 """
 
 from __future__ import annotations
@@ -29,6 +37,7 @@ import numpy as np
 import bonnie_env  # noqa: F401  (registers the environments)
 from bonnie_env.env import BonnieEnv
 from bonnie_env.scripted import ScriptedController
+from wbc.deploy.realtime import check_priority, enter_realtime
 from wbc.estimation import EstimatedController, SensorReading, StateEstimator
 from wbc.jit import njit
 from wbc.locomotion import command_from_action
@@ -97,7 +106,10 @@ def floor_us(repeats: int = 2000) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ticks", type=int, default=100_000)
+    parser.add_argument("--rt-priority", type=int, default=0,
+                        help="SCHED_FIFO priority of the timed loop (default 0: normal)")
     args = parser.parse_args()
+    check_priority(args.rt_priority)
     states, commands, env, readings, contacts = recorded_states(2000)
     controller = env.controller
     c = controller
@@ -110,6 +122,19 @@ def main() -> None:
 
     for i in range(200):  # warm-up (compiled code loaded, caches hot)
         controller.step(*load(i), 0.002)
+    scheduled = enter_realtime(args.rt_priority)  # after the simulated walk, before the timing
+    period_ns = 2_000_000 if args.rt_priority else 0
+    due = [time.perf_counter_ns()]
+
+    def pace() -> None:
+        """Sleep to the next 2 ms period (when paced), as a 500 Hz loop waits for its sample."""
+        if period_ns:
+            due[0] += period_ns
+            delay = due[0] - time.perf_counter_ns()
+            if delay > 0:
+                time.sleep(delay / 1e9)
+            else:
+                due[0] = time.perf_counter_ns()
     api, kernel, floors = np.empty(args.ticks), np.empty(args.ticks), []
     block = 5000
     # A robot's loop keeps the collector out of its deadline (gc.freeze after start-up, or no
@@ -120,6 +145,7 @@ def main() -> None:
         floors.append(floor_us(400))
         for k in range(start_tick, min(start_tick + block, args.ticks)):
             state, command = load(k)
+            pace()
             t0 = time.perf_counter_ns()
             controller.step(state, command, 0.002)
             t1 = time.perf_counter_ns()
@@ -142,6 +168,7 @@ def main() -> None:
         for mine, recorded in zip(reading, readings[k % len(readings)], strict=True):
             mine[...] = recorded
         command = commands[(k // 10) % len(commands)]
+        pace()
         t0 = time.perf_counter_ns()
         estimator.step(reading, contacts[k % len(contacts)], 0.002)
         t1 = time.perf_counter_ns()
@@ -165,7 +192,7 @@ def main() -> None:
     gc.enable()
     floor = float(np.median(floors))
     print(f"{args.ticks} ticks; floor np.linalg.solve 8x8: {floor:.2f} us (median of "
-          f"{len(floors)} blocks)")
+          f"{len(floors)} blocks); {scheduled}")
     print(f"{'':34s} {'median':>8s} {'p99.9':>8s} {'max':>8s} {'median/floor':>13s}")
     for name, times in (("LocomotionController.step (API)", api),
                         ("control_tick, NamedTuple arguments", kernel),
