@@ -39,6 +39,7 @@ from bonnie_env.env import BonnieEnv
 from bonnie_env.scripted import ScriptedController
 from wbc.deploy.realtime import check_priority, enter_realtime
 from wbc.estimation import EstimatedController, SensorReading, StateEstimator
+from wbc.exceptions import InvalidInput
 from wbc.jit import njit
 from wbc.locomotion import command_from_action
 from wbc.locomotion.records import State
@@ -109,7 +110,10 @@ def main() -> None:
     parser.add_argument("--rt-priority", type=int, default=0,
                         help="SCHED_FIFO priority of the timed loop (default 0: normal)")
     args = parser.parse_args()
-    check_priority(args.rt_priority)
+    try:
+        check_priority(args.rt_priority)
+    except InvalidInput as error:
+        parser.error(str(error))
     states, commands, env, readings, contacts = recorded_states(2000)
     controller = env.controller
     c = controller

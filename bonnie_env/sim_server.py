@@ -301,14 +301,25 @@ class SimServer:
         if not self._running or self._stopped:  # a RESET or STOP came in
             return
         mujoco.mj_step1(m, d)
+        waited_s = 0.0
         if self._steps % self.substeps == 0:
-            self._take_sample(deadline)
+            episode = self.episode
+            waited_s = self._take_sample(deadline)
+            if self.episode != episode or self._stopped:
+                # A RESET or STOP came while the sample waited for its torques (in lockstep,
+                # at every episode's end): the new episode starts with its own first sample.
+                return
         self._apply_torques()
         mujoco.mj_step2(m, d)
         self._steps += 1
-        self.periods.record(began, time.monotonic(), deadline + self.dt)
+        # In lockstep the wait for the controller is not the simulator's time: left out of its
+        # busy time and its deadline.
+        self.periods.record(began, time.monotonic() - (waited_s if self.lockstep else 0.0),
+                            deadline + self.dt)
 
-    def _take_sample(self, deadline: float) -> None:
+    def _take_sample(self, deadline: float) -> float:
+        """Read the sensors, send the sample and wait for its torques (as long as the mode
+        says); returns how long it waited (s)."""
         sample = self._sample
         _, views, memory, reading = self._flat
         _sample(self._flat[0], views, memory, self._rng.standard_normal(DRAWS_PER_TICK),
@@ -329,8 +340,9 @@ class SimServer:
         datagram = protocol.encode_sample(sample, self.episode)
         self._send(datagram)
         if self._mode != _TORQUE or self._limp:  # nothing to wait for on a damped or dead link
-            return
-        until = (time.monotonic() + self.lockstep_wait_s if self.lockstep
+            return 0.0
+        waiting = time.monotonic()
+        until = (waiting + self.lockstep_wait_s if self.lockstep
                  else deadline + self.torque_wait_s)
         episode, resend = self.episode, time.monotonic() + _LOCKSTEP_RESEND_S
         while (self._answered != sample.sequence and self._mode == _TORQUE
@@ -345,7 +357,12 @@ class SimServer:
             self._poll(max(min(left, resend - now) if self.lockstep else left, 0.0))
             if left <= 0.0 and self._answered != sample.sequence:
                 self.counts["late_torques"] += 1
-                return
+                if self.lockstep:
+                    # A whole lockstep wait without an answer: the link is silent, and the
+                    # hold (counted in simulated time, 2 ms a second now) is over at once.
+                    self._torque_sim_s = -np.inf
+                break
+        return time.monotonic() - waiting
 
     def _apply_torques(self) -> None:
         ctrl = self.data.ctrl
@@ -362,8 +379,11 @@ class SimServer:
         if not self._limp:
             self._limp = True
             self.counts["limp_events"] += 1
-            _say(f"episode {self.episode}: no torques for {1e3 * self.hold_s:.0f} ms (held "
-                 f"the last ones): limp (zero torque) at t={self._time_s():.3f} s")
+            silent = (f"no torques within a lockstep wait ({1e3 * self.lockstep_wait_s:.0f} ms)"
+                      if self.lockstep else
+                      f"no torques for {1e3 * self.hold_s:.0f} ms (held the last ones)")
+            _say(f"episode {self.episode}: {silent}: limp (zero torque) at "
+                 f"t={self._time_s():.3f} s")
         ctrl[:] = 0.0
 
     def _track(self) -> None:
@@ -397,9 +417,11 @@ class SimServer:
 
     def stats(self) -> dict[str, Any]:
         """The session's figures: physics-step period jitter and missed deadlines (a step that
-        ended after the next one was due), the counts of samples, late torques (not back
-        within ``torque_wait_s``), limp events, resyncs, falls and episodes, and each
-        episode's tracking errors (until a fall)."""
+        ended after the next one was due; in lockstep without the waits for the controller),
+        the counts of samples, late torques (not back within ``torque_wait_s``, in lockstep
+        ``lockstep_wait_s``; none is waited for, so none is late, while the link is limp or
+        damped), limp events, resyncs, falls and episodes, and each episode's tracking errors
+        (until a fall)."""
         self._close_episode()
         return {"period": self.periods.summary(), "lockstep": self.lockstep,
                 "realtime": self.realtime, **self.counts, "episodes": self.episodes}

@@ -1,30 +1,33 @@
 #!/usr/bin/env bash
 # After a training run has finished: every measurement the shipped policy's issues ask for, in
-# order, each step's output kept in RUN/finish/ (a step already done is skipped, so a killed
-# run of this script resumes). Nothing is shipped: the candidate lands in RUN/finish/candidate,
-# and copying it to models/policies/walk is a reviewed commit of its own.
+# order, each step's output kept in RUN/finish/. A step whose output exists is skipped, so a
+# killed run of this script resumes; delete RUN/finish to measure again from the start (a step
+# run again does not invalidate the later ones). Nothing is shipped: the candidate lands in
+# RUN/finish/candidate, and copying it to models/policies/walk is a reviewed commit of its own.
 #
 #   bash scripts/finish_retrain.sh runs/walk_v2_ppo [ENV_ID]
 #
 # EPISODES (100), DEPLOY_EPISODES (20) and DEPLOY_SECONDS (20) shrink it for a smoke run.
 #
-# 1. select: best/ among the newest checkpoints, 100 seeded episodes each (train/selection.py)
+# 1. select: best/ among the newest checkpoints, 100 seeded episodes each (train/selection.py);
+#    a finished training run has done this already (RUN/select/selection.json), so it is kept
 # 2. ship into RUN/finish/candidate (policy.zip, VecNormalize statistics, policy.onnx)
 # 3. the envelope protocol, 100 episodes per group, for the candidate and the scripted walker
 # 4. 20 seeded 20 s episodes through the process boundary, in lockstep and in real time
-#    (SCHED_FIFO 80 where permitted: wbc/deploy/realtime.py)
+#    (SCHED_FIFO 80 where permitted: wbc/deploy/realtime.py), figures in deploy_*.json
 # 5. the terrain filmstrip with the candidate (docs/terrain.png is redrawn from it by hand)
 set -euo pipefail
-RUN=${1:?usage: finish_retrain.sh RUN_DIR [ENV_ID]}
+RUN=$(realpath "${1:?usage: finish_retrain.sh RUN_DIR [ENV_ID]}")
 ENV_ID=${2:-BonnieWalk-v2}
-PYTHON=${PYTHON:-.venv/bin/python}
 EPISODES=${EPISODES:-100}
 DEPLOY_EPISODES=${DEPLOY_EPISODES:-20}
 DEPLOY_SECONDS=${DEPLOY_SECONDS:-20}
 cd "$(dirname "$0")/.."
+PYTHON=${PYTHON:-.venv/bin/python}
 OUT="$RUN/finish"
 mkdir -p "$OUT"
 log() { echo "finish: $*" | tee -a "$OUT/finish.log"; }
+trap 'log "failed (exit $?) in: $BASH_COMMAND; see $OUT/*.log"' ERR
 step() {  # step NAME OUTPUT COMMAND...: run COMMAND unless OUTPUT exists; output to NAME.log
     local name=$1 done_file=$2
     shift 2
@@ -33,6 +36,14 @@ step() {  # step NAME OUTPUT COMMAND...: run COMMAND unless OUTPUT exists; outpu
     local began=$SECONDS
     "$@" > "$OUT/$name.log" 2>&1
     log "$name: finished in $((SECONDS - began)) s"
+}
+boundary() {  # boundary JSON [ARGS...]: exit 1 (an episode ended in damping) is a figure here
+    local json=$1 rc=0
+    shift
+    "$PYTHON" -m train deploy --onnx "$OUT/candidate/policy.onnx" \
+        --episodes "$DEPLOY_EPISODES" --seconds "$DEPLOY_SECONDS" --json "$json.part" "$@" || rc=$?
+    if [[ $rc -gt 1 || ! -e "$json.part" ]]; then return "$((rc > 1 ? rc : 2))"; fi
+    mv "$json.part" "$json"
 }
 
 step select "$RUN/select/selection.json" \
@@ -45,14 +56,10 @@ step protocol_policy "$OUT/protocol_policy.json" \
 step protocol_scripted "$OUT/protocol_scripted.json" \
     "$PYTHON" -m train eval --scripted walk --env "$ENV_ID" \
     --protocol envelope --episodes "$EPISODES" --workers 2 --out "$OUT/protocol_scripted.json"
-# deploy exits 1 when an episode ended in damping: that is a figure here, not a failure.
-step deploy_lockstep "$OUT/deploy_lockstep.log.done" bash -c \
-    "'$PYTHON' -m train deploy --onnx '$OUT/candidate/policy.onnx' --episodes $DEPLOY_EPISODES \
-     --seconds $DEPLOY_SECONDS --lockstep || true; touch '$OUT/deploy_lockstep.log.done'"
-step deploy_realtime "$OUT/deploy_realtime.log.done" bash -c \
-    "'$PYTHON' -m train deploy --onnx '$OUT/candidate/policy.onnx' --episodes $DEPLOY_EPISODES \
-     --seconds $DEPLOY_SECONDS --rt-priority 80 || true; touch '$OUT/deploy_realtime.log.done'"
+step deploy_lockstep "$OUT/deploy_lockstep.json" boundary "$OUT/deploy_lockstep.json" --lockstep
+step deploy_realtime "$OUT/deploy_realtime.json" boundary "$OUT/deploy_realtime.json" \
+    --rt-priority 80
 step filmstrip "$OUT/terrain.png" \
     "$PYTHON" scripts/terrain_filmstrip.py --onnx "$OUT/candidate/policy.onnx" \
     --out "$OUT/terrain.png"
-log "all done: tables in $OUT/protocol_*.json, boundary runs in $OUT/deploy_*.log"
+log "all done: tables in $OUT/protocol_*.json, boundary runs in $OUT/deploy_*.json"

@@ -18,6 +18,7 @@ job is to publish a policy into the tracked ``models/policies/``. Examples::
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -101,8 +102,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--action-layer", choices=["auto", "v1", "v2"], default="auto",
                    help="the action layer the policy was trained with: v1 (ground features "
                         "off) or v2; auto reads the policy folder's config.yaml (default)")
-    p.add_argument("--timeout-ms", type=float, default=20.0,
-                   help="the controller damps after this long without a sample (default 20)")
+    p.add_argument("--timeout-ms", type=float, default=None,
+                   help="the controller damps after this long without a sample (default 20; "
+                        "2000 with --lockstep)")
+    p.add_argument("--json", help="also write the figures (both processes') to this file")
     p.add_argument("--lockstep", action="store_true",
                    help="the simulator waits for every sample's torques instead of keeping "
                         "real time: figures that do not depend on the machine's load")
@@ -197,10 +200,18 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.verb == "deploy":
         from train.deploy import deploy
+        from wbc.deploy.realtime import check_priority
+        from wbc.exceptions import InvalidInput
 
+        try:
+            check_priority(args.rt_priority)
+        except InvalidInput as error:
+            parser.error(str(error))
         out = deploy(args.onnx, args.episodes, args.seconds, tuple(args.command), args.seed,
                      not args.no_randomize, args.timeout_ms, args.action_layer,
                      lockstep=args.lockstep, rt_priority=args.rt_priority)
+        if args.json:
+            Path(args.json).write_text(json.dumps(out, indent=1))
         return 0 if all(not e["damped"] for e in out["episodes"]) else 1
     if args.verb == "select":
         from train.selection import select_best

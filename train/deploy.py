@@ -107,16 +107,20 @@ def choose_action_layer(onnx: Path, action_layer: str) -> bool:
 
 def deploy(onnx_path: str | Path, episodes: int = 1, seconds: float = 20.0,
            command: tuple[float, float, float] = (0.5, 0.0, 0.0), seed: int = 0,
-           randomize: bool = True, timeout_ms: float = 20.0,
+           randomize: bool = True, timeout_ms: float | None = None,
            action_layer: str = "auto", *, lockstep: bool = False,
            rt_priority: int = 0) -> dict[str, Any]:
     """Run ``episodes`` seeded episodes through the process boundary in real time (with
     ``lockstep``, the simulator waits for each sample's torques: ``bonnie_env.sim_server``);
     returns the controller's figures (:func:`wbc.deploy.__main__.run`, with
     ``forbidden_imports``). ``action_layer`` is :func:`choose_action_layer`'s; ``rt_priority``
-    > 0 runs both processes' loops under ``SCHED_FIFO`` (:mod:`wbc.deploy.realtime`)."""
+    > 0 runs both processes' loops under ``SCHED_FIFO`` (:mod:`wbc.deploy.realtime`).
+    ``timeout_ms`` is the controller's sensor timeout (default 20 ms; 2 s in lockstep, where a
+    starved simulator slows the loop down instead of starving it)."""
     from wbc.deploy.realtime import check_priority
 
+    if timeout_ms is None:
+        timeout_ms = 2000.0 if lockstep else 20.0
     onnx = check_onnx(onnx_path)
     flat_ground = choose_action_layer(onnx, action_layer)
     priority = ("--rt-priority", str(check_priority(rt_priority)))

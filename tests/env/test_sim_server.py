@@ -141,7 +141,7 @@ def test_the_shipped_policy_walks_through_the_process_boundary(simulator) -> Non
     simulated = out["simulator"]
     assert simulated["lockstep"] and simulated["resyncs"] == 0
     # Every sample answered before its physics step went on: none late, none skipped.
-    assert simulated["late_torques"] == 0
+    assert simulated["late_torques"] == 0 and out["skipped_samples"] == 0
     assert out["controller"]["ticks"] >= 1499  # of the 1500 samples in 3 s
 
 
@@ -177,9 +177,8 @@ def test_the_shipped_policy_walks_in_real_time(simulator) -> None:
                     f"deadlines missed in both runs (> {OVERLOADED_MISSED_PERCENT} %)")
     _assert_walked(result, out)
     assert not simulated["lockstep"]
-    for obtained in (out["realtime"], simulated["realtime"]):  # root: real-time obtained
-        assert ("SCHED_FIFO priority 80" in obtained) or (
-            os.geteuid() != 0 and "not permitted" in obtained), obtained
+    for obtained in (out["realtime"], simulated["realtime"]):  # as asked, or said why not
+        assert obtained.startswith("SCHED_FIFO priority 80, ") or "not permitted" in obtained
     assert out["controller"]["ticks"] >= 1000  # of the 1500 samples in 3 s
 
 
@@ -212,7 +211,8 @@ def test_lockstep_waits_for_a_slow_controller_and_real_time_does_not(simulator) 
 
 def test_a_paused_simulator_sends_the_controller_to_damping(simulator, runner) -> None:
     # In lockstep, so that a loaded machine's late torques cannot end the episode before the
-    # pause: only the pause can starve the controller of samples.
+    # pause, and with a 0.2 s timeout, so that a simulator starved by a loaded machine does
+    # not either: the pause (seconds) is what starves the controller of samples.
     sim = simulator("--lockstep")
     robot = UdpRobot(sim.port)
     robot.start()
@@ -220,7 +220,7 @@ def test_a_paused_simulator_sends_the_controller_to_damping(simulator, runner) -
     results, ended = [], []
 
     def run() -> None:
-        results.append(run_episode(robot, runner, seconds=30.0, timeout_s=0.05))
+        results.append(run_episode(robot, runner, seconds=30.0, timeout_s=0.2))
         ended.append(time.monotonic())
 
     thread = threading.Thread(target=run)
@@ -232,8 +232,8 @@ def test_a_paused_simulator_sends_the_controller_to_damping(simulator, runner) -
     assert results, "the controller did not react"
     result = results[0]
     assert result.reason == "sensor timeout" and result.damped and not result.fell
-    assert "no fresh sensor sample for 50 ms" in result.message
-    # It ended because of the pause, soon after it (50 ms, and a loaded machine's delays: up
+    assert "no fresh sensor sample for 200 ms" in result.message
+    # It ended because of the pause, soon after it (0.2 s, and a loaded machine's delays: up
     # to 2.8 s measured with 7 busy processes on 2 cores), after walking some of the 1 s
     # before it.
     assert paused < ended[0] < paused + 5.0
@@ -270,3 +270,23 @@ def test_a_bad_realtime_priority_stops_the_simulator_at_once() -> None:
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 2 and "rt priority: expected 0 (off) or 1..99, got 200" in (
         result.stderr)
+
+
+def test_a_silent_controller_in_lockstep_goes_limp_after_one_wait(simulator, runner) -> None:
+    """In lockstep the hold counts simulated time, which a silent link stops (2 ms a second):
+    a whole lockstep wait (1 s) without torques is the silence, and the motors go limp at
+    once, in simulated time, and within seconds of wall time."""
+    sim = simulator("--lockstep")
+    robot = UdpRobot(sim.port)
+    robot.start()
+    runner.reset(robot.start_episode(0), velocity_command=(0.0, 0.0, 0.0))
+    result = run_episode(robot, runner, seconds=0.3)  # ends without damping: goes silent
+    silent = time.monotonic()
+    assert result.reason == "" and result.seconds >= 0.3 - 1e-9
+    limp = sim.wait_for(r"no torques within a lockstep wait \(1000 ms\): limp \(zero torque\) "
+                        r"at t=([0-9.]+) s", timeout_s=10.0)
+    assert time.monotonic() - silent < 5.0
+    assert 0.0 <= float(limp.group(1)) - result.seconds <= 0.01  # 1-2 samples after the last
+    sample = robot.read(2.0)  # limp samples are not waited for: they come at the real-time pace
+    assert sample is not None and sample.status & LIMP
+    robot.stop()

@@ -4,7 +4,6 @@ reactions to a link that falls silent or reports a fall (a plain socket plays th
 from __future__ import annotations
 
 import json
-import os
 import pathlib
 import socket
 import subprocess
@@ -252,9 +251,33 @@ def test_realtime_scheduling_is_entered_where_permitted() -> None:
     lines = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                            check=True, cwd=pathlib.Path(__file__).resolve().parents[2]
                            ).stdout.splitlines()
-    if os.geteuid() == 0:
-        assert lines == ["SCHED_FIFO priority 10, memory locked", "SCHED_FIFO priority 10"]
-    elif "not permitted" in lines[0]:  # no CAP_SYS_NICE
-        assert lines[1].startswith("SCHED_OTHER")
+    # What it says it obtained is what the scheduler reports (root on this machine: both).
+    if "not permitted" in lines[0]:  # no CAP_SYS_NICE
+        assert lines[1] == "SCHED_OTHER priority 0"
     else:
+        assert lines[0].startswith("SCHED_FIFO priority 10, memory")
         assert lines[1] == "SCHED_FIFO priority 10"
+
+
+def test_a_sample_sent_again_is_answered_again_and_not_counted_skipped() -> None:
+    """A simulator in lockstep sends an unanswered sample again: two copies in one batch are
+    one sample, and a copy of one already answered means the answer was lost: it is sent
+    again."""
+    fake, client, peer = _fake_link()
+    client.episode = 1
+    sample = RobotSample()
+    sample.time_s, sample.sequence = 0.0, 3
+    for _ in range(2):
+        fake.sendto(protocol.encode_sample(sample, episode=1), peer)
+    time.sleep(0.05)
+    read = client.read(0.1)
+    assert read is not None and read.sequence == 3 and client.skipped == 0
+    client.write_torques(np.full(10, 0.5), 3)
+    first = protocol.decode(fake.recvfrom(protocol.MAX_SIZE)[0])
+    fake.sendto(protocol.encode_sample(sample, episode=1), peer)  # "no torques came"
+    assert client.read(0.05) is None  # not a fresh sample ...
+    again = protocol.decode(fake.recvfrom(protocol.MAX_SIZE)[0])  # ... but answered again
+    assert first.kind == again.kind == protocol.TORQUE and again.sequence == 3
+    assert np.array_equal(again.payload, np.full(10, 0.5))
+    client.stop()
+    fake.close()

@@ -54,6 +54,10 @@ class UdpRobot:
         #: Datagrams that came after a request's answer in the same batch (the first sample
         #: of an episode follows its STARTED at once), kept for :meth:`read`.
         self._pending: list[protocol.Message] = []
+        #: The last torques sent and the sample they answered, sent again when that sample
+        #: comes again (its answer was lost).
+        self._answer: bytes | None = None
+        self._answered_sequence = -1
 
     # -- Robot ---------------------------------------------------------------------------------
     def start(self) -> None:
@@ -77,8 +81,14 @@ class UdpRobot:
         fresh = None
         while True:
             for message in self._drain():
-                if message.kind == protocol.SENSOR and message.episode == self.episode \
-                        and message.sequence > self._last_sequence:
+                if message.kind != protocol.SENSOR or message.episode != self.episode:
+                    continue
+                if message.sequence == self._answered_sequence and self._answer is not None:
+                    # A sample sent again (a simulator in lockstep waits for its torques):
+                    # our answer was lost, so it goes again.
+                    self._send(self._answer)
+                elif message.sequence > self._last_sequence and (
+                        fresh is None or message.sequence != fresh.sequence):
                     if fresh is not None:
                         self.skipped += 1
                     fresh = message
@@ -93,8 +103,10 @@ class UdpRobot:
     def write_torques(self, torque_nm: NDArray[np.float64], sequence: int) -> None:
         """Send torques (10,) answering sample ``sequence``; non-finite ones raise, unsent."""
         torque = check_torques(torque_nm)
-        self._send(protocol.encode(protocol.TORQUE, torque, episode=self.episode,
-                                   sequence=sequence))
+        self._answer = protocol.encode(protocol.TORQUE, torque, episode=self.episode,
+                                       sequence=sequence)
+        self._answered_sequence = sequence
+        self._send(self._answer)
 
     def damp(self, kd_nms_per_rad: float = DAMPING_NMS_PER_RAD) -> None:
         """Ask the simulated drivers for damping, ``tau = -kd qd`` (N m s/rad)."""
@@ -115,6 +127,7 @@ class UdpRobot:
         """
         self.episode += 1
         self._last_sequence = -1
+        self._answer, self._answered_sequence = None, -1
         told = np.zeros(3) if command is None else np.asarray(command, dtype=float)
         request = protocol.encode(protocol.RESET, np.array([float(seed), *told]),
                                   episode=self.episode)
