@@ -153,28 +153,36 @@ def test_the_shipped_policy_walks_through_the_process_boundary(simulator) -> Non
 OVERLOADED_MISSED_PERCENT = 2.0
 
 
+def _kept_real_time(simulated: dict) -> tuple[bool, str]:
+    """Whether the simulator kept real time (no more than :data:`OVERLOADED_MISSED_PERCENT`
+    of its deadlines missed, and never 20 ms behind: a resync means its own process was held
+    off the CPU that long), and the figures saying so."""
+    missed, resyncs = simulated["period"]["missed_percent"], simulated["resyncs"]
+    figures = f"{missed:.1f} % of the simulator's deadlines missed, {resyncs} resyncs"
+    return missed <= OVERLOADED_MISSED_PERCENT and resyncs == 0, figures
+
+
 def test_the_shipped_policy_walks_in_real_time(simulator) -> None:
     """The same walk with the simulator keeping real time (1 kHz, 0.7 ms for the torques). A
-    fall on a machine too loaded to keep real time (:data:`OVERLOADED_MISSED_PERCENT`) gets
-    one more run; a second overloaded fall skips, naming the figures: the lockstep test above
-    has already checked the boundary, and a loaded machine cannot say anything about real
-    time. A fall on a machine that kept time fails."""
+    fall, limp or damping on a machine too loaded to keep real time (:func:`_kept_real_time`)
+    gets one more run; a second overloaded one skips, naming the figures: the lockstep test
+    above has already checked the boundary, and a loaded machine cannot say anything about
+    real time. A fall on a machine that kept time fails."""
     # Both loops under SCHED_FIFO where permitted (root or CAP_SYS_NICE), as on a robot: with a
     # training run beside it, 0.1 % of the simulator's deadlines missed instead of 13 %.
     for attempt in range(2):
         result, out = _walk_through_the_boundary(simulator, "--no-noise", "--rt-priority", "80",
                                                  controller_args=("--rt-priority", "80"))
         episode, simulated = out["episodes"][0], out["simulator"]
-        missed = simulated["period"]["missed_percent"]
         walked = not (episode["fell"] or episode["damped"] or simulated["falls"]
                       or simulated["limp_events"])
-        if walked or missed <= OVERLOADED_MISSED_PERCENT:
+        kept, figures = _kept_real_time(simulated)
+        if walked or kept:
             break
-        print(f"overloaded: {missed:.1f} % of the simulator's deadlines missed and the robot "
-              f"fell or went limp (run {attempt + 1})")
+        print(f"overloaded: {figures}, and the robot fell, went limp or damped "
+              f"(run {attempt + 1})")
     else:
-        pytest.skip(f"the machine could not keep real time: {missed:.1f} % of the simulator's "
-                    f"deadlines missed in both runs (> {OVERLOADED_MISSED_PERCENT} %)")
+        pytest.skip(f"the machine could not keep real time in two runs: {figures}")
     _assert_walked(result, out)
     assert not simulated["lockstep"]
     for obtained in (out["realtime"], simulated["realtime"]):  # as asked, or said why not
@@ -248,7 +256,9 @@ def test_a_silent_controller_makes_the_simulator_hold_then_go_limp(simulator, ru
     robot = UdpRobot(sim.port)
     robot.start()
     runner.reset(robot.start_episode(0), velocity_command=(0.0, 0.0, 0.0))
-    result = run_episode(robot, runner, seconds=0.5)  # ends without damping: goes silent
+    # A loose sensor timeout: this is about the simulator's reaction to silence, and a loaded
+    # machine may hold the simulator's process off the CPU for more than 20 ms.
+    result = run_episode(robot, runner, seconds=0.5, timeout_s=0.5)  # then goes silent
     assert result.reason == "" and result.seconds >= 0.5 - 1e-9
     limp = sim.wait_for(r"no torques for 50 ms \(held the last ones\): limp \(zero torque\) "
                         r"at t=([0-9.]+) s")
@@ -280,7 +290,7 @@ def test_a_silent_controller_in_lockstep_goes_limp_after_one_wait(simulator, run
     robot = UdpRobot(sim.port)
     robot.start()
     runner.reset(robot.start_episode(0), velocity_command=(0.0, 0.0, 0.0))
-    result = run_episode(robot, runner, seconds=0.3)  # ends without damping: goes silent
+    result = run_episode(robot, runner, seconds=0.3, timeout_s=2.0)  # then goes silent
     silent = time.monotonic()
     assert result.reason == "" and result.seconds >= 0.3 - 1e-9
     limp = sim.wait_for(r"no torques within a lockstep wait \(1000 ms\): limp \(zero torque\) "
