@@ -154,6 +154,11 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
 
     def interrupt(signum: int, frame: object) -> None:
         received.append(signum)
+        if len(received) > 1:
+            # A second signal while the first one's save runs (``timeout`` signals the process
+            # and then its group; an impatient Ctrl-C): raising again would abort the save's
+            # bookkeeping. SIGKILL still stops it, and the atomic saves keep the folder valid.
+            return
         error = KeyboardInterrupt(f"signal {signum}")
         error.signum = signum  # type: ignore[attr-defined]
         raise error
@@ -196,12 +201,19 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
         print(f"interrupted at {model.num_timesteps if model else 0} steps: saving {folder}")
     finally:
         if main_thread:
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
+            # The save runs to its end: a signal now (a second one, or the first after the
+            # last step) is remembered, not raised, and the default action cannot cut it off.
+            for sig in previous:
+                signal.signal(sig, lambda signum, frame: received.append(signum))
         if model is not None and env is not None:
             _final_save(model, env, folder, config.algo == "sac")
         for vec_env in envs:
             _close(vec_env)
+        if main_thread:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+    if stopped_by is None and received:
+        stopped_by = received[0]
     if stopped_by is not None or model is None:
         raise TrainingInterrupted(int(stopped_by or signal.SIGINT))
     if config.select_episodes > 0:

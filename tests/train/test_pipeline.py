@@ -264,9 +264,12 @@ def test_resume_keeps_the_evaluation_history_and_best(smoke_config: TrainConfig,
     assert digest(best_file) == best_digest
 
 
-def test_sigterm_saves_and_the_run_resumes(smoke_config: TrainConfig, tmp_path: Path) -> None:
+@pytest.mark.parametrize("signals", [1, 2])
+def test_sigterm_saves_and_the_run_resumes(smoke_config: TrainConfig, tmp_path: Path,
+                                           signals: int) -> None:
     """A run killed with SIGTERM (started in the background, where SIGINT is ignored) saves its
-    model and statistics, and resumes from there."""
+    model and statistics, and resumes from there; a second SIGTERM during the save (``timeout``
+    signals the process and then its group) changes nothing."""
     import signal
     import time
 
@@ -289,7 +292,9 @@ def test_sigterm_saves_and_the_run_resumes(smoke_config: TrainConfig, tmp_path: 
             assert process.poll() is None, process.stderr.read().decode()
             assert time.monotonic() < deadline, "no checkpoint within 120 s"
             time.sleep(0.5)
-        process.send_signal(signal.SIGTERM)
+        for _ in range(signals):
+            process.send_signal(signal.SIGTERM)
+            time.sleep(0.05)
         code = process.wait(timeout=60)
         assert code == 128 + signal.SIGTERM, process.stderr.read().decode()[-3000:]
     finally:
