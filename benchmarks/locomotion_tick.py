@@ -37,9 +37,8 @@ import numpy as np
 import bonnie_env  # noqa: F401  (registers the environments)
 from bonnie_env.env import BonnieEnv
 from bonnie_env.scripted import ScriptedController
-from wbc.deploy.realtime import check_priority, enter_realtime
+from wbc.deploy.realtime import add_priority_argument, enter_realtime
 from wbc.estimation import EstimatedController, SensorReading, StateEstimator
-from wbc.exceptions import InvalidInput
 from wbc.jit import njit
 from wbc.locomotion import command_from_action
 from wbc.locomotion.records import State
@@ -107,13 +106,8 @@ def floor_us(repeats: int = 2000) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ticks", type=int, default=100_000)
-    parser.add_argument("--rt-priority", type=int, default=0,
-                        help="SCHED_FIFO priority of the timed loop (default 0: normal)")
+    add_priority_argument(parser, "the timed loop")
     args = parser.parse_args()
-    try:
-        check_priority(args.rt_priority)
-    except InvalidInput as error:
-        parser.error(str(error))
     states, commands, env, readings, contacts = recorded_states(2000)
     controller = env.controller
     c = controller

@@ -30,14 +30,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from wbc.deploy.__main__ import forbidden_imports, run  # noqa: E402
+from wbc.deploy.realtime import add_priority_argument  # noqa: E402
 from wbc.deploy.timing import format_summary  # noqa: E402
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="loop time (s, default 60)")
-    parser.add_argument("--rt-priority", type=int, default=0,
-                        help="SCHED_FIFO priority of both loops (default 0: normal scheduling)")
+    add_priority_argument(parser, "both loops")
     args = parser.parse_args()
     policy = ROOT / "models" / "policies" / "walk"
     trained_on = yaml.safe_load((policy / "config.yaml").read_text())["env"]["id"]

@@ -58,11 +58,10 @@ from bonnie_env.sensors import (
     sensor_views,
 )
 from wbc.deploy import protocol
-from wbc.deploy.realtime import check_priority, enter_realtime
+from wbc.deploy.realtime import NORMAL_SCHEDULING, add_priority_argument, enter_realtime
 from wbc.deploy.robot_interface import DAMPING, FALLEN, LIMP, RobotSample
 from wbc.deploy.timing import PeriodRecorder
 from wbc.estimation.records import SensorReading
-from wbc.exceptions import InvalidInput
 from wbc.jit import njit
 
 #: The walking task's per-episode randomization (``BonnieWalk-v1``'s ranges).
@@ -167,7 +166,7 @@ class SimServer:
         self.periods = PeriodRecorder(self.dt)
         self.episodes: list[dict[str, Any]] = []
         #: The scheduling the process obtained (:func:`wbc.deploy.realtime.enter_realtime`).
-        self.realtime = "normal scheduling (no --rt-priority)"
+        self.realtime = NORMAL_SCHEDULING
         self.counts = {"samples": 0, "late_torques": 0, "limp_events": 0, "resyncs": 0,
                        "falls": 0, "episodes_started": 0}
 
@@ -442,17 +441,11 @@ def main(argv: list[str] | None = None) -> int:
                         help="wait this long for a sample's torques (default 0.7)")
     parser.add_argument("--silence-exit-s", type=float, default=10.0,
                         help="exit after this long without a datagram (default 10)")
-    parser.add_argument("--rt-priority", type=int, default=0,
-                        help="run the physics loop under SCHED_FIFO at this priority (1-99; "
-                             "needs root or CAP_SYS_NICE; default 0: normal scheduling)")
+    add_priority_argument(parser, "the physics loop")
     parser.add_argument("--lockstep", action="store_true",
                         help="wait for every sample's torques (up to 1 s) instead of keeping "
                              "real time: results independent of the machine's load")
     args = parser.parse_args(argv)
-    try:
-        check_priority(args.rt_priority)
-    except InvalidInput as error:
-        parser.error(str(error))
     server = SimServer(args.port, sensor_noise=NO_NOISE if args.no_noise else None,
                        randomize=args.randomize, hold_s=args.hold_ms / 1e3,
                        torque_wait_s=args.torque_wait_ms / 1e3,

@@ -22,6 +22,8 @@ import json
 import sys
 from pathlib import Path
 
+from wbc.deploy.realtime import add_priority_argument
+
 #: The docstring's examples, for ``--help``.
 EXAMPLES = "examples (outputs go to runs/, which git ignores; ship writes models/policies/):\n" + \
     "\n".join("  " + line.strip()
@@ -109,9 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--lockstep", action="store_true",
                    help="the simulator waits for every sample's torques instead of keeping "
                         "real time: figures that do not depend on the machine's load")
-    p.add_argument("--rt-priority", type=int, default=0,
-                   help="both processes' loops under SCHED_FIFO at this priority (1-99; needs "
-                        "root or CAP_SYS_NICE; default 0: normal scheduling)")
+    add_priority_argument(p, "both processes' loops")
 
     p = verbs.add_parser(
         "ship", help="publish a run's best policy: copy it into --out, export policy.onnx there",
@@ -200,13 +200,6 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.verb == "deploy":
         from train.deploy import deploy
-        from wbc.deploy.realtime import check_priority
-        from wbc.exceptions import InvalidInput
-
-        try:
-            check_priority(args.rt_priority)
-        except InvalidInput as error:
-            parser.error(str(error))
         out = deploy(args.onnx, args.episodes, args.seconds, tuple(args.command), args.seed,
                      not args.no_randomize, args.timeout_ms, args.action_layer,
                      lockstep=args.lockstep, rt_priority=args.rt_priority)

@@ -18,11 +18,10 @@ from typing import Any
 import numpy as np
 
 from wbc.deploy.control_loop import SENSOR_TIMEOUT_S, EpisodeResult, run_episode
-from wbc.deploy.realtime import check_priority, enter_realtime
+from wbc.deploy.realtime import add_priority_argument, check_priority, enter_realtime
 from wbc.deploy.runner import PolicyRunner
 from wbc.deploy.timing import PeriodRecorder, format_summary
 from wbc.deploy.udp_robot import UdpRobot
-from wbc.exceptions import InvalidInput
 from wbc.locomotion import RobotDescription
 from wbc.locomotion.ground import FLAT_GROUND_GAINS
 
@@ -99,14 +98,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--flat-ground", action="store_true",
                         help="the action layer of the v1 environments (no touch-down detection, "
                              "fixed ground): for a policy trained on them")
-    parser.add_argument("--rt-priority", type=int, default=0,
-                        help="run the loop under SCHED_FIFO at this priority (1-99; needs "
-                             "root or CAP_SYS_NICE; default 0: normal scheduling)")
+    add_priority_argument(parser)
     args = parser.parse_args(argv)
-    try:
-        check_priority(args.rt_priority)
-    except InvalidInput as error:
-        parser.error(str(error))
     out = run(args.onnx, args.description, args.port, episodes=args.episodes,
               seconds=args.seconds, command=tuple(args.command), seed=args.seed,
               timeout_s=args.timeout_ms / 1e3, flat_ground=args.flat_ground,

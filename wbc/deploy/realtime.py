@@ -17,6 +17,7 @@ returned sentence says so: the loop then runs, as before, under the normal sched
 
 from __future__ import annotations
 
+import argparse
 import ctypes
 import ctypes.util
 import os
@@ -24,6 +25,8 @@ import resource
 
 from wbc.exceptions import InvalidInput
 
+#: What :func:`enter_realtime` says when asked for nothing.
+NORMAL_SCHEDULING = "normal scheduling (no --rt-priority)"
 #: ``mlockall`` flags (``<sys/mman.h>``): the pages mapped now, and those mapped later.
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
 
@@ -42,6 +45,21 @@ def check_priority(priority: int) -> int:
     if not low <= priority <= high:
         raise InvalidInput(f"rt priority: expected 0 (off) or {low}..{high}, got {priority}")
     return priority
+
+
+def add_priority_argument(parser: argparse.ArgumentParser, what: str = "the loop") -> None:
+    """Add ``--rt-priority`` (default 0) to ``parser``, checked by :func:`check_priority` while
+    the command line is parsed: a bad value is a usage error naming the valid range."""
+
+    def priority(text: str) -> int:
+        try:
+            return check_priority(int(text))
+        except (ValueError, InvalidInput) as error:
+            raise argparse.ArgumentTypeError(str(error)) from None
+
+    parser.add_argument("--rt-priority", type=priority, default=0,
+                        help=f"run {what} under SCHED_FIFO at this priority (1-99; needs root or "
+                             "CAP_SYS_NICE; default 0: normal scheduling)")
 
 
 def _lock_memory() -> str:
@@ -72,7 +90,7 @@ def enter_realtime(priority: int, *, lock_memory: bool = True) -> str:
     """
     priority = check_priority(priority)
     if priority == 0:
-        return "normal scheduling (no --rt-priority)"
+        return NORMAL_SCHEDULING
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     except PermissionError:
