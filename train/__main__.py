@@ -80,6 +80,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=2,
                    help="processes for --protocol (default %(default)s)")
     p.add_argument("--out", help="with --protocol: also write the table as JSON here")
+    p.add_argument("--no-ramp", action="store_true",
+                   help="with --protocol: switch each held command on at the first step "
+                        "instead of approaching it at the rate limit, as the robot's runner "
+                        "and training do")
 
     p = verbs.add_parser("export", help="write a policy to ONNX with normalisation folded in")
     p.add_argument("--policy", required=True, help="run folder, shipped policy folder or .zip")

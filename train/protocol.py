@@ -3,7 +3,12 @@
 ``python -m train eval --protocol envelope (--onnx F | --policy P | --scripted walk)`` runs
 every group of :data:`PROTOCOLS` ``["envelope"]`` and prints one row per group. A group fixes
 what an episode meets (terrain, friction, a push) and how its command is drawn; the command is
-held for the whole episode (no resampling, no ramp), as a user holding a joystick would.
+held for the whole episode (no resampling), as a user holding a joystick would, and approached
+from standstill at the env's ``command_rate_limit`` (1 m/s^2, 1 m/s^2, 2 rad/s^2 by default):
+the joystick filter :class:`wbc.deploy.PolicyRunner` puts between the operator and the policy on
+the robot (:mod:`wbc.locomotion.command_filter`), and the one training's drawn commands go
+through. ``ramp=False`` (``--no-ramp``) switches the command on at the first step instead, a
+step from standing to, say, 1.2 m/s that neither the robot nor training ever sees.
 
 - ``commands``: flat ground, forward -0.5..1.2 m/s, lateral +-0.4 m/s, yaw +-1.2 rad/s.
 - ``push 8 N s`` / ``push 12 N s``: walking at 0.5 m/s on flat ground, one push of that impulse
@@ -167,8 +172,9 @@ def _load(spec: PolicySpec, env_id: str) -> Any:
 
 def run_group_episode(policy: Any, env_id: str, group: Group, group_index: int, episode: int,
                       episodes: int, seed: int, seconds: float,
-                      envs: dict[str, Any] | None = None) -> EpisodeResult:
-    """One episode of ``group`` (see the module docstring for the seeds and the push)."""
+                      envs: dict[str, Any] | None = None, ramp: bool = True) -> EpisodeResult:
+    """One episode of ``group`` (see the module docstring for the seeds, the push and
+    ``ramp``)."""
     import gymnasium as gym
 
     key = f"{env_id}/{group.name}"
@@ -179,7 +185,13 @@ def run_group_episode(policy: Any, env_id: str, group: Group, group_index: int, 
             envs[key] = env
     episode_seed = seed + episode
     command = episode_command(group_index, episode_seed, group.commands)
-    observation, _ = env.reset(seed=episode_seed, options={"command": command})
+    if ramp:
+        # Held from the reset, approached at the rate limit from zero (the first observation
+        # already reads the zero command the ramp starts from).
+        observation, _ = env.reset(seed=episode_seed)
+        env.unwrapped.set_command(command, ramp=True)
+    else:
+        observation, _ = env.reset(seed=episode_seed, options={"command": command})
     raw = env.unwrapped
     angle = 2.0 * math.pi * episode / episodes
     pushed = group.push_ns <= 0.0
@@ -208,17 +220,18 @@ def _worker_init(spec: PolicySpec, env_id: str) -> None:
 
 
 def _worker_run(task: tuple) -> tuple[int, int, EpisodeResult]:
-    env_id, group, group_index, episode, episodes, seed, seconds = task
+    env_id, group, group_index, episode, episodes, seed, seconds, ramp = task
     result = run_group_episode(_WORKER["policy"], env_id, group, group_index, episode,
-                               episodes, seed, seconds, _WORKER["envs"])
+                               episodes, seed, seconds, _WORKER["envs"], ramp)
     return group_index, episode, result
 
 
 def run_protocol(spec: PolicySpec, env_id: str, groups: Sequence[Group], episodes: int = 100,
-                 seed: int = 0, seconds: float = 20.0, workers: int = 2,
+                 seed: int = 0, seconds: float = 20.0, workers: int = 2, ramp: bool = True,
                  ) -> dict[str, list[EpisodeResult]]:
-    """Every group's ``episodes`` episodes, in ``workers`` processes (1: in this one)."""
-    tasks = [(env_id, group, g, k, episodes, seed, seconds)
+    """Every group's ``episodes`` episodes, in ``workers`` processes (1: in this one);
+    ``ramp`` as in :func:`run_group_episode`."""
+    tasks = [(env_id, group, g, k, episodes, seed, seconds, ramp)
              for g, group in enumerate(groups) for k in range(episodes)]
     results: dict[str, list[EpisodeResult | None]] = {g.name: [None] * episodes for g in groups}
     if workers <= 1:

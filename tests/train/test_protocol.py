@@ -84,6 +84,22 @@ def test_a_push_group_runs_on_the_joint_space_twin_too() -> None:
     assert result.fell  # 40 N s knocks the standing twin over: the push came
 
 
+@pytest.mark.parametrize("ramp", [True, False])
+def test_a_held_command_is_approached_at_the_rate_limit_unless_switched_on(ramp: bool) -> None:
+    """By default the held command starts from zero and rises at the env's rate limit (as the
+    robot's runner and training approach theirs); ``ramp=False`` holds it from the first
+    step. Over 0.5 s at 1 m/s^2 forward and 2 rad/s^2 yaw: 0.5 m/s and 1.0 rad/s."""
+    group = protocol.Group("held", ((1.2, 1.2), (0.0, 0.0), (-1.2, -1.2)),
+                           {"push_interval_s": None})
+    envs: dict = {}
+    protocol.run_group_episode(_Still(), "BonnieJointWalk-v2", group, 0, 0, 1, 0, 0.5, envs,
+                               ramp=ramp)
+    env = envs["BonnieJointWalk-v2/held"].unwrapped
+    np.testing.assert_array_equal(env.commands.target, [1.2, 0.0, -1.2])
+    expected = [0.5, 0.0, -1.0] if ramp else [1.2, 0.0, -1.2]
+    np.testing.assert_allclose(env.commands.current, expected, atol=1e-12)
+
+
 def test_the_command_line_runs_every_group_and_writes_json(tmp_path) -> None:
     out = tmp_path / "envelope.json"
     done = subprocess.run(
