@@ -105,14 +105,22 @@ class PolicySpec:
 
 @dataclasses.dataclass
 class EpisodeResult:
-    """One episode of a group: whether it fell, its mean tracking errors (NaN when it fell
-    in the first second) and its length (s)."""
+    """One episode of a group: whether it fell, its tracking errors after the first second
+    (NaN when it fell in it) and its length (s).
+
+    ``*_error_*`` are the mean absolute errors of the instantaneous velocity (the gait's
+    sway and yaw wobble within each step count); ``*_mean_error_*`` the absolute error of
+    the mean velocity, ``|mean(command - measured)|``: whether the robot goes, on average,
+    where and as fast as it is told.
+    """
 
     fell: bool
     vx_error_mps: float
     vy_error_mps: float
     wz_error_radps: float
     length_s: float
+    vx_mean_error_mps: float = math.nan
+    wz_mean_error_radps: float = math.nan
 
 
 def wilson_interval(successes: int, trials: int,
@@ -206,12 +214,22 @@ def run_group_episode(policy: Any, env_id: str, group: Group, group_index: int, 
         action, _ = policy.predict(observation)
         observation, _, terminated, truncated, info = env.step(action)
         if info["time_s"] >= 1.0 and not info["unstable"]:  # past the start's transient
-            errors.append(np.abs(info["command"] - info["velocity_heading"]))
+            errors.append(info["command"] - info["velocity_heading"])
         if terminated or truncated:
             break
-    mean = np.mean(errors, axis=0) if errors else np.full(3, np.nan)
+    mean, of_mean = tracking_errors(errors)
     return EpisodeResult(bool(info["fall"] or info["unstable"]), float(mean[0]),
-                         float(mean[1]), float(mean[2]), float(info["time_s"]))
+                         float(mean[1]), float(mean[2]), float(info["time_s"]),
+                         float(of_mean[0]), float(of_mean[2]))
+
+
+def tracking_errors(errors: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The mean absolute error and the absolute mean error (each (3,): vx, vy, wz) of the
+    per-step ``command - measured`` rows in ``errors``; NaN for no rows."""
+    if len(errors) == 0:
+        return np.full(3, np.nan), np.full(3, np.nan)
+    rows = np.asarray(errors, dtype=float)
+    return np.mean(np.abs(rows), axis=0), np.abs(np.mean(rows, axis=0))
 
 
 def _worker_init(spec: PolicySpec, env_id: str) -> None:
@@ -261,6 +279,8 @@ def summary(results: dict[str, list[EpisodeResult]]) -> list[dict[str, Any]]:
             "vx_error_mps": _finite_mean([e.vx_error_mps for e in standing]),
             "vy_error_mps": _finite_mean([e.vy_error_mps for e in standing]),
             "wz_error_radps": _finite_mean([e.wz_error_radps for e in standing]),
+            "vx_mean_error_mps": _finite_mean([e.vx_mean_error_mps for e in standing]),
+            "wz_mean_error_radps": _finite_mean([e.wz_mean_error_radps for e in standing]),
             "length_s": float(np.mean([e.length_s for e in episodes])),
         })
     return rows
@@ -276,11 +296,13 @@ def format_summary(title: str, rows: list[dict[str, Any]]) -> str:
     """The protocol's table as text (a Markdown table)."""
     lines = [title, "",
              "| group | episodes | fall rate | 95 % CI | forward err (m/s) | lateral err (m/s) | "
-             "yaw-rate err (rad/s) |",
-             "|---|---|---|---|---|---|---|"]
+             "yaw-rate err (rad/s) | forward err of mean (m/s) | yaw-rate err of mean (rad/s) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         low, high = r["fall_rate_ci95"]
         lines.append(f"| {r['group']} | {r['episodes']} | {r['fall_rate']:.0%} | "
                      f"{low:.1%}-{high:.1%} | {r['vx_error_mps']:.3f} | "
-                     f"{r['vy_error_mps']:.3f} | {r['wz_error_radps']:.3f} |")
+                     f"{r['vy_error_mps']:.3f} | {r['wz_error_radps']:.3f} | "
+                     f"{r.get('vx_mean_error_mps', math.nan):.3f} | "
+                     f"{r.get('wz_mean_error_radps', math.nan):.3f} |")
     return "\n".join(lines)

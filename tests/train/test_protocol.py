@@ -54,6 +54,22 @@ def test_episode_commands_are_seeded_and_inside_their_ranges() -> None:
         assert not np.allclose(protocol.episode_command(0, seed, ranges), own)
 
 
+def test_tracking_errors_separate_the_wobble_from_the_mean() -> None:
+    """Errors over one whole period: 0.1 + 0.3 sin(t) has an absolute mean of 0.1 and a mean
+    absolute value that scipy's quadrature gives (split where it crosses zero), a constant
+    -0.2 has 0.2 for both, 0.3 cos(t) has 0 and 0.6/pi."""
+    t = np.linspace(0.0, 2.0 * np.pi, 200001)[:-1]
+    rows = np.stack([0.1 + 0.3 * np.sin(t), -0.2 * np.ones_like(t), 0.3 * np.cos(t)], axis=1)
+    mean_abs, abs_mean = protocol.tracking_errors(rows)
+    from scipy import integrate
+    exact = integrate.quad(lambda x: abs(0.1 + 0.3 * np.sin(x)), 0.0, 2.0 * np.pi,
+                           points=[np.pi + np.arcsin(1 / 3), 2 * np.pi - np.arcsin(1 / 3)],
+                           )[0] / (2.0 * np.pi)
+    np.testing.assert_allclose(mean_abs, [exact, 0.2, 0.6 / np.pi], rtol=1e-6)
+    np.testing.assert_allclose(abs_mean, [0.1, 0.2, 0.0], atol=1e-9)
+    assert np.isnan(protocol.tracking_errors([])[0]).all()
+
+
 def test_a_push_group_pushes_and_the_table_counts_its_falls() -> None:
     """Standing still, a 40 N s shove knocks the robot over in every direction and a 0 N s one
     never does: the push is applied, and the falls are counted."""
