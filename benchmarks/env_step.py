@@ -8,8 +8,8 @@ Prints, from one run:
   survives for 3 s, per direction (bisection to 0.25 N s);
 - the scripted walker's forward speed and how long it stays up, per commanded speed.
 
-The ratio is printed for the default compiled loop (``native`` solver, numba) and for the
-Python loop with DAQP (what any other WBC backend runs). Run:
+The ratio is printed for the default compiled loop (``native`` solver, numba) and for DAQP
+solved from Python between the compiled halves of each tick (what any other WBC backend runs). Run:
 ``python benchmarks/env_step.py [--steps 300]``.
 """
 
@@ -34,7 +34,8 @@ def step_ratio(env_id: str, behaviour: str, steps: int,
     same states, so that the machine's drift hits both alike."""
     env = gym.make(env_id)
     if python_loop:
-        # Any backend but native: the same action layer around DAQP, stepped from Python.
+        # Any backend but native: the same action layer around DAQP, solved from Python
+        # between the compiled halves of each tick.
         config = dataclasses.replace(env.unwrapped.controller.config, solver="daqp")
         env.close()
         env = gym.make(env_id, wbc_config=config)
@@ -112,7 +113,7 @@ def main() -> None:
                               ("BonnieWalk-v1", "walk"), ("BonnieWalk-v2", "walk")):
         for python_loop in (False, True):
             env_time, bare_time = step_ratio(env_id, behaviour, args.steps, python_loop)
-            loop = "Python loop, daqp" if python_loop else "compiled loop"
+            loop = "daqp, halves" if python_loop else "compiled loop"
             print(f"{env_id:15s} {behaviour:5s} {loop:17s}: {1.0 / env_time:6.0f} env steps/s; "
                   f"env.step {env_time * 1e3:.2f} ms vs bare mj_step x20 "
                   f"{bare_time * 1e3:.2f} ms: ratio {env_time / bare_time:.2f}")

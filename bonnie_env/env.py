@@ -260,6 +260,12 @@ class BonnieEnv(BonnieTask):
                                else None)
         if self.controller.native and compiled_loop and self._compiled_loop is None:
             _warn_python_loop()
+        # Any other backend solves in Python between two compiled halves of each tick
+        # (loop.sense_tick, loop.physics_steps): a Python loop around mj_step1, the estimator
+        # and each physics step cost more than the backend's QP (measured in one run: DAQP's
+        # env.step went from 4.2x to 3.8x its bare mj_step calls on v1, to 3.0-3.5x on v2).
+        self._compiled_halves = (compiled_loop and not self.controller.native
+                                 and loop.sense_tick is not None)
         c = self.controller
         # The compiled loop's tick: the controller's records, its torques straight into ctrl.
         self._tick_context = new_tick_context(
@@ -296,19 +302,26 @@ class BonnieEnv(BonnieTask):
         command = command_from_action(applied, self.commands.current)
         draws = (None if self._estimation is None
                  else self.np_random.normal(size=(self.n_control, DRAWS_PER_TICK)))
-        if (self._compiled_loop is not None
-                and validation.loop_options(self.model) == self._loop_options):
+        same_options = validation.loop_options(self.model) == self._loop_options
+        if self._compiled_loop is not None and same_options:
             energy, residual_sum, unstable, reason = self._run_ticks_compiled(command, draws)
         else:
-            energy, residual_sum, unstable, reason = self._run_ticks_python(command, draws)
+            energy, residual_sum, unstable, reason = self._run_ticks_python(
+                command, draws, self._compiled_halves and same_options)
         residual = residual_sum / self._weight_n / self.n_control
         return self._finish_step(energy, unstable, reason, residual)
 
     # -- pieces --------------------------------------------------------------------------------
     def _run_ticks_python(self, command: Command, draws: NDArray[np.float64] | None,
-                          ) -> tuple[float, float, bool, str]:
+                          halves: bool = False) -> tuple[float, float, bool, str]:
         """The policy step's control ticks, stepped from Python (any WBC backend): the same
         action layer and push process as :meth:`_run_ticks_compiled`, around the backend's QP.
+
+        With ``halves`` each tick's sensing (``mj_step1``, contact, estimator) and physics
+        (the pushes, ``mj_step2`` and ``mj_step``, the energy) are the compiled loop's own
+        two calls (:func:`bonnie_env.loop.sense_tick`, :func:`bonnie_env.loop.physics_steps`),
+        with the same arithmetic; without (no compiled MuJoCo binding, or changed options),
+        the same steps are taken one by one from Python.
 
         Returns the joint energy (J), the summed WBC residual (N), and whether and why the
         simulation went unstable.
@@ -318,7 +331,9 @@ class BonnieEnv(BonnieTask):
         power, apply_push = loop.joint_power, loop.apply_push
         qfrc, qvel, dofs = d.qfrc_actuator, d.qvel, self._joint_dofs
         step1, step2, step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
-        energy = 0.0
+        context, estimation = self._loop_context, self._estimation_context
+        energy_total = self._totals.energy_j
+        energy_total[0] = 0.0
         residual_sum = 0.0
         for tick in range(self.n_control):
             if self._time_s >= pushes.next_s:
@@ -326,28 +341,36 @@ class BonnieEnv(BonnieTask):
             # mj_step1 brings positions, velocities and sensors up to date with qpos and qvel,
             # the controller reads them and sets ctrl, mj_step2 integrates: the controller never
             # mixes the previous step's kinematics with the new state.
-            step1(m, d)
-            loop.sense_contact(self._touch, rewards.CONTACT_THRESHOLD_N, state.foot_contact)
-            if self._estimation is not None and loop.estimate_state(
+            if halves:
+                sensed = loop.sense_tick(context, estimation, draws, tick)
+            else:
+                step1(m, d)
+                loop.sense_contact(self._touch, rewards.CONTACT_THRESHOLD_N, state.foot_contact)
+                sensed = 1 if self._estimation is None else loop.estimate_state(
                     self._estimation, draws[tick], controller.robot_record, self.control_dt,
-                    state) != 1:
-                return energy, residual_sum, True, _IMU_FAILURE
+                    state)
+            if sensed != 1:
+                return float(energy_total[0]), residual_sum, True, _IMU_FAILURE
             try:
                 d.ctrl[:] = controller.step(state, command, self.control_dt)
             except (FloatingPointError, InvalidInput) as error:
-                return energy, residual_sum, True, f"{type(error).__name__}: {error}"
+                return (float(energy_total[0]), residual_sum, True,
+                        f"{type(error).__name__}: {error}")
             self._fallbacks += int(not controller.last_solved)
             residual_sum += controller.last_residual_n
-            for s in range(self.n_substeps):
-                apply_push(pushes.state_tuple, self._xfrc_base)
-                if s == 0:
-                    step2(m, d)
-                else:
-                    step(m, d)
-            # The joint torques the motors applied (gear included), against the joint rates.
-            energy += power(qfrc, qvel, dofs) * self.control_dt
+            if halves:
+                loop.physics_steps(context)
+            else:
+                for s in range(self.n_substeps):
+                    apply_push(pushes.state_tuple, self._xfrc_base)
+                    if s == 0:
+                        step2(m, d)
+                    else:
+                        step(m, d)
+                # The joint torques the motors applied (gear included), against the rates.
+                energy_total[0] += power(qfrc, qvel, dofs) * self.control_dt
             self._advance_time(1)
-        return energy, residual_sum, False, ""
+        return float(energy_total[0]), residual_sum, False, ""
 
     def _run_ticks_compiled(self, command: Command, draws: NDArray[np.float64] | None,
                             ) -> tuple[float, float, bool, str]:

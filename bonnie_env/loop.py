@@ -285,7 +285,7 @@ if mujoco_c.AVAILABLE:
             physics_steps(c)
         return 1, ticks
 else:
-    control_loop = None
+    sense_tick = physics_steps = control_loop = None
 
 
 class JointPD(NamedTuple):

@@ -134,6 +134,24 @@ def wrench_within(m_c: NDArray[np.float64], lower: NDArray[np.float64],
 
 
 @njit
+def refused_foot(m_c: NDArray[np.float64], lower: NDArray[np.float64],
+                 upper: NDArray[np.float64], tolerance: float, stance: NDArray[np.float64],
+                 u: NDArray[np.float64]) -> int:
+    """Both feet's :func:`wrench_within` on ``u`` (8,), each foot's rows of ``lower`` and
+    ``upper`` (12,); returns the first foot (0 = right) whose wrench is refused, or -1. When
+    neither is refused, a swing foot's entries (``stance[foot] == 0``) are set to exact zeros.
+    One call for a backend's answer (the check costs less than a call from Python)."""
+    for foot in range(2):
+        rows = slice(ROWS_PER_FOOT * foot, ROWS_PER_FOOT * (foot + 1))
+        if not wrench_within(m_c, lower[rows], upper[rows], tolerance, u[4 * foot:4 * foot + 4]):
+            return foot
+    for foot in range(2):
+        if stance[foot] == 0.0:
+            u[4 * foot:4 * foot + 4] = 0.0
+    return -1
+
+
+@njit
 def one_sided_rows(m_c: NDArray[np.float64], lower: NDArray[np.float64],
                    upper: NDArray[np.float64], rows: NDArray[np.float64],
                    bounds: NDArray[np.float64], first_row: int, first_column: int) -> int:

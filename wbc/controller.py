@@ -12,11 +12,10 @@ from wbc import kernels
 from wbc._checks import as_array
 from wbc.config import WBCConfig
 from wbc.constraints import (
-    ROWS_PER_FOOT,
     _constraint_bounds,
     as_contact,
     constraint_matrix,
-    wrench_within,
+    refused_foot,
 )
 from wbc.exceptions import InvalidInput, SolverFailure
 from wbc.fallback import static_support_wrench
@@ -32,6 +31,7 @@ class _ContactMode:
 
     def __init__(self, contact: tuple[bool, bool], config: WBCConfig, backend: Any | None) -> None:
         self.contact = contact
+        self.stance = np.array(contact, dtype=float)
         self.lower, self.upper = _constraint_bounds(
             contact, config.fz_min_n, config.fz_max_n, config.tau_z_min_nm, config.tau_z_max_nm
         )
@@ -213,26 +213,21 @@ class SingleRigidBodyWBC:
         """Check a backend's answer against the seed's constraints, or raise SolverFailure.
 
         Each foot's rows of ``blkdiag(M_c, M_c)`` against the contact state's bounds, with the
-        acceptance tolerance (:func:`wbc.constraints.wrench_within`, the check the compiled
-        tick runs). NaN fails every comparison and every entry of ``u`` is bounded by some row,
-        so this also rejects NaN and inf. A swing foot's entries are then set to exact zeros:
-        its bounds are zero, so the solver's round-off (~1e-15) is the only thing between it and
-        zero.
+        acceptance tolerance (:func:`wbc.constraints.refused_foot`: the compiled tick's
+        :func:`wbc.constraints.wrench_within` on both feet). NaN fails every comparison and
+        every entry of ``u`` is bounded by some row, so this also rejects NaN and inf. A swing
+        foot's entries are then set to exact zeros: its bounds are zero, so the solver's
+        round-off (~1e-15) is the only thing between it and zero.
         """
         u = np.array(x, dtype=float)
         if u.shape != (8,):
             raise SolverFailure(f"backend returned shape {u.shape}, expected (8,)")
-        m_c, tol = self._constants.m_c, self._tolerance
-        for foot in (0, 1):
-            rows = slice(ROWS_PER_FOOT * foot, ROWS_PER_FOOT * (foot + 1))
-            wrench = u[4 * foot:4 * foot + 4]
-            if not wrench_within(m_c, mode.lower[rows], mode.upper[rows], tol, wrench):
-                raise SolverFailure(
-                    f"backend returned an infeasible or non-finite wrench {wrench.tolist()}"
-                    f" for foot {foot} (0 = right)"
-                )
-            if not mode.contact[foot]:
-                wrench[:] = 0.0
+        foot = refused_foot(self._constants.m_c, mode.lower, mode.upper, self._tolerance,
+                            mode.stance, u)
+        if foot >= 0:
+            raise SolverFailure(
+                f"backend returned an infeasible or non-finite wrench "
+                f"{u[4 * foot:4 * foot + 4].tolist()} for foot {foot} (0 = right)")
         return u
 
 

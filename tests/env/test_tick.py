@@ -154,6 +154,35 @@ def test_compiled_loop_steps_exactly_like_the_python_loop(make_env: MakeEnv) -> 
     assert pushed > 0
 
 
+@pytest.mark.parametrize("env_id", ["BonnieWalk-v1", "BonnieWalk-v2"])
+def test_a_backend_between_the_compiled_halves_steps_like_the_python_loop(
+        make_env: MakeEnv, env_id: str) -> None:
+    """DAQP's ticks between the compiled sensing and physics calls (``loop.sense_tick``,
+    ``loop.physics_steps``) give the all-Python loop's trajectory bit for bit, on true state
+    (v1) and through the sensors and the estimator (v2), with pushes under way."""
+    kwargs = {"push_interval_s": (0.3, 0.6), "push_impulse_ns": 2.0, "terrain": "flat"}
+    config = dataclasses.replace(make_env(env_id).unwrapped.controller.config, solver="daqp")
+    halves = make_env(env_id, wbc_config=config, **kwargs)
+    python = make_env(env_id, wbc_config=config, compiled_loop=False, **kwargs)
+    assert halves.unwrapped._compiled_halves and not python.unwrapped._compiled_halves
+    obs_h, _ = halves.reset(seed=4)
+    obs_p, _ = python.reset(seed=4)
+    policy = ScriptedController("walk")
+    pushed = 0
+    for _ in range(120):
+        action = policy.predict(obs_h)[0]
+        obs_h, r_h, term_h, _, info_h = halves.step(action)
+        obs_p, r_p, term_p, _, info_p = python.step(action)
+        pushed += bool(halves.unwrapped.pushes.state.active[0])
+        np.testing.assert_array_equal(halves.unwrapped.data.qpos, python.unwrapped.data.qpos)
+        np.testing.assert_array_equal(obs_h, obs_p)
+        assert r_h == r_p and term_h == term_p
+        assert info_h["energy_j"] == info_p["energy_j"]
+        if term_h:
+            break
+    assert pushed > 0
+
+
 def test_the_uncompiled_source_replays_recorded_ticks() -> None:
     """``WBC_DISABLE_NUMBA=1`` (the kernels' py_func, numba never imported) sends the golden
     recording's torques: the readable source is the one that runs."""

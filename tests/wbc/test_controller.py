@@ -698,6 +698,45 @@ def test_bad_backend_answer_falls_back(answer: str, quarter_state: wbc.RigidBody
         _lever_rule_check(np.array(result.u), contact, weight_n(config))
 
 
+@pytest.mark.parametrize("compiled", [True, False])
+def test_refused_foot_agrees_with_the_bounds_evaluated_by_numpy(
+        compiled: bool, rng: np.random.Generator) -> None:
+    """The acceptance check of a backend's answer against ``lower - tol <= blkdiag(M_c, M_c) u
+    <= upper + tol`` evaluated by numpy, on random wrenches near the bounds in every contact
+    state, compiled and as its ``py_func``; an accepted answer's swing foot is zeroed."""
+    from wbc.constraints import _constraint_bounds, refused_foot
+
+    config = wbc.WBCConfig()
+    check = refused_foot if compiled else refused_foot.py_func
+    controller = wbc.SingleRigidBodyWBC(config)
+    m_c, tol = controller._constants.m_c, controller._tolerance
+    outcomes = set()
+    for contact in CONTACTS:
+        lower, upper = _constraint_bounds(contact, config.fz_min_n, config.fz_max_n,
+                                          config.tau_z_min_nm, config.tau_z_max_nm)
+        for _ in range(300):
+            u = rng.normal(0.0, 1.0, 8) * np.tile([20.0, 20.0, 80.0, 2.0], 2) \
+                + np.tile([0.0, 0.0, 60.0, 0.0], 2)
+            if rng.random() < 0.2:
+                u[rng.integers(8)] = np.nan
+            if rng.random() < 0.3:  # a swing foot's round-off
+                for foot in (0, 1):
+                    if not contact[foot]:
+                        u[4 * foot:4 * foot + 4] = rng.normal(0.0, 1e-12, 4)
+            values = [m_c @ u[4 * f:4 * f + 4] for f in (0, 1)]
+            ok = [bool(np.all((lower[6 * f:6 * f + 6] - tol <= values[f])
+                              & (values[f] <= upper[6 * f:6 * f + 6] + tol))) for f in (0, 1)]
+            expected = -1 if all(ok) else ok.index(False)
+            answer = u.copy()
+            assert check(m_c, lower, upper, tol, np.array(contact, float), answer) == expected
+            outcomes.add(expected)
+            if expected == -1:
+                for foot in (0, 1):
+                    want = u[4 * foot:4 * foot + 4] if contact[foot] else np.zeros(4)
+                    np.testing.assert_array_equal(answer[4 * foot:4 * foot + 4], want)
+    assert outcomes == {-1, 0, 1}
+
+
 class _FailingModel:
     """Stands in for daqp.Model; fails inside the library call."""
 
