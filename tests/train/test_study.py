@@ -34,6 +34,19 @@ def test_the_shipped_study_has_both_configs_three_seeds_and_one_budget() -> None
         joint.eval_every, joint.eval_episodes, joint.curriculum)
 
 
+def test_the_sweep_gives_both_arms_the_same_learning_rates() -> None:
+    """The sweep before the study: each arm at each learning rate, one seed, a third of the
+    study's budget; nothing else differs between the arms' trials but the env."""
+    _, trials = load_study(REPO / "train" / "studies" / "wbc_vs_joint_sweep.yaml")
+    rates = {base: sorted(t.config.algo_kwargs["learning_rate"] for t in trials
+                          if t.base == base) for base in ("walk_v2_ppo_study", "joint_ppo")}
+    assert rates["walk_v2_ppo_study"] == rates["joint_ppo"] == [0.0001, 0.0003]
+    assert {t.config.total_timesteps for t in trials} == {1_000_000}
+    assert {t.config.seed for t in trials} == {0} and len({t.folder for t in trials}) == 4
+    assert all(f"learning_rate={t.config.algo_kwargs['learning_rate']}" in t.name
+               for t in trials)
+
+
 def test_a_bad_study_file_names_its_fault(tmp_path: Path) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text("configs: [joint_ppo]\nseeds: []\n")
