@@ -11,6 +11,7 @@ import re
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -98,8 +99,9 @@ def _walk_through_the_boundary(simulator, *simulator_args: str, timeout_ms: floa
     controller's sensor timeout is loose (0.2 s): CI machines are shared, and this is about
     walking."""
     sim = simulator(*simulator_args)
-    out_file = REPO / "runs" / f"test_boundary_{os.getpid()}.json"
-    out_file.parent.mkdir(exist_ok=True)
+    # Outside the checkout: a failed run must not leave its report in the user's runs/.
+    folder = tempfile.TemporaryDirectory(prefix="test_boundary_")
+    out_file = Path(folder.name) / "boundary.json"
     result = subprocess.run(
         [sys.executable, "-m", "wbc.deploy", "--onnx", str(POLICY), "--description",
          str(DESCRIPTION), "--port", str(sim.port), "--seconds", "3",
@@ -110,7 +112,7 @@ def _walk_through_the_boundary(simulator, *simulator_args: str, timeout_ms: floa
         capture_output=True, text=True, timeout=600)  # compiling the kernels comes first
     assert result.returncode == 0, result.stdout + result.stderr
     out = json.loads(out_file.read_text())
-    out_file.unlink()
+    folder.cleanup()
     sim.close()  # its report is in ``out``; a second run gets the machine to itself
     return result, out
 
