@@ -2,8 +2,9 @@
 
 ``python -m bonnie_env.demo`` runs the scripted controller on ``BonnieStand-v1`` (standing, a
 3 N s push, stepping in place, walking at 0.2 m/s), then, when a walking policy is shipped
-(``models/policies/walk/policy.onnx``), that policy on ``BonnieWalk-v1`` through onnxruntime:
-walking forward, then turning, with a 2 N s push in each part. Each part prints how long the
+(``models/policies/walk/policy.onnx``), that policy through onnxruntime on the environment its
+``config.yaml`` says it was trained on (``BonnieWalk-v1`` without one): walking forward, then
+turning, with a 2 N s push in each part, on flat ground. Each part prints how long the
 robot stayed up and how far it went, in SI units. ``--video runs/bonnie.mp4`` records it
 offscreen (EGL, chosen by itself without a display), ``--picture docs/bonnie.png`` saves the
 README's picture (half-way through stepping in place); ``--viewer`` opens the MuJoCo viewer.
@@ -214,18 +215,34 @@ def run(video: str | None, viewer: bool, seconds_per_part: float,
         print(f"video: {video} ({len(frames)} frames, {len(frames) / 25:.0f} s)")
 
 
+def trained_on(policy_folder: Path) -> str:
+    """The Gymnasium id in the policy folder's ``config.yaml`` (``env.id``), or
+    ``BonnieWalk-v1`` (the first shipped policy's) when the folder has none."""
+    config = policy_folder / "config.yaml"
+    if not config.is_file():
+        return "BonnieWalk-v1"
+    import yaml
+
+    env_id = (yaml.safe_load(config.read_text()) or {}).get("env", {}).get("id")
+    if not isinstance(env_id, str) or not env_id:
+        raise ValueError(f"{config}: env.id: expected a Gymnasium id, got {env_id!r}")
+    return env_id
+
+
 def run_policy(path: Path, render_mode: str | None, seconds_per_part: float, record: bool,
                size: dict[str, int] | None = None) -> list[NDArray[np.uint8]]:
-    """The shipped policy on BonnieWalk-v1: its friction, mass, motor and sensor randomization,
-    with the two announced pushes of :data:`POLICY_PARTS` instead of random ones."""
+    """The shipped policy on the env it was trained on (:func:`trained_on`), flat ground: its
+    friction, mass, motor and sensor randomization, with the two announced pushes of
+    :data:`POLICY_PARTS` instead of random ones."""
     from wbc.locomotion.onnx_policy import OnnxPolicy
 
     policy = OnnxPolicy(str(path))
-    print(f"shipped policy ({path.parent.name}) on BonnieWalk-v1 (randomized friction, mass, "
-          f"motors, sensor noise):")
-    env = gym.make("BonnieWalk-v1", render_mode=render_mode, push_interval_s=None,
+    env_id = trained_on(path.parent)
+    print(f"shipped policy ({path.parent.name}) on {env_id} (flat ground; randomized "
+          f"friction, mass, motors, sensor noise):")
+    env = gym.make(env_id, render_mode=render_mode, push_interval_s=None,
                    max_episode_steps=round(len(POLICY_PARTS) * seconds_per_part * 50) + 10,
-                   **(size or {}))
+                   terrain="flat", **(size or {}))
     recorder = Recorder(env, record)
     observation, _ = env.reset(seed=0)
     for part in POLICY_PARTS:

@@ -56,6 +56,19 @@ def test_demo_reports_each_part_and_records_without_a_display(tmp_path: Path) ->
     assert frame.shape == (360, 480, 3) and frame.std() > 1.0
 
 
+def test_the_policy_part_runs_on_the_env_the_policy_was_trained_on(tmp_path: Path) -> None:
+    from bonnie_env.demo import trained_on
+
+    assert trained_on(tmp_path) == "BonnieWalk-v1"  # no config: the first shipped policy's
+    (tmp_path / "config.yaml").write_text("name: x\nenv:\n  id: BonnieWalk-v2\n")
+    assert trained_on(tmp_path) == "BonnieWalk-v2"
+    (tmp_path / "config.yaml").write_text("name: x\nenv: {}\n")
+    with pytest.raises(ValueError, match=r"env\.id"):
+        trained_on(tmp_path)
+    shipped = REPO / "models" / "policies" / "walk"
+    assert trained_on(shipped).startswith("BonnieWalk-v")
+
+
 def test_kernels_cached_tells_a_cold_cache(tmp_path: Path) -> None:
     """The demo announces the compilation when numba's cache is empty (a fresh install)."""
     after_a_step = """
