@@ -67,7 +67,8 @@ def main(argv: list[str] | None = None) -> int:
     source.add_argument("--policy", help="run folder, shipped policy folder or model .zip")
     source.add_argument("--onnx", help="an exported policy.onnx")
     source.add_argument("--scripted", choices=["stand", "step", "walk"], help="the baseline")
-    p.add_argument("--env", default="BonnieWalk-v1", help="Gymnasium id (default %(default)s)")
+    p.add_argument("--env", help="Gymnasium id (default: the one in the policy's config.yaml, "
+                                 "else BonnieWalk-v1)")
     p.add_argument("--episodes", type=int, default=10, help="seeded episodes (default 10)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
     p.add_argument("--seconds", type=float, default=20.0, help="episode length (s, default 20)")

@@ -197,10 +197,34 @@ def save_plots(trace: Trace, folder: Path) -> None:
     plt.close(fig)
 
 
+def trained_env_id(args: argparse.Namespace) -> str:
+    """The env ``eval`` runs without ``--env``: the one in the policy's ``config.yaml`` (beside
+    an ONNX file, in a shipped or run folder, or the folder a checkpoint belongs to), else
+    ``BonnieWalk-v1`` (the scripted walker's and a bare file's default)."""
+    from train import run_folder
+    from train.config import load_config
+
+    config = None
+    if args.onnx:
+        config = Path(args.onnx).parent / run_folder.CONFIG
+    elif args.policy:
+        try:
+            model_path, _ = run_folder.policy_files(Path(args.policy),
+                                                    trust_pickle=args.trust_pickle)
+        except (FileNotFoundError, ValueError):
+            return "BonnieWalk-v1"  # loading it will say what is wrong
+        config = run_folder.manifest_folder(model_path) / run_folder.CONFIG
+    if config is None or not config.is_file():
+        return "BonnieWalk-v1"
+    return load_config(config).env.id
+
+
 def evaluate_command(args: argparse.Namespace) -> int:
     """``python -m train eval``: load what was asked for and print the table."""
     from train.config import check_env_id
 
+    if args.env is None:
+        args.env = trained_env_id(args)
     check_env_id(args.env, "--env")
     if args.protocol:
         return protocol_command(args)

@@ -63,6 +63,30 @@ def test_training_into_a_pipe_prints_a_line_per_checkpoint(tmp_path: Path) -> No
     assert f"run folder: {tmp_path / 'run'}" in result.stdout
 
 
+def test_eval_runs_the_env_the_policy_was_trained_on(smoke_run: tuple[Path, BaseAlgorithm],
+                                                      tmp_path: Path) -> None:
+    """Without ``--env``, ``eval`` reads the policy's config: a run folder, one of its
+    checkpoints, an ONNX file beside a config; a bare file and the scripted walker get v1."""
+    from train.config import load_config
+    from train.evaluate import trained_env_id
+
+    folder = smoke_run[0]
+    trained = load_config(folder / run_folder.CONFIG).env.id
+    assert trained != "BonnieWalk-v1"  # or the test could not tell
+    args = SimpleNamespace(onnx=None, policy=str(folder), trust_pickle=False)
+    assert trained_env_id(args) == trained
+    checkpoint = sorted((folder / "checkpoints").glob("*_steps.zip"))[-1]
+    assert trained_env_id(SimpleNamespace(onnx=None, policy=str(checkpoint),
+                                          trust_pickle=False)) == trained
+    (tmp_path / "policy.onnx").write_bytes(b"")
+    onnx = SimpleNamespace(onnx=str(tmp_path / "policy.onnx"), policy=None, trust_pickle=False)
+    assert trained_env_id(onnx) == "BonnieWalk-v1"
+    (tmp_path / run_folder.CONFIG).write_text((folder / run_folder.CONFIG).read_text())
+    assert trained_env_id(onnx) == trained
+    assert trained_env_id(SimpleNamespace(onnx=None, policy=None, scripted="walk",
+                                          trust_pickle=False)) == "BonnieWalk-v1"
+
+
 def test_export_writes_under_runs_by_default(smoke_run: tuple[Path, BaseAlgorithm],
                                              tmp_path: Path,
                                              monkeypatch: pytest.MonkeyPatch,
