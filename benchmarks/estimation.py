@@ -1,7 +1,8 @@
 """The state estimator while the robot runs on it: the env with ``state_source="estimated"``.
 
-Prints, for the shipped policy on ``BonnieWalk-v1`` (seeded 20 s episodes) and for 60 s of
-scripted stepping in place, the estimated CoM's velocity and height errors against the
+Prints, for the shipped policy on the env it was trained on (its ``config.yaml``; seeded 20 s
+episodes, that env's defaults: on ``BonnieWalk-v2`` its terrain mixture, pushes and
+randomization; ``--flat`` for flat ground) and for 60 s of scripted stepping in place, the estimated CoM's velocity and height errors against the
 simulator's truth (RMSE) and the falls.
 
     python benchmarks/estimation.py [--episodes 30]
@@ -15,6 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 import bonnie_env  # noqa: F401  (registers the environments)
+from bonnie_env.demo import trained_on
 from bonnie_env.robot import model_dir
 from bonnie_env.scripted import ScriptedController
 from wbc.locomotion.onnx_policy import OnnxPolicy
@@ -38,11 +40,14 @@ def report(name: str, errors: list[np.ndarray], falls: int, runs: int) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=30)
+    parser.add_argument("--flat", action="store_true", help="flat ground for the policy")
     args = parser.parse_args()
-    policy = OnnxPolicy(model_dir() / "policies" / "walk" / "policy.onnx")
+    folder = model_dir() / "policies" / "walk"
+    policy, env_id = OnnxPolicy(folder / "policy.onnx"), trained_on(folder)
+    ground = {"terrain": "flat"} if args.flat else {}
     errors, falls = [], 0
     for seed in range(args.episodes):
-        env = gym.make("BonnieWalk-v1", state_source="estimated")
+        env = gym.make(env_id, state_source="estimated", **ground)
         obs, _ = env.reset(seed=seed)
         while True:
             obs, _, terminated, truncated, info = env.step(policy.predict(obs)[0])
@@ -51,7 +56,8 @@ def main() -> None:
                 break
         falls += bool(terminated)
         env.close()
-    report(f"shipped policy, {args.episodes} episodes of 20 s", errors, falls, args.episodes)
+    report(f"shipped policy on {env_id}{', flat' if args.flat else ''}, {args.episodes} x 20 s",
+           errors, falls, args.episodes)
     env = gym.make("BonnieStand-v1", state_source="estimated", max_episode_steps=3000)
     obs, _ = env.reset(seed=0)
     stepping, errors = ScriptedController("step"), []
