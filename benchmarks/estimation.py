@@ -2,8 +2,8 @@
 
 Prints, for the shipped policy on the env it was trained on (its ``config.yaml``; seeded 20 s
 episodes, that env's defaults: on ``BonnieWalk-v2`` its terrain mixture, pushes and
-randomization; ``--flat`` for flat ground) and for 60 s of scripted stepping in place, the estimated CoM's velocity and height errors against the
-simulator's truth (RMSE) and the falls.
+randomization; ``--flat`` for flat ground) and for 60 s of scripted stepping in place, the
+estimated CoM's velocity and height errors against the simulator's truth (RMSE) and the falls.
 
     python benchmarks/estimation.py [--episodes 30]
 """
