@@ -157,6 +157,27 @@ def test_a_silent_link_sends_the_motors_to_damping(description) -> None:
     fake.close()
 
 
+def test_an_episode_starts_standing_and_ramps_to_the_operators_command(description) -> None:
+    """``python -m wbc.deploy`` starts each episode with the command at zero, approached at the
+    rate limit (as training's commands are): one policy step later it is 0.02 s x 1 m/s^2,
+    forward, not the 0.5 m/s asked for."""
+    from wbc.deploy.__main__ import begin_episode
+
+    runner = PolicyRunner(description, ZeroPolicy())
+    begin_episode(runner, np.array([0.0, 0.0, 0.536]), (0.5, 0.0, 0.4))
+    np.testing.assert_array_equal(runner.velocity.current, [0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(runner.velocity.target, [0.5, 0.0, 0.4])
+    sample = RobotSample()
+    sample.reading.q_rad[:] = description.q_stand_rad
+    sample.reading.R_body_to_world[:, :] = np.eye(3)
+    sample.contact = (True, True)
+    for tick in range(runner.ticks_per_policy_step + 1):  # two policy steps' first ticks
+        sample.time_s = tick * runner.control_dt
+        runner.step(sample)
+    assert 0.0 < runner.velocity.current[0] <= 2 * 0.02 * 1.0 + 1e-12
+    assert 0.0 < runner.velocity.current[2] <= 2 * 0.02 * 2.0 + 1e-12
+
+
 def test_a_reported_fall_ends_the_episode_without_a_tick(description) -> None:
     runner = PolicyRunner(description, ZeroPolicy())
     runner.reset([0.0, 0.0, 0.536])

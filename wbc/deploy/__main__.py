@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -62,7 +63,7 @@ def run(onnx: str | Path, description: str | Path, port: int, *, episodes: int =
     try:
         for episode in range(episodes):
             p_base = robot.start_episode(seed + episode, np.asarray(command, dtype=float))
-            runner.reset(p_base, velocity_command=command)
+            begin_episode(runner, p_base, command)
             recorder.restart()
             result = run_episode(robot, runner, seconds, timeout_s=timeout_s,
                                  recorder=recorder)
@@ -78,6 +79,16 @@ def run(onnx: str | Path, description: str | Path, port: int, *, episodes: int =
     return {"episodes": [vars(r) | {"damped": r.damped} for r in results],
             "controller": recorder.summary(), "skipped_samples": robot.skipped,
             "realtime": realtime, "simulator": simulator}
+
+
+def begin_episode(runner: PolicyRunner, p_base_world_m: np.ndarray,
+                  command: Sequence[float]) -> None:
+    """Reset ``runner`` standing at ``p_base_world_m`` (m, world) and ask for ``command``
+    (vx, vy, wz), approached at the rate limit as every command of training was. In force
+    from the first tick, a step from standing to 0.5 m/s felled 2 of 20 lockstep episodes at
+    about 1.4 s that the same policy walks in one process with the ramp."""
+    runner.reset(p_base_world_m)
+    runner.set_velocity_command(command, ramp=True)
 
 
 def main(argv: list[str] | None = None) -> int:
