@@ -145,3 +145,29 @@ def test_metrics_eval_records_falls_errors_and_the_clock() -> None:
                "ep_lengths": np.array([[3, 4]])}
     callback.restore(history)  # an old history: metric rows of NaN, the clock from 0
     assert np.isnan(callback.evaluations_falls).all() and callback.elapsed_before_s == 0.0
+
+
+def test_the_learning_curve_script_draws_a_run_and_its_running_mean(tmp_path: Path) -> None:
+    sys.path.insert(0, str(REPO / "scripts"))
+    try:
+        from learning_curve import running_mean
+    finally:
+        sys.path.remove(str(REPO / "scripts"))
+    np.testing.assert_allclose(running_mean(np.array([1.0, 2.0, 3.0, 10.0]), 2),
+                               [1.0, 1.5, 2.5, 6.5])
+    run = tmp_path / "run"
+    (run / "eval").mkdir(parents=True)
+    n, rng = 12, np.random.default_rng(0)
+    np.savez(run / "eval" / "evaluations.npz", timesteps=np.arange(1, n + 1) * 200_000,
+             results=rng.normal(500, 100, (n, 10)), ep_lengths=np.full((n, 10), 1000),
+             falls=rng.random((n, 10)) < 0.3, forward_error_mps=rng.random((n, 10)) * 0.1,
+             elapsed_s=np.arange(1, n + 1) * 300.0)
+    out = tmp_path / "curve.png"
+    done = subprocess.run([sys.executable, str(REPO / "scripts" / "learning_curve.py"),
+                           str(run), "--out", str(out)], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    import imageio.v2 as imageio
+
+    image = imageio.imread(out)
+    assert image.shape[0] > 200 and image.shape[1] > 800 and image.std() > 5.0

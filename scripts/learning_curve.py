@@ -1,0 +1,62 @@
+"""Draw a run's learning curve from its in-training evaluations (``eval/evaluations.npz``).
+
+Three panels against training steps: the mean evaluation return, the fraction of evaluation
+episodes that fell, and the forward-speed error; the top axis gives the training clock (h).
+Each point is one evaluation (``eval_episodes`` episodes at the curriculum's difficulty of
+that moment), so single points are noisy: the line is a running mean over five.
+
+    python scripts/learning_curve.py runs/walk_v2_ppo --out docs/retrain_curve.png
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only, no display
+import matplotlib.pyplot as plt
+import numpy as np
+
+
+def running_mean(values: np.ndarray, width: int = 5) -> np.ndarray:
+    """The mean of each point and the ``width - 1`` before it (fewer at the start)."""
+    cumulative = np.cumsum(np.insert(values, 0, 0.0))
+    counts = np.minimum(np.arange(1, values.size + 1), width)
+    ends = np.arange(1, values.size + 1)
+    return (cumulative[ends] - cumulative[ends - counts]) / counts
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run", type=Path, help="a run folder")
+    parser.add_argument("--out", type=Path, required=True, help="the PNG to write")
+    args = parser.parse_args()
+    data = np.load(args.run / "eval" / "evaluations.npz")
+    steps_m = data["timesteps"] / 1e6
+    panels = (("evaluation return", data["results"].mean(axis=1)),
+              ("episodes fallen", data["falls"].mean(axis=1)),
+              ("forward error (m/s)", np.nanmean(data["forward_error_mps"], axis=1)))
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    for axis, (label, values) in zip(axes, panels, strict=True):
+        axis.plot(steps_m, values, ".", color="0.6", label="one evaluation")
+        axis.plot(steps_m, running_mean(values), "-", color="C0", label="mean of 5")
+        axis.set_xlabel("training steps (M)")
+        axis.set_ylabel(label)
+        axis.grid(alpha=0.3)
+        if "elapsed_s" in data:
+            top = axis.secondary_xaxis(
+                "top", functions=(lambda m: np.interp(m, steps_m, data["elapsed_s"] / 3600),
+                                  lambda h: np.interp(h, data["elapsed_s"] / 3600, steps_m)))
+            top.set_xlabel("training clock (h)")
+    axes[0].legend(loc="lower right", fontsize=8)
+    fig.suptitle(f"{args.run.name}: in-training evaluations", fontsize=10)
+    fig.tight_layout()
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.out, dpi=90)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
