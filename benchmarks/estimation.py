@@ -3,7 +3,8 @@
 Prints, for the shipped policy on the env it was trained on (its ``config.yaml``; seeded 20 s
 episodes, that env's defaults: on ``BonnieWalk-v2`` its terrain mixture, pushes and
 randomization; ``--flat`` for flat ground) and for 60 s of scripted stepping in place, the
-estimated CoM's velocity and height errors against the simulator's truth (RMSE) and the falls.
+estimated CoM's velocity and height errors against the simulator's truth (RMSE) and the falls;
+for the policy also over the episodes that did not fall.
 
     python benchmarks/estimation.py [--episodes 30]
 """
@@ -45,19 +46,25 @@ def main() -> None:
     folder = model_dir() / "policies" / "walk"
     policy, env_id = OnnxPolicy(folder / "policy.onnx"), trained_on(folder)
     ground = {"terrain": "flat"} if args.flat else {}
-    errors, falls = [], 0
+    errors, standing, falls = [], [], 0
     for seed in range(args.episodes):
         env = gym.make(env_id, state_source="estimated", **ground)
         obs, _ = env.reset(seed=seed)
+        episode = []
         while True:
             obs, _, terminated, truncated, info = env.step(policy.predict(obs)[0])
-            errors.append(errors_of(info))
+            episode.append(errors_of(info))
             if terminated or truncated:
                 break
         falls += bool(terminated)
+        errors += episode
+        if not terminated:  # a fall's last second is an estimator meeting the ground
+            standing += episode
         env.close()
-    report(f"shipped policy on {env_id}{', flat' if args.flat else ''}, {args.episodes} x 20 s",
-           errors, falls, args.episodes)
+    name = f"shipped policy on {env_id}{', flat' if args.flat else ''}"
+    report(f"{name}, {args.episodes} x 20 s", errors, falls, args.episodes)
+    if standing:
+        report(f"{name}, the episodes that stayed up", standing, 0, args.episodes - falls)
     env = gym.make("BonnieStand-v1", state_source="estimated", max_episode_steps=3000)
     obs, _ = env.reset(seed=0)
     stepping, errors = ScriptedController("step"), []
