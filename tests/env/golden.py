@@ -78,7 +78,7 @@ def make_policy(name: str) -> Callable[[np.ndarray], np.ndarray]:
         from bonnie_env.robot import model_dir
         from wbc.locomotion.onnx_policy import OnnxPolicy
 
-        onnx = OnnxPolicy(str(model_dir() / "policies" / "walk" / "policy.onnx"))
+        onnx = OnnxPolicy(str(model_dir() / "policies" / "walk_v1" / "policy.onnx"))
         return lambda observation: onnx.predict(observation)[0]
     from bonnie_env.scripted import ScriptedController
 

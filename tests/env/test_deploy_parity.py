@@ -43,7 +43,7 @@ def test_the_runner_sends_the_envs_torques_and_sees_its_observations(monkeypatch
     pytest.importorskip("onnxruntime")
     from wbc.locomotion.onnx_policy import OnnxPolicy
 
-    policy = OnnxPolicy(model_dir() / "policies" / "walk" / "policy.onnx")
+    policy = OnnxPolicy(model_dir() / "policies" / "walk_v1" / "policy.onnx")
     env, ticks, estimate_state = _recording_env(friction_range=(0.7, 1.2),
                                                 mass_scale_range=(0.9, 1.1))
     monkeypatch.setattr(loop, "estimate_state", estimate_state)
@@ -89,7 +89,7 @@ def test_a_runner_that_diverges_is_seen() -> None:
     pytest.importorskip("onnxruntime")
     from wbc.locomotion.onnx_policy import OnnxPolicy
 
-    policy = OnnxPolicy(model_dir() / "policies" / "walk" / "policy.onnx")
+    policy = OnnxPolicy(model_dir() / "policies" / "walk_v1" / "policy.onnx")
     env = BonnieEnv(state_source="estimated")
     env.reset(seed=0)
     a, b = PolicyRunner(env.description, policy), PolicyRunner(env.description, policy)

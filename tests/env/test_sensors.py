@@ -143,7 +143,7 @@ def test_the_shipped_policy_walks_on_estimated_state() -> None:
     from bonnie_env.robot import model_dir
     from wbc.locomotion.onnx_policy import OnnxPolicy
 
-    policy = OnnxPolicy(model_dir() / "policies" / "walk" / "policy.onnx")
+    policy = OnnxPolicy(model_dir() / "policies" / "walk_v1" / "policy.onnx")
     errors = []
     for seed in (0, 1):
         env = gym.make("BonnieWalk-v1", state_source="estimated", max_episode_steps=600)

@@ -28,7 +28,7 @@ from wbc.locomotion.ground import FLAT_GROUND_GAINS
 
 pytest.importorskip("onnxruntime")
 REPO = Path(__file__).resolve().parents[2]
-POLICY = model_dir() / "policies" / "walk" / "policy.onnx"
+POLICY = model_dir() / "policies" / "walk_v1" / "policy.onnx"
 DESCRIPTION = model_dir() / "bonnie_description.json"
 
 

@@ -135,7 +135,7 @@ def test_eval_runs_an_exported_policy_checked_against_its_manifest(tmp_path) -> 
     pytest.importorskip("onnxruntime")
     from bonnie_env.robot import model_dir
 
-    onnx = model_dir() / "policies" / "walk" / "policy.onnx"
+    onnx = model_dir() / "policies" / "walk_v1" / "policy.onnx"
     done = subprocess.run(
         [sys.executable, "-m", "train", "eval", "--onnx", str(onnx), "--env", "BonnieWalk-v1",
          "--episodes", "1", "--seconds", "0.5"], capture_output=True, text=True, timeout=600)

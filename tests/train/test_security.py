@@ -215,7 +215,8 @@ def test_old_folders_need_trust_pickle_and_convert(smoke_run: SmokeRun, tmp_path
 
 
 def test_the_committed_policies_load_without_pickle() -> None:
-    for folder in (REPO / "models" / "policies" / "walk", REPO / "examples" / "runs" / "walk_ppo"):
+    for folder in (REPO / "models" / "policies" / "walk", REPO / "models" / "policies" / "walk_v1",
+                   REPO / "examples" / "runs" / "walk_ppo"):
         assert not list(folder.rglob("*.pkl")), folder
         entries = manifest.read(folder)
         for name in entries:
