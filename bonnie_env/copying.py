@@ -42,7 +42,7 @@ _PARTS = ("commands", "pushes", "randomization", "estimator", "terrain")
 _REBUILT_ENV = frozenset({
     "_init_kwargs", "robot", "model", "data", "controller", "renderer", "description",
     "_true_state", "_true_state_tuple", "_estimation", "sensor_noise",
-    "_compiled_loop", "_model_address", "_data_address", "_xfrc_base",
+    "_compiled_loop", "_compiled_halves", "_model_address", "_data_address", "_xfrc_base",
     "_state_tuple", "_totals_tuple", "_loop_options", "observation_space", "action_space",
     "_joint_dofs", "_touch", "robot_record", "_robot_tuple", "_pd_tuple",
     "_loop_context", "_estimation_context", "_tick_context", "_readout", "_warnings",

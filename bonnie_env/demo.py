@@ -170,7 +170,8 @@ def _wrap(angle_rad: float) -> float:
 
 def run(video: str | None, viewer: bool, seconds_per_part: float,
         picture: str | None = None) -> None:
-    """The scripted parts on BonnieStand-v1, then the shipped policy on BonnieWalk-v1."""
+    """The scripted parts on BonnieStand-v1, then the shipped policy on the env it was
+    trained on (:func:`run_policy`)."""
     render_mode = "human" if viewer else "rgb_array" if video or picture else None
     size = {"width": 480, "height": 360} if picture else {}
     frames: list[NDArray[np.uint8]] = []
@@ -223,7 +224,9 @@ def trained_on(policy_folder: Path) -> str:
         return "BonnieWalk-v1"
     import yaml
 
-    env_id = (yaml.safe_load(config.read_text()) or {}).get("env", {}).get("id")
+    data = yaml.safe_load(config.read_text())
+    env = data.get("env") if isinstance(data, dict) else None
+    env_id = env.get("id") if isinstance(env, dict) else None
     if not isinstance(env_id, str) or not env_id:
         raise ValueError(f"{config}: env.id: expected a Gymnasium id, got {env_id!r}")
     return env_id

@@ -231,8 +231,9 @@ class BonnieEnv(BonnieTask):
             episodes; training raises it with the steps, ``train.curriculum``).
         compiled_loop
             Run whole policy steps as one compiled call (with the ``native`` solver, where
-            :mod:`bonnie_env.mujoco_c` binds MuJoCo); False steps from Python, with the same
-            result (the tests compare the two).
+            :mod:`bonnie_env.mujoco_c` binds MuJoCo; with another solver, each tick's sensing
+            and physics as the compiled loop's two calls around the Python QP); False steps
+            from Python, with the same result (the tests compare the two).
         state_source
             What the action layer and the observation read: ``"estimated"`` (the default),
             what a robot has: the MJCF's IMU and encoders through

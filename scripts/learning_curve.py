@@ -21,11 +21,16 @@ import numpy as np
 
 
 def running_mean(values: np.ndarray, width: int = 5) -> np.ndarray:
-    """The mean of each point and the ``width - 1`` before it (fewer at the start)."""
-    cumulative = np.cumsum(np.insert(values, 0, 0.0))
-    counts = np.minimum(np.arange(1, values.size + 1), width)
+    """The mean of the finite ones among each point and the ``width - 1`` before it (fewer at
+    the start; NaN where none is finite: a resumed old run's history has NaN rows)."""
+    finite = np.isfinite(values)
+    sums = np.cumsum(np.insert(np.where(finite, values, 0.0), 0, 0.0))
+    counts = np.cumsum(np.insert(finite.astype(float), 0, 0.0))
     ends = np.arange(1, values.size + 1)
-    return (cumulative[ends] - cumulative[ends - counts]) / counts
+    starts = np.maximum(ends - width, 0)
+    n = counts[ends] - counts[starts]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0, (sums[ends] - sums[starts]) / np.maximum(n, 1), np.nan)
 
 
 def main() -> None:
@@ -34,10 +39,19 @@ def main() -> None:
     parser.add_argument("--out", type=Path, required=True, help="the PNG to write")
     args = parser.parse_args()
     data = np.load(args.run / "eval" / "evaluations.npz")
+    missing = sorted({"timesteps", "results", "falls", "forward_error_mps"} - set(data.files))
+    if missing:
+        raise SystemExit(f"{args.run}: eval/evaluations.npz has no {missing} (a run from "
+                         "before these metrics were recorded)")
     steps_m = data["timesteps"] / 1e6
     panels = (("evaluation return", data["results"].mean(axis=1)),
-              ("episodes fallen", data["falls"].mean(axis=1)),
+              ("episodes fallen", np.nanmean(np.asarray(data["falls"], float), axis=1)),
               ("forward error (m/s)", np.nanmean(data["forward_error_mps"], axis=1)))
+    clock = None  # (steps in M, hours) of the evaluations that recorded the clock
+    if "elapsed_s" in data.files:
+        known = np.isfinite(data["elapsed_s"])
+        if known.sum() >= 2:
+            clock = (steps_m[known], data["elapsed_s"][known] / 3600.0)
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
     for axis, (label, values) in zip(axes, panels, strict=True):
         axis.plot(steps_m, values, ".", color="0.6", label="one evaluation")
@@ -45,10 +59,10 @@ def main() -> None:
         axis.set_xlabel("training steps (M)")
         axis.set_ylabel(label)
         axis.grid(alpha=0.3)
-        if "elapsed_s" in data:
+        if clock is not None:
             top = axis.secondary_xaxis(
-                "top", functions=(lambda m: np.interp(m, steps_m, data["elapsed_s"] / 3600),
-                                  lambda h: np.interp(h, data["elapsed_s"] / 3600, steps_m)))
+                "top", functions=(lambda m: np.interp(m, clock[0], clock[1]),
+                                  lambda h: np.interp(h, clock[1], clock[0])))
             top.set_xlabel("training clock (h)")
     axes[0].legend(loc="lower right", fontsize=8)
     fig.suptitle(f"{args.run.name}: in-training evaluations", fontsize=10)

@@ -202,7 +202,6 @@ def trained_env_id(args: argparse.Namespace) -> str:
     an ONNX file, in a shipped or run folder, or the folder a checkpoint belongs to), else
     ``BonnieWalk-v1`` (the scripted walker's and a bare file's default)."""
     from train import run_folder
-    from train.config import load_config
 
     config = None
     if args.onnx:
@@ -216,7 +215,11 @@ def trained_env_id(args: argparse.Namespace) -> str:
         config = run_folder.manifest_folder(model_path) / run_folder.CONFIG
     if config is None or not config.is_file():
         return "BonnieWalk-v1"
-    return load_config(config).env.id
+    from bonnie_env.demo import trained_on
+
+    # Only env.id: an old or edited config that no longer validates must not stop an eval
+    # of a policy that loads.
+    return trained_on(config.parent)
 
 
 def evaluate_command(args: argparse.Namespace) -> int:

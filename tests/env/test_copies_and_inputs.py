@@ -171,3 +171,29 @@ def test_bad_impulses_raise(impulse: list, make_env: Callable[..., gym.Env]) -> 
         env.unwrapped.apply_impulse(impulse)
     assert not env.unwrapped.pushes.state.active[0]
     assert not env.unwrapped.pushes.state.steps_left[0]
+
+
+def test_a_copy_of_a_daqp_env_rebuilds_its_halves_and_steps_like_the_original() -> None:
+    """Another backend's env (DAQP between the compiled halves) copied mid-episode: the copy
+    decides for itself whether it can run the halves, and steps the original's trajectory to
+    round-off (DAQP's warm start, its library's working set, is not copied: the copy's first
+    solve starts cold, the same optimum to ~1e-16; measured 1.3e-14 m after 10 steps, the same
+    with compiled_loop=False)."""
+    import dataclasses
+
+    from bonnie_env.env import BonnieEnv
+    from bonnie_env.scripted import ScriptedController
+
+    probe = BonnieEnv()
+    config = dataclasses.replace(probe.controller.config, solver="daqp")
+    env = BonnieEnv(wbc_config=config, terrain="flat")
+    env.reset(seed=2)
+    action = ScriptedController("walk").action
+    for _ in range(5):
+        env.step(action)
+    twin = copy.deepcopy(env)
+    assert twin._compiled_halves == env._compiled_halves
+    for _ in range(10):
+        env.step(action)
+        twin.step(action)
+        np.testing.assert_allclose(twin.data.qpos, env.data.qpos, rtol=0.0, atol=1e-10)

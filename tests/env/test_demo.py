@@ -62,9 +62,10 @@ def test_the_policy_part_runs_on_the_env_the_policy_was_trained_on(tmp_path: Pat
     assert trained_on(tmp_path) == "BonnieWalk-v1"  # no config: the first shipped policy's
     (tmp_path / "config.yaml").write_text("name: x\nenv:\n  id: BonnieWalk-v2\n")
     assert trained_on(tmp_path) == "BonnieWalk-v2"
-    (tmp_path / "config.yaml").write_text("name: x\nenv: {}\n")
-    with pytest.raises(ValueError, match=r"env\.id"):
-        trained_on(tmp_path)
+    for bad in ("name: x\nenv: {}\n", "name: x\nenv: BonnieWalk-v2\n", "- a\n"):
+        (tmp_path / "config.yaml").write_text(bad)
+        with pytest.raises(ValueError, match=r"env\.id"):
+            trained_on(tmp_path)
     shipped = REPO / "models" / "policies" / "walk"
     assert trained_on(shipped).startswith("BonnieWalk-v")
 

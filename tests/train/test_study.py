@@ -155,6 +155,8 @@ def test_the_learning_curve_script_draws_a_run_and_its_running_mean(tmp_path: Pa
         sys.path.remove(str(REPO / "scripts"))
     np.testing.assert_allclose(running_mean(np.array([1.0, 2.0, 3.0, 10.0]), 2),
                                [1.0, 1.5, 2.5, 6.5])
+    np.testing.assert_allclose(running_mean(np.array([np.nan, 2.0, np.nan, 4.0]), 2),
+                               [np.nan, 2.0, 2.0, 4.0])
     run = tmp_path / "run"
     (run / "eval").mkdir(parents=True)
     n, rng = 12, np.random.default_rng(0)
