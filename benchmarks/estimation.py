@@ -2,11 +2,12 @@
 
 Prints, for the shipped policy on the env it was trained on (its ``config.yaml``; seeded 20 s
 episodes, that env's defaults: on ``BonnieWalk-v2`` its terrain mixture, pushes and
-randomization; ``--flat`` for flat ground) and for 60 s of scripted stepping in place, the
+randomization; ``--flat`` for flat ground, ``--no-pushes`` without its pushes, ``--policy walk_v1``
+for the first policy on its own env) and for 60 s of scripted stepping in place, the
 estimated CoM's velocity and height errors against the simulator's truth (RMSE) and the falls;
 for the policy also over the episodes that did not fall.
 
-    python benchmarks/estimation.py [--episodes 30]
+    python benchmarks/estimation.py [--episodes 30] [--flat] [--no-pushes] [--policy walk_v1]
 """
 
 from __future__ import annotations
@@ -42,10 +43,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=30)
     parser.add_argument("--flat", action="store_true", help="flat ground for the policy")
+    parser.add_argument("--no-pushes", action="store_true", help="no random pushes")
+    parser.add_argument("--policy", default="walk", help="a folder of models/policies")
     args = parser.parse_args()
-    folder = model_dir() / "policies" / "walk"
+    folder = model_dir() / "policies" / args.policy
     policy, env_id = OnnxPolicy(folder / "policy.onnx"), trained_on(folder)
     ground = {"terrain": "flat"} if args.flat else {}
+    if args.no_pushes:
+        ground["push_interval_s"] = None
     errors, standing, falls = [], [], 0
     for seed in range(args.episodes):
         env = gym.make(env_id, state_source="estimated", **ground)
@@ -61,7 +66,8 @@ def main() -> None:
         if not terminated:  # a fall's last second is an estimator meeting the ground
             standing += episode
         env.close()
-    name = f"shipped policy on {env_id}{', flat' if args.flat else ''}"
+    name = (f"{args.policy} policy on {env_id}{', flat' if args.flat else ''}"
+            f"{', no pushes' if args.no_pushes else ''}")
     report(f"{name}, {args.episodes} x 20 s", errors, falls, args.episodes)
     if standing:
         report(f"{name}, the episodes that stayed up", standing, 0, args.episodes - falls)

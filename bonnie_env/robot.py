@@ -102,8 +102,8 @@ class BonnieModel:
         """The robot as the action layer knows it, read from the compiled model.
 
         Leg offsets from the chain's body positions (each body must be unrotated, and each
-        joint on its body's origin with the axis of :data:`LEG_AXES`), toe and heel from the
-        ends of the foot's collision capsule, torque limits from the actuators' ``ctrlrange``,
+        joint on its body's origin with the axis of :data:`LEG_AXES`), toe, heel and sole radius
+        from the foot's collision capsule, torque limits from the actuators' ``ctrlrange``,
         the standing pose from the ``stand`` keyframe, masses and centres of mass from the
         bodies' inertials (nominal: the environment's randomization changes the model later).
 
@@ -145,11 +145,17 @@ class BonnieModel:
                     np.abs(axis), [1.0, 0.0, 0.0], atol=1e-9):
                 raise ValueError(f"model: {name} must be a capsule along the foot's x axis "
                                  "(a line foot)")
-            sole_x = m.site(FOOT_SITES[side]).pos[0]
+            sole = m.site(FOOT_SITES[side]).pos
+            radius = float(geom.size[0])
+            # The estimator takes the sole point to lie on the capsule's lowest line.
+            if not np.allclose([geom.pos[1], geom.pos[2] - radius], sole[1:], atol=1e-9):
+                raise ValueError(f"model: site {FOOT_SITES[side]} must lie on the lowest line "
+                                 f"of {name} (y {geom.pos[1]}, z {geom.pos[2] - radius} m)")
             tips = geom.pos[0] + geom.size[1], geom.pos[0] - geom.size[1]
-            ends.append((max(tips) - sole_x, sole_x - min(tips)))
+            ends.append((max(tips) - sole[0], sole[0] - min(tips), radius))
         if not np.allclose(ends[0], ends[1], atol=1e-12):
-            raise ValueError(f"model: the feet differ (toe, heel {ends[0]} and {ends[1]} m)")
+            raise ValueError(f"model: the feet differ (toe, heel, radius {ends[0]} and "
+                             f"{ends[1]} m)")
         if not (np.allclose(m.actuator_gear[self.actuator, 0], 1.0)
                 and np.allclose(m.actuator_ctrlrange[self.actuator, 0], -self.torque_limit)):
             raise ValueError("model: each actuator must be a direct torque motor (gear 1) with "
@@ -169,7 +175,8 @@ class BonnieModel:
             trunk_inertia_kgm2=base.inertia.copy(),
             link_masses_kg=np.array([[b.mass[0] for b in leg] for leg in links]),
             link_coms_m=np.array([[b.ipos for b in leg] for leg in links]),
-            link_inertias_kgm2=np.array([[b.inertia for b in leg] for leg in links]))
+            link_inertias_kgm2=np.array([[b.inertia for b in leg] for leg in links]),
+            sole_radius_m=ends[0][2])
 
     def state_views(self) -> State:
         """The action layer's input as views of ``MjData`` (no copies: each reads the current

@@ -214,6 +214,48 @@ def test_kinematics_match_mujoco_at_random_poses(model: mujoco.MjModel) -> None:
             )
 
 
+def test_the_estimators_ground_point_is_the_lowest_point_of_mujocos_sole_capsule(
+        model: mujoco.MjModel) -> None:
+    """The state estimator's ground point of a standing foot (``wbc.estimation.kalman``), from
+    the base and foot orientations alone, is where MuJoCo's tilted collision capsule reaches
+    lowest: the end centre lower in the world, less the radius, at random poses."""
+    import json
+
+    from bonnie_env.robot import model_dir
+    from wbc.estimation.kalman import _still_point
+    from wbc.locomotion import RobotDescription
+
+    with open(model_dir() / "bonnie_description.json") as file:
+        record = RobotDescription.from_dict(json.load(file)).record()
+    rng = np.random.default_rng(3)
+    data = mujoco.MjData(model)
+    out = np.empty(3)
+    for _ in range(30):
+        quat = np.array([1.0, *rng.normal(scale=0.2, size=3)])
+        data.qpos[3:7] = quat / np.linalg.norm(quat)
+        for side in SIDES:
+            for name in LEG_JOINT_NAMES:
+                low, high = JOINT_RANGES_RAD[name]
+                data.qpos[model.joint(f"{side}_{name}").qposadr[0]] = rng.uniform(low, high)
+        mujoco.mj_kinematics(model, data)
+        R_base_to_world = data.xmat[model.body("base").id].reshape(3, 3)
+        for side in SIDES:
+            q_leg = np.array([data.qpos[model.joint(name).qposadr[0]]
+                              for name in _leg_joints(side)])
+            geom = model.geom(f"{side}_foot_collision")
+            radius, half_length = geom.size[0], geom.size[1]
+            axis = data.geom_xmat[geom.id].reshape(3, 3)[:, 2]  # a capsule's axis is its z
+            ends = data.geom_xpos[geom.id] + np.outer([half_length, -half_length], axis)
+            lowest = ends[np.argmin(ends[:, 2])] - [0.0, 0.0, radius]
+            _, R_foot_to_base = foot_pose(GEOMETRY[side], q_leg)
+            _still_point.py_func(R_base_to_world, R_foot_to_base, record, out)
+            np.testing.assert_allclose(data.site_xpos[model.site(f"{side}_foot").id] + out,
+                                       lowest, rtol=0.0, atol=1e-9)
+            _still_point(R_base_to_world, R_foot_to_base, record, out)  # the compiled one
+            np.testing.assert_allclose(data.site_xpos[model.site(f"{side}_foot").id] + out,
+                                       lowest, rtol=0.0, atol=1e-9)
+
+
 def test_joint_pd_holds_the_stand_pose(model: mujoco.MjModel) -> None:
     """Joint-space PD (kp 100 N m/rad, kd 3 N m s/rad) at the stand pose keeps the robot up."""
     data = _stand(model)
@@ -284,6 +326,19 @@ def test_a_model_of_another_topology_is_refused(tmp_path) -> None:
 
     with pytest.raises(ValueError, match="right_thigh"):
         BonnieEnv(xml_file=_variant(tmp_path, tilted_thigh))
+
+
+def test_a_sole_point_off_the_soles_lowest_line_is_refused(tmp_path) -> None:
+    """The estimator measures the ground under the capsule sole from the sole point: a site
+    that is not on the capsule's lowest line would put the ground at the wrong height."""
+    from bonnie_env.env import BonnieEnv
+
+    def raised_site(text: str) -> str:
+        return text.replace('<site name="left_foot" pos="0 0 -0.04"',
+                            '<site name="left_foot" pos="0 0 -0.03"')
+
+    with pytest.raises(ValueError, match="left_foot must lie on the lowest line"):
+        BonnieEnv(xml_file=_variant(tmp_path, raised_site))
 
 
 def test_the_shipped_description_is_the_models() -> None:

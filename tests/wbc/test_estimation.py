@@ -33,7 +33,7 @@ def robot() -> RobotDescription:
     return RobotDescription((LegGeometry.bonnie_right(), LegGeometry.bonnie_left()), 0.09, 0.06,
                             np.full(10, 33.5), STAND_Q, 8.5, [0, 0, 0.08], [0.1, 0.1, 0.015],
                             np.tile(masses, (2, 1)), np.tile(coms, (2, 1, 1)),
-                            np.full((2, 5, 3), 1e-3))
+                            np.full((2, 5, 3), 1e-3), 0.015)
 
 
 def _standing_reading(rng: np.random.Generator):
@@ -73,6 +73,73 @@ def test_standing_still_the_estimate_holds_and_a_wrong_velocity_converges(robot)
     com_z = (8.5 * 0.08 + 2 * sum(m * z for m, z in links)) / robot.mass_kg
     assert estimate.p_com_world_m[2] == pytest.approx(estimate.p_base_world_m[2] + com_z,
                                                       abs=1e-12)
+
+
+def _lowest_sole_point_z(robot: RobotDescription, R_foot: np.ndarray) -> float:
+    """Height of the capsule sole's lowest point below its sole point (m, <= 0), by brute
+    force: the lowest of 4001 points along its axis, less the radius."""
+    t = np.linspace(-robot.heel_m, robot.toe_m, 4001)
+    axis_z = R_foot[2, 0] * t + R_foot[2, 2] * robot.sole_radius_m
+    return float(axis_z.min() - robot.sole_radius_m)
+
+
+@pytest.mark.parametrize("ankle_rad", [0.3, -0.25, 0.0])
+def test_a_foot_on_its_toe_or_heel_stands_on_that_end(robot, ankle_rad: float) -> None:
+    """Both ankles pitched (feet on their heels, on their toes, or flat), the base level and
+    still: the base height converges to where the soles' lowest points touch the ground, not
+    to where their sole points would (2.7 cm apart at 0.3 rad)."""
+    rng = np.random.default_rng(6)
+    q = STAND_Q.copy()
+    q[[4, 9]] += ankle_rad
+    p_site, R_foot = foot_pose(robot.legs[0], q[:5])
+    height = -p_site[2] - _lowest_sole_point_z(robot, R_foot)
+    if ankle_rad != 0.0:
+        assert abs(height + p_site[2]) > 0.015  # the flat-foot model would be this far off
+    estimator = StateEstimator(robot)
+    estimator.reset([0.0, 0.0, height + 0.01])
+    for _ in range(1500):
+        reading = _standing_reading(rng)
+        reading.q_rad[:] = q
+        estimate = estimator.step(reading, (True, True), 0.002)
+    assert estimate.p_base_world_m[2] == pytest.approx(height, abs=1e-3)
+    np.testing.assert_allclose(estimate.v_base_world_mps, 0.0, atol=5e-3)
+
+
+def test_a_foot_rocking_on_its_toe_implies_the_base_velocity_of_that_pivot(robot) -> None:
+    """The base moving while both feet roll on their toes' rounded ends without slipping: the
+    filter's velocity follows the base, because the point at rest is where the toe touches the
+    ground, not the sole point (which moves at 3 cm/s here)."""
+    rng = np.random.default_rng(7)
+    dt, rate = 0.002, 0.5  # ankle pitch rate (rad/s), well below the 1 rad/s spin limit
+    q = STAND_Q.copy()
+    q[[4, 9]] += 0.2
+    p_site, R_foot = foot_pose(robot.legs[0], q[:5])
+    estimator = StateEstimator(robot)
+    estimator.reset([0.0, 0.0, -p_site[2] - _lowest_sole_point_z(robot, R_foot)])
+    errors = []
+    for tick in range(400):
+        # The base level, the toe's end rolling: its centre stays r above the ground and
+        # advances by the arc rolled, r times the pitch turned; the base is where the
+        # kinematics put it from that centre, its velocity the finite difference.
+        q_now = q.copy()
+        q_now[[4, 9]] += rate * tick * dt
+        q_next = q.copy()
+        q_next[[4, 9]] += rate * (tick + 1) * dt
+        base = []
+        for k, q_k in enumerate((q_now, q_next)):
+            p, R = foot_pose(robot.legs[0], q_k[:5])
+            r = robot.sole_radius_m
+            centre = np.array([r * rate * (tick + k) * dt, 0.0, r])
+            base.append(centre - (p + R @ np.array([robot.toe_m, 0.0, r])))
+        v_true = (base[1] - base[0]) / dt
+        reading = _standing_reading(rng)
+        reading.q_rad[:] = q_now
+        reading.qd_radps[[4, 9]] = rate
+        estimate = estimator.step(reading, (True, True), dt)
+        if tick > 200:
+            errors.append(estimate.v_base_world_mps - v_true)
+    assert np.linalg.norm(v_true) > 0.02  # the base does move
+    assert np.abs(np.mean(errors, axis=0)).max() < 3e-3
 
 
 def test_a_spike_in_an_encoder_is_rejected(robot) -> None:

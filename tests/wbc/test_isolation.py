@@ -109,7 +109,7 @@ def test_the_action_layer_runs_a_tick_without_any_simulator() -> None:
         "legs = (LegGeometry.bonnie_right(), LegGeometry.bonnie_left())\n"
         "robot = RobotDescription.from_dict(RobotDescription(legs, 0.09, 0.06, np.full(10, 33.5),"
         " np.zeros(10), 8.5, [0, 0, 0.08], [0.1, 0.1, 0.02], np.full((2, 5), 0.5),"
-        " np.zeros((2, 5, 3)), np.full((2, 5, 3), 1e-3)).to_dict())\n"
+        " np.zeros((2, 5, 3)), np.full((2, 5, 3), 1e-3), 0.015).to_dict())\n"
         "controller = LocomotionController(robot)\n"
         "q = np.tile([0.0, 0.0, -0.5, 1.0, -0.5], 2)\n"
         "state = make_state(R_body_to_world=np.eye(3), gyro_body_radps=np.zeros(3), q_rad=q,"

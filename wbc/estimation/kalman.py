@@ -10,7 +10,14 @@ linear (Flayols et al. 2017; the MIT Cheetah 3 and HECTOR estimators).
 - **Update**, for each stance foot, with three kinds of scalar measurement (sequential updates:
   the noise is diagonal, so this is the batch update, without a matrix inverse):
   its position relative to the base, ``p_foot - p_base = R fk(q)``; the base velocity that a
-  still foot implies, ``v_base = -(omega x R fk(q) + R J(q) qd)``; and its height on the ground.
+  still foot implies, ``v_base = -(omega x R fk(q) + R J(q) qd + omega_foot x d)``; and its
+  height on the ground, ``p_foot_z = ground - d_z``. ``p_foot`` is the sole point; ``d`` is the
+  offset from it to where the rounded sole touches flat ground (the lower of its toe and heel
+  ends): a foot rocking on its toe or heel turns about that point, so the sole point rises
+  (3 cm at 20 degrees) and moves, and the state follows it (``p_foot -= omega_foot x d dt``).
+  Measured with the shipped policy walking on flat ground with pushes: the sole point of a
+  foot in contact stood up to 14 mm above the ground (95th percentile), which a flat-foot
+  model put into the base height.
   A foot counts as standing only while it is in contact and turns slower than
   ``max_foot_spin_radps`` (a foot slapping down or rolling over an edge is not still).
 - **Touch-down**: a foot that comes into contact is re-anchored where the kinematics put it,
@@ -105,6 +112,30 @@ def _scalar_update(x: NDArray[np.float64], covariance: NDArray[np.float64],
 
 
 @njit
+def _still_point(R: NDArray[np.float64], R_foot: NDArray[np.float64], robot: RobotRecord,
+                 out: NDArray[np.float64]) -> None:
+    """Where a standing foot touches flat ground, from its sole point (m, world, into
+    ``out``): the lowest point of the capsule sole, at the toe's or the heel's rounded end.
+
+    ``R`` is the base's orientation, ``R_foot`` the foot's in the base frame. In the foot frame
+    the sole's axis runs at height ``sole_radius_m`` above the sole point from ``-heel_m`` to
+    ``toe_m`` along x; its lowest end's centre is ``R_w (x_end, 0, r)`` from the sole point,
+    and the ground is ``r`` below that centre. Flat on the ground, the offset is horizontal
+    (zero height); tilted 20 degrees on the toe, the sole point stands 3 cm above the ground.
+    """
+    r = robot.sole_radius_m
+    row0, row2 = np.empty(3), np.empty(3)  # the foot's x and z axes in the world
+    for i in range(3):
+        row0[i] = R[i, 0] * R_foot[0, 0] + R[i, 1] * R_foot[1, 0] + R[i, 2] * R_foot[2, 0]
+        row2[i] = R[i, 0] * R_foot[0, 2] + R[i, 1] * R_foot[1, 2] + R[i, 2] * R_foot[2, 2]
+    # The toe is lower when the foot's x axis points down; flat, either end will do.
+    end = robot.toe_m if row0[2] <= 0.0 else -robot.heel_m
+    for i in range(3):
+        out[i] = row0[i] * end + row2[i] * r
+    out[2] -= r
+
+
+@njit
 def estimator_step(config: EstimatorConfig, robot: RobotRecord, memory: EstimatorMemory,
                    reading: SensorReading, contact: NDArray[np.float64], dt_s: float,
                    estimate: Estimate) -> int:
@@ -151,6 +182,7 @@ def estimator_step(config: EstimatorConfig, robot: RobotRecord, memory: Estimato
         omega[i] = R[i, 0] * gyro[0] + R[i, 1] * gyro[1] + R[i, 2] * gyro[2]
     p_local, R_foot, J = np.empty(3), np.empty((3, 3)), np.empty((6, 5))
     relative, velocity = np.empty(3), np.empty(3)
+    spin, still = np.empty(3), np.empty(3)
     indices = np.zeros(2, dtype=np.int64)
     signs = np.zeros(2)
     previous_contact = int(memory.counters[2])
@@ -170,12 +202,18 @@ def estimator_step(config: EstimatorConfig, robot: RobotRecord, memory: Estimato
             w = omega[i]
             for k in range(5):
                 w += (R[i, 0] * J[3, k] + R[i, 1] * J[4, k] + R[i, 2] * J[5, k]) * qd_leg[k]
+            spin[i] = w
             spin_sq += w * w
         if not spin_sq <= config.max_foot_spin_radps ** 2:
             continue  # not (yet) standing still: neither measured nor anchored
         standing |= 1 << side
         for i in range(3):
             relative[i] = R[i, 0] * p_local[0] + R[i, 1] * p_local[1] + R[i, 2] * p_local[2]
+        _still_point(R, R_foot, robot, still)
+        # The foot turns about its still point, which the sole point circles.
+        for i in range(3):
+            x[foot + i] -= (spin[(i + 1) % 3] * still[(i + 2) % 3]
+                            - spin[(i + 2) % 3] * still[(i + 1) % 3]) * dt_s
         for i in range(3):  # R J qd, then omega x r
             joint = 0.0
             for k in range(5):
@@ -184,6 +222,9 @@ def estimator_step(config: EstimatorConfig, robot: RobotRecord, memory: Estimato
         velocity[0] += omega[1] * relative[2] - omega[2] * relative[1]
         velocity[1] += omega[2] * relative[0] - omega[0] * relative[2]
         velocity[2] += omega[0] * relative[1] - omega[1] * relative[0]
+        for i in range(3):  # the still point's velocity, not the sole point's
+            velocity[i] += (spin[(i + 1) % 3] * still[(i + 2) % 3]
+                            - spin[(i + 2) % 3] * still[(i + 1) % 3])
         if not previous_contact & (1 << side):
             # Touch-down: the foot is where the kinematics put it; forget its correlations.
             flags |= TOUCHDOWN
@@ -205,7 +246,7 @@ def estimator_step(config: EstimatorConfig, robot: RobotRecord, memory: Estimato
                                   config.kinematic_velocity_mps ** 2, gate):
                 flags |= SPIKE_REJECTED
         indices[0], signs[0] = foot + 2, 1.0
-        if not _scalar_update(x, P, indices, signs, 1, config.ground_height_m,
+        if not _scalar_update(x, P, indices, signs, 1, config.ground_height_m - still[2],
                               config.foot_height_m ** 2, gate):
             flags |= SPIKE_REJECTED
     memory.counters[2] = standing

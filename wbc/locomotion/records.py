@@ -195,6 +195,8 @@ class RobotRecord(NamedTuple):
     trunk_mass_kg, trunk_com_base_m, trunk_inertia_kgm2, link_masses_kg, link_coms_m, \
     link_inertias_kgm2
         The mass distribution (:class:`wbc.locomotion.RobotDescription`).
+    sole_radius_m
+        Radius of the line foot's rounded sole (m).
     """
 
     leg_offsets: NDArray[np.float64]
@@ -207,6 +209,7 @@ class RobotRecord(NamedTuple):
     link_masses_kg: NDArray[np.float64]
     link_coms_m: NDArray[np.float64]
     link_inertias_kgm2: NDArray[np.float64]
+    sole_radius_m: float
 
 
 class Outputs(NamedTuple):

@@ -46,6 +46,11 @@ class RobotDescription:
         (2, 5) each leg link's mass (kg), (2, 5, 3) its centre of mass in its own frame (m) and
         (2, 5, 3) its principal inertia (kg m^2, axes along the link frame's): hip yaw link,
         hip roll link, thigh, shank, foot (the frames of ``wbc.kinematics``).
+    sole_radius_m
+        Radius of the line foot's rounded sole (m): the sole is a capsule whose lowest line, in
+        the foot frame, runs through the sole point from heel to toe. A foot tilted on its toe
+        or heel touches the ground at that end's rounded edge, not at the sole point, which the
+        estimator's ground-height measurement needs (:mod:`wbc.estimation.kalman`).
     """
 
     legs: tuple[LegGeometry, LegGeometry]
@@ -59,12 +64,13 @@ class RobotDescription:
     link_masses_kg: NDArray[np.float64]
     link_coms_m: NDArray[np.float64]
     link_inertias_kgm2: NDArray[np.float64]
+    sole_radius_m: float
 
     def __post_init__(self) -> None:
         if (len(self.legs) != 2
                 or not all(isinstance(leg, LegGeometry) for leg in self.legs)):
             raise InvalidInput("legs: expected (right, left) LegGeometry")
-        for name in ("toe_m", "heel_m", "trunk_mass_kg"):
+        for name in ("toe_m", "heel_m", "trunk_mass_kg", "sole_radius_m"):
             object.__setattr__(self, name, as_scalar(name, getattr(self, name), minimum=0.0,
                                                      strict=True))
         shapes = {"torque_limit_nm": (len(JOINT_NAMES),), "q_stand_rad": (len(JOINT_NAMES),),
@@ -93,7 +99,8 @@ class RobotDescription:
                            float(self.heel_m), np.array(self.torque_limit_nm),
                            float(self.trunk_mass_kg), np.array(self.trunk_com_base_m),
                            np.array(self.trunk_inertia_kgm2), np.array(self.link_masses_kg),
-                           np.array(self.link_coms_m), np.array(self.link_inertias_kgm2))
+                           np.array(self.link_coms_m), np.array(self.link_inertias_kgm2),
+                           float(self.sole_radius_m))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (lists and floats) for JSON; :meth:`from_dict` reads it back."""
@@ -108,6 +115,7 @@ class RobotDescription:
             "link_masses_kg": self.link_masses_kg.tolist(),
             "link_coms_m": self.link_coms_m.tolist(),
             "link_inertias_kgm2": self.link_inertias_kgm2.tolist(),
+            "sole_radius_m": self.sole_radius_m,
         }
 
     @classmethod
@@ -123,7 +131,8 @@ class RobotDescription:
                        trunk_com_base_m=data["trunk_com_base_m"],
                        trunk_inertia_kgm2=data["trunk_inertia_kgm2"],
                        link_masses_kg=data["link_masses_kg"], link_coms_m=data["link_coms_m"],
-                       link_inertias_kgm2=data["link_inertias_kgm2"])
+                       link_inertias_kgm2=data["link_inertias_kgm2"],
+                       sole_radius_m=data["sole_radius_m"])
         except (KeyError, TypeError) as error:
             raise InvalidInput(f"robot description: missing or malformed field ({error})") from None
 
