@@ -248,7 +248,9 @@ def test_the_estimators_ground_point_is_the_lowest_point_of_mujocos_sole_capsule
             ends = data.geom_xpos[geom.id] + np.outer([half_length, -half_length], axis)
             lowest = ends[np.argmin(ends[:, 2])] - [0.0, 0.0, radius]
             _, R_foot_to_base = foot_pose(GEOMETRY[side], q_leg)
-            _still_point.py_func(R_base_to_world, R_foot_to_base, record, out)
+            # The readable reference (the function itself where numba is disabled).
+            getattr(_still_point, "py_func", _still_point)(R_base_to_world, R_foot_to_base,
+                                                           record, out)
             np.testing.assert_allclose(data.site_xpos[model.site(f"{side}_foot").id] + out,
                                        lowest, rtol=0.0, atol=1e-9)
             _still_point(R_base_to_world, R_foot_to_base, record, out)  # the compiled one

@@ -105,20 +105,26 @@ def test_a_foot_on_its_toe_or_heel_stands_on_that_end(robot, ankle_rad: float) -
     np.testing.assert_allclose(estimate.v_base_world_mps, 0.0, atol=5e-3)
 
 
-def test_a_foot_rocking_on_its_toe_implies_the_base_velocity_of_that_pivot(robot) -> None:
-    """The base moving while both feet roll on their toes' rounded ends without slipping: the
-    filter's velocity follows the base, because the point at rest is where the toe touches the
-    ground, not the sole point (which moves at 3 cm/s here)."""
+@pytest.mark.parametrize("end", ["toe", "heel"])
+def test_a_foot_rocking_on_its_end_implies_the_base_velocity_of_that_pivot(robot,
+                                                                            end: str) -> None:
+    """The base moving while both feet roll on their toes' (heels') rounded ends without
+    slipping: the filter's velocity follows the base, because the point at rest is where that
+    end touches the ground, not the sole point (which moves at 3 cm/s here)."""
     rng = np.random.default_rng(7)
-    dt, rate = 0.002, 0.5  # ankle pitch rate (rad/s), well below the 1 rad/s spin limit
+    # Ankle pitch and its rate (rad/s, well below the 1 rad/s spin limit): a positive pitch
+    # puts the toe down, a negative one the heel; each rolls further onto its end.
+    pitch, rate, x_end = (0.2, 0.5, robot.toe_m) if end == "toe" else (-0.2, -0.5,
+                                                                          -robot.heel_m)
+    dt = 0.002
     q = STAND_Q.copy()
-    q[[4, 9]] += 0.2
+    q[[4, 9]] += pitch
     p_site, R_foot = foot_pose(robot.legs[0], q[:5])
     estimator = StateEstimator(robot)
     estimator.reset([0.0, 0.0, -p_site[2] - _lowest_sole_point_z(robot, R_foot)])
     errors = []
     for tick in range(400):
-        # The base level, the toe's end rolling: its centre stays r above the ground and
+        # The base level, the foot's end rolling: its centre stays r above the ground and
         # advances by the arc rolled, r times the pitch turned; the base is where the
         # kinematics put it from that centre, its velocity the finite difference.
         q_now = q.copy()
@@ -130,7 +136,7 @@ def test_a_foot_rocking_on_its_toe_implies_the_base_velocity_of_that_pivot(robot
             p, R = foot_pose(robot.legs[0], q_k[:5])
             r = robot.sole_radius_m
             centre = np.array([r * rate * (tick + k) * dt, 0.0, r])
-            base.append(centre - (p + R @ np.array([robot.toe_m, 0.0, r])))
+            base.append(centre - (p + R @ np.array([x_end, 0.0, r])))
         v_true = (base[1] - base[0]) / dt
         reading = _standing_reading(rng)
         reading.q_rad[:] = q_now
@@ -261,3 +267,25 @@ def test_the_one_call_robot_tick_is_the_estimator_then_the_controller(robot) -> 
                                       estimator.estimate.v_com_world_mps)
         swings += not all(controller.contact)
     assert swings > 100
+
+
+def test_the_sole_radius_may_be_zero_but_not_negative(robot) -> None:
+    """A sharp line foot (radius 0) stands on its toe's or heel's edge; a negative radius is
+    a mistake."""
+    import dataclasses
+
+    sharp = dataclasses.replace(robot, sole_radius_m=0.0)
+    q = STAND_Q.copy()
+    q[[4, 9]] += 0.3
+    p_site, R_foot = foot_pose(sharp.legs[0], q[:5])
+    estimator = StateEstimator(sharp)
+    height = -p_site[2] - _lowest_sole_point_z(sharp, R_foot)
+    estimator.reset([0.0, 0.0, height + 0.01])
+    rng = np.random.default_rng(8)
+    for _ in range(1500):
+        reading = _standing_reading(rng)
+        reading.q_rad[:] = q
+        estimate = estimator.step(reading, (True, True), 0.002)
+    assert estimate.p_base_world_m[2] == pytest.approx(height, abs=1e-3)
+    with pytest.raises(wbc.InvalidInput, match="sole_radius_m"):
+        dataclasses.replace(robot, sole_radius_m=-0.01)

@@ -124,14 +124,14 @@ def _still_point(R: NDArray[np.float64], R_foot: NDArray[np.float64], robot: Rob
     (zero height); tilted 20 degrees on the toe, the sole point stands 3 cm above the ground.
     """
     r = robot.sole_radius_m
-    row0, row2 = np.empty(3), np.empty(3)  # the foot's x and z axes in the world
-    for i in range(3):
-        row0[i] = R[i, 0] * R_foot[0, 0] + R[i, 1] * R_foot[1, 0] + R[i, 2] * R_foot[2, 0]
-        row2[i] = R[i, 0] * R_foot[0, 2] + R[i, 1] * R_foot[1, 2] + R[i, 2] * R_foot[2, 2]
-    # The toe is lower when the foot's x axis points down; flat, either end will do.
-    end = robot.toe_m if row0[2] <= 0.0 else -robot.heel_m
-    for i in range(3):
-        out[i] = row0[i] * end + row2[i] * r
+    # The foot's x axis in the world (column 0 of R R_foot): the toe is lower when it points
+    # down; flat, either end will do (the height is the same, zero).
+    x_down = R[2, 0] * R_foot[0, 0] + R[2, 1] * R_foot[1, 0] + R[2, 2] * R_foot[2, 0]
+    end = robot.toe_m if x_down <= 0.0 else -robot.heel_m
+    for i in range(3):  # end times the x axis plus r times the z axis, both in the world
+        out[i] = (end * (R[i, 0] * R_foot[0, 0] + R[i, 1] * R_foot[1, 0] + R[i, 2] * R_foot[2, 0])
+                  + r * (R[i, 0] * R_foot[0, 2] + R[i, 1] * R_foot[1, 2]
+                         + R[i, 2] * R_foot[2, 2]))
     out[2] -= r
 
 

@@ -70,9 +70,12 @@ class RobotDescription:
         if (len(self.legs) != 2
                 or not all(isinstance(leg, LegGeometry) for leg in self.legs)):
             raise InvalidInput("legs: expected (right, left) LegGeometry")
-        for name in ("toe_m", "heel_m", "trunk_mass_kg", "sole_radius_m"):
+        for name in ("toe_m", "heel_m", "trunk_mass_kg"):
             object.__setattr__(self, name, as_scalar(name, getattr(self, name), minimum=0.0,
                                                      strict=True))
+        # Zero is a sharp line foot, which the estimator handles.
+        object.__setattr__(self, "sole_radius_m", as_scalar("sole_radius_m",
+                                                            self.sole_radius_m, minimum=0.0))
         shapes = {"torque_limit_nm": (len(JOINT_NAMES),), "q_stand_rad": (len(JOINT_NAMES),),
                   "trunk_com_base_m": (3,), "trunk_inertia_kgm2": (3,), "link_masses_kg": (2, 5),
                   "link_coms_m": (2, 5, 3), "link_inertias_kgm2": (2, 5, 3)}
