@@ -166,6 +166,15 @@ def test_sensors_read_the_stand_pose(model: mujoco.MjModel) -> None:
         np.testing.assert_allclose(data.sensor(f"{side}_knee_pos").data, [1.0])
 
 
+def _random_leg_angles(model: mujoco.MjModel, data: mujoco.MjData,
+                       rng: np.random.Generator) -> None:
+    """Every leg joint at a uniform draw from its range (into ``data.qpos``)."""
+    for side in SIDES:
+        for name in LEG_JOINT_NAMES:
+            low, high = JOINT_RANGES_RAD[name]
+            data.qpos[model.joint(f"{side}_{name}").qposadr[0]] = rng.uniform(low, high)
+
+
 def test_kinematics_match_mujoco_at_random_poses(model: mujoco.MjModel) -> None:
     """wbc.kinematics in the base frame, rotated and shifted by the base pose, equals MuJoCo."""
     rng = np.random.default_rng(0)
@@ -176,10 +185,7 @@ def test_kinematics_match_mujoco_at_random_poses(model: mujoco.MjModel) -> None:
         data.qpos[:3] = rng.uniform(-1.0, 1.0, 3)
         quat = rng.normal(size=4)
         data.qpos[3:7] = quat / np.linalg.norm(quat)
-        for side in SIDES:
-            for name in LEG_JOINT_NAMES:
-                low, high = JOINT_RANGES_RAD[name]
-                data.qpos[model.joint(f"{side}_{name}").qposadr[0]] = rng.uniform(low, high)
+        _random_leg_angles(model, data, rng)
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
         p_base_world = data.xpos[model.body("base").id]
@@ -233,10 +239,7 @@ def test_the_estimators_ground_point_is_the_lowest_point_of_mujocos_sole_capsule
     for _ in range(30):
         quat = np.array([1.0, *rng.normal(scale=0.2, size=3)])
         data.qpos[3:7] = quat / np.linalg.norm(quat)
-        for side in SIDES:
-            for name in LEG_JOINT_NAMES:
-                low, high = JOINT_RANGES_RAD[name]
-                data.qpos[model.joint(f"{side}_{name}").qposadr[0]] = rng.uniform(low, high)
+        _random_leg_angles(model, data, rng)
         mujoco.mj_kinematics(model, data)
         R_base_to_world = data.xmat[model.body("base").id].reshape(3, 3)
         for side in SIDES:
