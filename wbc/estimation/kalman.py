@@ -182,7 +182,7 @@ def estimator_step(config: EstimatorConfig, robot: RobotRecord, memory: Estimato
         omega[i] = R[i, 0] * gyro[0] + R[i, 1] * gyro[1] + R[i, 2] * gyro[2]
     p_local, R_foot, J = np.empty(3), np.empty((3, 3)), np.empty((6, 5))
     relative, velocity = np.empty(3), np.empty(3)
-    spin, still = np.empty(3), np.empty(3)
+    spin, still, circling = np.empty(3), np.empty(3), np.empty(3)
     indices = np.zeros(2, dtype=np.int64)
     signs = np.zeros(2)
     previous_contact = int(memory.counters[2])
@@ -210,10 +210,12 @@ def estimator_step(config: EstimatorConfig, robot: RobotRecord, memory: Estimato
         for i in range(3):
             relative[i] = R[i, 0] * p_local[0] + R[i, 1] * p_local[1] + R[i, 2] * p_local[2]
         _still_point(R, R_foot, robot, still)
-        # The foot turns about its still point, which the sole point circles.
+        # The foot turns about its still point, which the sole point circles: the sole
+        # point's velocity is -(spin x still), used by the state and the measurement below.
         for i in range(3):
-            x[foot + i] -= (spin[(i + 1) % 3] * still[(i + 2) % 3]
-                            - spin[(i + 2) % 3] * still[(i + 1) % 3]) * dt_s
+            circling[i] = (spin[(i + 1) % 3] * still[(i + 2) % 3]
+                           - spin[(i + 2) % 3] * still[(i + 1) % 3])
+            x[foot + i] -= circling[i] * dt_s
         for i in range(3):  # R J qd, then omega x r
             joint = 0.0
             for k in range(5):
@@ -223,8 +225,7 @@ def estimator_step(config: EstimatorConfig, robot: RobotRecord, memory: Estimato
         velocity[1] += omega[2] * relative[0] - omega[0] * relative[2]
         velocity[2] += omega[0] * relative[1] - omega[1] * relative[0]
         for i in range(3):  # the still point's velocity, not the sole point's
-            velocity[i] += (spin[(i + 1) % 3] * still[(i + 2) % 3]
-                            - spin[(i + 2) % 3] * still[(i + 1) % 3])
+            velocity[i] += circling[i]
         if not previous_contact & (1 << side):
             # Touch-down: the foot is where the kinematics put it; forget its correlations.
             flags |= TOUCHDOWN
