@@ -231,6 +231,43 @@ def select_best(folder: str | Path, last: int = 5, episodes: int = 100,
     return results
 
 
+def covers(folder: str | Path, steps: int) -> bool:
+    """Whether the folder's selection table (``select/selection.json``, checked against the
+    manifest) evaluated a model saved at ``steps`` or later.
+
+    A run killed after its last save but before (or during) its end-of-training selection has
+    a model at its budget and no table, or an older table from before a resume; the caller
+    then runs the selection again.
+    """
+    folder = Path(folder)
+    table = folder / SELECTION_JSON
+    if not table.exists() or not manifest.matches(folder, table):
+        return False
+    try:
+        rows = json.loads(table.read_text())["candidates"]
+        newest = max(int(row["timesteps"]) for row in rows)
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+    return newest >= steps
+
+
+def is_complete(folder: str | Path, config: Any) -> bool:
+    """Whether a run folder is trained to ``config.total_timesteps`` and, where the config asks
+    for it (``select_episodes > 0``), its ``best/`` was selected after the last save.
+
+    What a study or grid trial checks before it leaves a folder alone: a kill between the
+    final save and the selection must not leave a trial that counts as done without its
+    selection.
+    """
+    folder = Path(folder)
+    if not (folder / run_folder.CONFIG).exists():
+        return False
+    point = run_folder.resume_point(folder)
+    if point is None or point[2] < config.total_timesteps:
+        return False
+    return config.select_episodes <= 0 or covers(folder, point[2])
+
+
 def _split(seed: int, episodes: int, parts: int) -> list[tuple[int, int]]:
     """``(first seed, count)`` of ``parts`` near-equal consecutive blocks of the episodes."""
     bounds = [round(k * episodes / parts) for k in range(parts + 1)]

@@ -121,17 +121,17 @@ def load_study(path: str | Path) -> tuple[str, list[Trial]]:
 
 
 def finished(trial: Trial) -> bool:
-    """Whether ``trial``'s folder holds a run saved at (or past) its budget."""
-    from train import run_folder
+    """Whether ``trial``'s folder holds a run saved at (or past) its budget, with its
+    end-of-training selection made after that save (:func:`train.selection.is_complete`)."""
+    from train.selection import is_complete
 
-    if not (trial.folder / run_folder.CONFIG).exists():
-        return False
-    point = run_folder.resume_point(trial.folder)
-    return point is not None and point[2] >= trial.config.total_timesteps
+    return is_complete(trial.folder, trial.config)
 
 
 def run_trial(trial: Trial) -> None:
-    """Train ``trial`` into its folder, resume it, or leave it alone if finished."""
+    """Train ``trial`` into its folder, resume it, or leave it alone if finished. A folder at
+    its budget without its selection resumes with nothing left to train: the save and the
+    selection run again."""
     from train import run_folder
     from train.train import train
 

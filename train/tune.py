@@ -123,12 +123,12 @@ def run_trial(config: TrainConfig, folder: str | Path) -> dict[str, Any]:
     What Ray runs for each trial, and callable without Ray.
     """
     from train import run_folder
+    from train.selection import is_complete
     from train.train import train
 
     folder = Path(folder)
     if (folder / run_folder.CONFIG).exists():
-        point = run_folder.resume_point(folder)
-        if point is None or point[2] < config.total_timesteps:
+        if not is_complete(folder, config):  # short of its budget, or of its selection
             train(config, folder, resume=True, progress_bar=False,
                   total_timesteps=config.total_timesteps)
     else:

@@ -63,6 +63,51 @@ def test_a_trial_resumes_its_run_folder(tmp_path: Path) -> None:
     assert len(run_folder.read_meta(trial.folder)["resumes"]) == 1
 
 
+def test_a_trial_killed_before_its_selection_is_not_done(tmp_path: Path,
+                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    """A kill after the final save but before the end-of-training selection leaves a model at
+    the budget and no selection: the trial must not count as finished, and resuming it runs
+    the selection without training a step more."""
+    import dataclasses
+
+    from train import selection
+    from train.study import Trial, finished
+    from train.train import train
+
+    _, trials, _ = load_grid(_grid(tmp_path, seeds=[0], grid={"eval_every": [64]}))
+    trial = trials[0]
+    study_trial = Trial("t", "smoke_ppo", trial.folder, trial.config)
+    assert trial.config.select_episodes > 0
+    select = selection.select_best
+
+    def killed(*args: object, **kwargs: object) -> None:
+        raise KeyboardInterrupt("killed as the selection starts")
+
+    monkeypatch.setattr(selection, "select_best", killed)
+    with pytest.raises(KeyboardInterrupt):
+        train(trial.config, trial.folder, progress_bar=False)
+    assert run_folder.resume_point(trial.folder)[2] == 128
+    assert not (trial.folder / selection.SELECTION_JSON).exists()
+    assert not selection.is_complete(trial.folder, trial.config)
+    assert not finished(study_trial)
+    monkeypatch.setattr(selection, "select_best", select)
+    result = run_trial(trial.config, trial.folder)
+    assert result["timesteps"] == 128 and "best_fall_rate" in result  # nothing more trained
+    assert manifest.matches(trial.folder, trial.folder / selection.SELECTION_JSON)
+    assert selection.is_complete(trial.folder, trial.config) and finished(study_trial)
+    # A selection older than the last save (a run resumed to a bigger budget, killed again
+    # before its selection) is stale.
+    longer = dataclasses.replace(trial.config, total_timesteps=256)
+    monkeypatch.setattr(selection, "select_best", killed)
+    with pytest.raises(KeyboardInterrupt):
+        train(longer, trial.folder, resume=True, progress_bar=False, total_timesteps=256)
+    monkeypatch.setattr(selection, "select_best", select)
+    assert run_folder.resume_point(trial.folder)[2] == 256
+    assert not selection.is_complete(trial.folder, longer)
+    assert run_trial(longer, trial.folder)["timesteps"] == 256
+    assert selection.is_complete(trial.folder, longer)
+
+
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None,
                     reason='Ray Tune is the optional extra: pip install -e ".[tune]"')
 def test_a_tiny_grid_on_ray_writes_run_folders(tmp_path: Path) -> None:
