@@ -4,8 +4,9 @@ A session's machine does not outlive it: only what is committed reaches the next
 ``runs/`` is ignored by git. This stages (``git add -f``) the files of a run folder that
 ``python -m train train --resume`` and ``python -m train select`` need, and nothing that can be
 rebuilt: the config, metadata and manifest, the resume point (the final save, or the newest
-valid checkpoint), ``best/``, the evaluations (the learning curve), the TensorBoard logs, and
-the newest ``--checkpoints`` valid checkpoints (what ``select`` compares; the newest one's
+valid checkpoint, with an off-policy run's replay buffer), ``best/``, the evaluations (the
+learning curve), the end-of-training selection (``select/``), the TensorBoard logs, and the
+newest ``--checkpoints`` valid checkpoints (what ``select`` compares; the newest one's
 replay buffer too, for an off-policy run). Every staged model is checked against the run's
 manifest first (``train.run_folder.valid_pair``); the others stay on disk, unstaged. No
 file of a run folder is a pickle (``train/run_folder.py``).
@@ -49,7 +50,15 @@ def carried_files(folder: Path, checkpoints: int) -> list[Path]:
             if kept == 0 and replay.exists() and manifest.matches(folder, replay):
                 files.append(replay)  # an off-policy run resumes with its buffer
             kept += 1
-    for sub in ("eval", "tb"):
+    if resume[0].name == run_folder.MODEL:
+        # The final save's own replay buffer (an off-policy run stopped past its last
+        # checkpoint resumes from it, and would start with an empty one without it).
+        replay = folder / "replay_buffer.npz"
+        if replay.exists() and manifest.matches(folder, replay):
+            files.append(replay)
+    # select/: the end-of-training selection's table (a study counts a trial as done only
+    # with it, train.selection.is_complete), and the learning curve and logs.
+    for sub in ("eval", "tb", "select"):
         files += sorted(path for path in (folder / sub).rglob("*") if path.is_file())
     return sorted(set(path for path in files if path.exists()))
 

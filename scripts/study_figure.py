@@ -149,6 +149,18 @@ def mean_curve(curves: Sequence[Curve], field: str) -> tuple[np.ndarray, np.ndar
     common = sorted(set.intersection(*(set(c.steps.tolist()) for c in curves)))
     if not common:
         raise StudyDataError(f"{curves[0].config}: its seeds share no evaluation step")
+    # Seeds may have run for different lengths (the mean stops at the shortest), but up to
+    # there they must share every step: a seed evaluated off the others' grid would drop
+    # evaluations from the mean without a word.
+    last = min(int(c.steps[-1]) for c in curves)
+    off = {f"{c.config}_seed={c.seed}": [int(s) for s in c.steps.tolist()
+                                          if s <= last and s not in common][:2]
+           for c in curves}
+    off = {name: steps for name, steps in off.items() if steps}
+    if off:
+        raise StudyDataError(f"{curves[0].config}: its seeds were evaluated at other steps "
+                             f"than each other ({off}: steps the others lack): the curves "
+                             f"cannot be averaged step by step")
     values = [np.array([getattr(c, field)[c.steps.tolist().index(s)] for s in common])
               for c in curves]
     return np.array(common), np.mean(values, axis=0)

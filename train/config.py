@@ -207,15 +207,24 @@ def load_config(path: str | Path) -> TrainConfig:
     return from_dict(data)
 
 
+def _plain(value: Any) -> Any:
+    """``value`` as YAML writes it: tuples as lists, all the way down."""
+    if isinstance(value, tuple | list):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
 def save_config(config: TrainConfig, path: str | Path) -> None:
     """Write ``config`` as YAML (tuples as lists)."""
-    def plain(value: Any) -> Any:
-        if isinstance(value, tuple):
-            return [plain(v) for v in value]
-        if isinstance(value, dict):
-            return {k: plain(v) for k, v in value.items()}
-        if isinstance(value, list):
-            return [plain(v) for v in value]
-        return value
+    atomic.write_text(path, yaml.safe_dump(_plain(config.to_dict()), sort_keys=False))
 
-    atomic.write_text(path, yaml.safe_dump(plain(config.to_dict()), sort_keys=False))
+
+def differing_fields(first: TrainConfig, second: TrainConfig,
+                     ignore: tuple[str, ...] = ("total_timesteps",)) -> list[str]:
+    """The top-level fields in which two configs differ (as ``config.yaml`` would hold
+    them), ``ignore`` aside: a study checks a trial folder's own config against the study's
+    before it resumes the trial."""
+    a, b = _plain(first.to_dict()), _plain(second.to_dict())
+    return sorted(k for k in set(a) | set(b) if k not in ignore and a.get(k) != b.get(k))

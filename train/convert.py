@@ -18,6 +18,8 @@ import numpy as np
 from train import atomic, manifest, normalization, replay_buffer, run_folder, safe_load
 
 _SKIPPED_FOLDERS = ("tb", "eval/sb3")
+#: The arrays of ``eval/evaluations.npz`` that hold integers (step counts, episode lengths).
+_INTEGER_ARRAYS = ("timesteps", "ep_lengths")
 
 
 def convert(folder: str | Path) -> Path:
@@ -25,6 +27,10 @@ def convert(folder: str | Path) -> Path:
     folder = Path(folder)
     if not (folder / run_folder.CONFIG).exists():
         raise FileNotFoundError(f"{folder}: no {run_folder.CONFIG}; not a run or policy folder")
+    if manifest.read(folder) is not None and not any(folder.rglob("*.pkl")):
+        # Already converted (or never pickled): rewriting it would re-record every file as
+        # it stands now, vouching for whatever changed since.
+        return folder
     for stats_pickle in sorted(folder.rglob("*vecnormalize*.pkl")):
         model = _model_of(stats_pickle)
         steps = run_folder.model_timesteps(model) if model.exists() else None
@@ -42,8 +48,11 @@ def convert(folder: str | Path) -> Path:
     history = folder / run_folder.EVALUATIONS
     if history.exists():
         with np.load(history, allow_pickle=True) as data:  # the caller trusts this folder
-            arrays = {name: np.array(data[name].tolist(), dtype=float if name == "results"
-                                     else np.int64) for name in data.files}
+            # Counts are integers; everything else (returns, the metrics' fall rates, errors
+            # and clock, NaN included) stays floating point.
+            arrays = {name: np.array(data[name].tolist(),
+                                     dtype=np.int64 if name in _INTEGER_ARRAYS else float)
+                      for name in data.files}
         atomic.write_with(history, lambda handle: np.savez(handle, **arrays))
     files = [path for path in sorted(folder.rglob("*")) if path.is_file()
              and path.name != manifest.MANIFEST and not atomic.is_temporary(path)

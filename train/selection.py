@@ -233,7 +233,7 @@ def select_best(folder: str | Path, last: int = 5, episodes: int = 100,
 
 def covers(folder: str | Path, steps: int) -> bool:
     """Whether the folder's selection table (``select/selection.json``, checked against the
-    manifest) evaluated a model saved at ``steps`` or later.
+    manifest) evaluated a model saved at ``steps`` or later, and ``best/`` holds its winner.
 
     A run killed after its last save but before (or during) its end-of-training selection has
     a model at its budget and no table, or an older table from before a resume; the caller
@@ -244,11 +244,16 @@ def covers(folder: str | Path, steps: int) -> bool:
     if not table.exists() or not manifest.matches(folder, table):
         return False
     try:
-        rows = json.loads(table.read_text())["candidates"]
+        data = json.loads(table.read_text())
+        rows = data["candidates"]
         newest = max(int(row["timesteps"]) for row in rows)
-    except (OSError, ValueError, KeyError, TypeError):
+        chosen = next(int(row["timesteps"]) for row in rows if row["name"] == data["chosen"])
+    except (OSError, ValueError, KeyError, TypeError, StopIteration):
         return False
-    return newest >= steps
+    # best/ must hold the table's winner: a copy that failed after the table was written
+    # (an older table, a newer copy) does not count.
+    best = (folder / run_folder.BEST_MODEL, folder / "best" / run_folder.VECNORMALIZE)
+    return newest >= steps and run_folder.valid_pair(folder, *best, chosen)
 
 
 def is_complete(folder: str | Path, config: Any) -> bool:
@@ -276,19 +281,13 @@ def _split(seed: int, episodes: int, parts: int) -> list[tuple[int, int]]:
 
 
 def _write(folder: Path, results: list[Result], winner: Candidate, seed: int) -> None:
-    """The table (JSON, CSV), the winner into ``best/``, the choice into ``meta.json``; each
-    file atomic and in the manifest."""
-    rows = [dataclasses.asdict(r) for r in results]
-    summary = {"seed": seed, "episodes": results[0].episodes, "criterion":
-               "fewest falls, then highest mean return", "chosen": results[0].name,
-               "candidates": rows}
-    atomic.write_text(folder / SELECTION_JSON, json.dumps(summary, indent=2) + "\n")
-    text = io.StringIO()
-    writer = csv.DictWriter(text, fieldnames=list(rows[0]))
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic.write_text(folder / SELECTION_CSV, text.getvalue())
-    manifest.record(folder, folder / SELECTION_JSON, folder / SELECTION_CSV)
+    """The winner into ``best/``, the choice into ``meta.json``, then the table (JSON, CSV);
+    each file atomic and in the manifest.
+
+    The table comes last because it is what marks the selection done (:func:`covers`): a
+    kill before it leaves a run whose selection runs again, never a table whose winner is not
+    in ``best/``.
+    """
     best_model, best_stats = folder / run_folder.BEST_MODEL, folder / "best" / \
         run_folder.VECNORMALIZE
     if winner.model != best_model:
@@ -304,6 +303,17 @@ def _write(folder: Path, results: list[Result], winner: Candidate, seed: int) ->
         "falls": best.falls, "fall_rate_ci95": [best.fall_rate_ci95_low,
                                                 best.fall_rate_ci95_high],
         "mean_return": best.mean_return, "first_seed": seed})
+    rows = [dataclasses.asdict(r) for r in results]
+    summary = {"seed": seed, "episodes": results[0].episodes, "criterion":
+               "fewest falls, then highest mean return", "chosen": results[0].name,
+               "candidates": rows}
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic.write_text(folder / SELECTION_CSV, text.getvalue())
+    atomic.write_text(folder / SELECTION_JSON, json.dumps(summary, indent=2) + "\n")
+    manifest.record(folder, folder / SELECTION_JSON, folder / SELECTION_CSV)
 
 
 def format_table(results: Sequence[Result], seed: int) -> str:

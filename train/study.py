@@ -128,6 +128,29 @@ def finished(trial: Trial) -> bool:
     return is_complete(trial.folder, trial.config)
 
 
+def check_folder_config(config: TrainConfig, folder: Path) -> None:
+    """Refuse to resume a trial folder whose ``config.yaml`` differs from the study's
+    ``config`` (the budget aside).
+
+    A resumed run trains on its folder's own config; a study file edited after some trials
+    started would otherwise train the old trials on the old settings and the new ones on the
+    new, under one name.
+
+    Raises
+    ------
+    ValueError
+        Naming the fields that differ.
+    """
+    from train import run_folder
+    from train.config import differing_fields, load_config
+
+    fields = differing_fields(load_config(folder / run_folder.CONFIG), config)
+    if fields:
+        raise ValueError(f"{folder}: its config.yaml differs from the study's in {fields}: "
+                         f"resuming it would mix settings within the study. Restore the study "
+                         f"file, or move the trial folder away to train it again")
+
+
 def run_trial(trial: Trial) -> None:
     """Train ``trial`` into its folder, resume it, or leave it alone if finished. A folder at
     its budget without its selection resumes with nothing left to train: the save and the
@@ -135,6 +158,8 @@ def run_trial(trial: Trial) -> None:
     from train import run_folder
     from train.train import train
 
+    if (trial.folder / run_folder.CONFIG).exists():
+        check_folder_config(trial.config, trial.folder)
     if finished(trial):
         return
     if (trial.folder / run_folder.CONFIG).exists():

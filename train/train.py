@@ -15,6 +15,7 @@ import io
 import signal
 import sys
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -238,10 +239,23 @@ def _prepare_folder(config: TrainConfig, folder: Path, resume: bool,
                 f"manifest.json): convert it first with `python -m train convert --policy "
                 f"{folder} --trust-pickle` if you trust where its files came from")
         config = load_config(folder / run_folder.CONFIG)  # the run's own config, not a new one
+        latest = run_folder.resume_point(folder)
+        if latest is None:
+            _refuse_to_start_over(folder)
+        entries = manifest.read(folder)
+        if entries is not None and run_folder.CONFIG not in entries:
+            # Killed between writing config.yaml and its entry: without one, selection and
+            # ship (which check it) would refuse the finished run.
+            manifest.record(folder, folder / run_folder.CONFIG)
+        if total_timesteps is None:
+            # A budget extended by an earlier resume lives in meta.json, not in config.yaml:
+            # a plain --resume after a kill goes on to it, not back to the first budget.
+            recorded = run_folder.read_meta(folder).get("total_timesteps")
+            if isinstance(recorded, int) and not isinstance(recorded, bool):
+                total_timesteps = recorded
         if total_timesteps is not None:
             config = dataclasses.replace(config, total_timesteps=total_timesteps)
             run_folder.write_meta(folder, total_timesteps=total_timesteps)
-        latest = run_folder.resume_point(folder)
         # Each resume records the code it ran: the environment may have changed in between.
         resumes = run_folder.read_meta(folder).get("resumes", [])
         resumes.append({"at_timesteps": latest[2] if latest else 0,
@@ -260,6 +274,31 @@ def _prepare_folder(config: TrainConfig, folder: Path, resume: bool,
     run_folder.write_meta(folder, seed=config.seed, code=run_folder.code_revision(),
                           versions=run_folder.versions(), timesteps=0)
     return config, None
+
+
+def _refuse_to_start_over(folder: Path) -> None:
+    """Raise :class:`train.manifest.ManifestError` when a resume that found no valid save
+    would start again on top of saves that once completed.
+
+    A kill before the first save leaves no model, or one the manifest does not list yet (the
+    kill fell between its write and its entry): starting again loses nothing. But models whose
+    manifest entries no longer match (or a lost ``manifest.json``) are a damaged folder, not an
+    empty one; a fresh start would overwrite their checkpoints, ``best/`` and the evaluation
+    history.
+    """
+    saved = [p for p in (folder / run_folder.MODEL, folder / run_folder.BEST_MODEL,
+                         *sorted((folder / "checkpoints").glob("model_*_steps.zip")))
+             if p.is_file()]
+    entries = manifest.read(folder)
+    listed = [p for p in saved if entries is None or p.relative_to(folder).as_posix() in entries]
+    if listed:
+        names = ", ".join(p.relative_to(folder).as_posix() for p in listed[:4])
+        cause = ("manifest.json is missing" if entries is None
+                 else "none matches its manifest.json entry")
+        raise manifest.ManifestError(
+            f"{folder}: {len(listed)} saved models ({names}{', ...' if len(listed) > 4 else ''})"
+            f" but {cause}: not starting over on top of them. Restore the folder, or move it "
+            f"away to start again")
 
 
 def _build(config: TrainConfig, folder: Path, latest: tuple[Path, Path, int] | None,
@@ -307,6 +346,11 @@ def _build(config: TrainConfig, folder: Path, latest: tuple[Path, Path, int] | N
                               callback_after_eval=_SaveEvaluations(folder))
     if latest is not None:
         _restore_evaluations(evaluation, folder)
+        # SB3 evaluates when its call count is a multiple of eval_freq, and a new process
+        # counts from zero: a run resumed at 342,960 steps would evaluate at 442,960, ...,
+        # off the grid of its sibling seeds (the study's mean curves need one grid). Counting
+        # on from the resumed step keeps every run's evaluations at multiples of eval_every.
+        evaluation.n_calls = latest[2] // n
     sac = config.algo == "sac"
     if sac and latest is not None:
         buffer = (folder / REPLAY_BUFFER if latest[0].name == run_folder.MODEL
@@ -359,17 +403,33 @@ def _restore_evaluations(callback: MetricsEval, folder: Path) -> None:
 
     Without this the first evaluation after a resume would count as a new best (and replace
     ``best/``) however poor, and ``evaluations.npz`` would lose the earlier evaluations. A
-    history that does not match the manifest (or is unreadable) is not used.
+    history the manifest does not vouch for is still read (plain arrays only) and then
+    recorded; one that cannot be read is moved aside, with a message.
     """
     path = folder / run_folder.EVALUATIONS
-    if not manifest.matches(folder, path):
+    if not path.exists():
         return
+    vouched = manifest.matches(folder, path)
     try:
+        # allow_pickle=False: only plain arrays load, so a file the manifest does not vouch
+        # for is still safe to read.
         with np.load(path, allow_pickle=False) as history:
             arrays = {name: history[name] for name in history.files}
         callback.restore(arrays)
-    except (OSError, ValueError, KeyError):
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        # Not readable: kept beside (the next evaluation would overwrite it), not lost.
+        aside = path.with_name(f"evaluations.unreadable-{int(time.time())}.npz")
+        path.replace(aside)
+        print(f"{path}: not a readable evaluation history ({type(error).__name__}: {error}); "
+              f"moved to {aside.name}, the history starts again", file=sys.stderr)
         return
+    if not vouched:
+        # Written atomically, so complete: a kill between the write and its manifest entry
+        # leaves exactly this. Dropping it would lose the curve and let the first poor
+        # evaluation replace best/.
+        print(f"{path}: not in the manifest (a kill after its last write?); its "
+              f"{len(arrays.get('timesteps', []))} evaluations are kept", file=sys.stderr)
+        manifest.record(folder, path)
 
 
 def ship(folder: str | Path, destination: str | Path, use_best: bool = True) -> Path:
@@ -394,6 +454,8 @@ def ship(folder: str | Path, destination: str | Path, use_best: bool = True) -> 
         manifest.record(destination, destination / name)
     history = folder / run_folder.EVALUATIONS
     chosen = run_folder.read_meta(folder).get("best_selection")
+    if isinstance(chosen, dict) and chosen.get("timesteps") != run_folder.model_timesteps(model):
+        chosen = None  # a selection from before best/ changed (a resumed run's new best)
     if model.parent.name == "best" and isinstance(chosen, dict):
         run_folder.write_meta(destination, policy=f"selection over {chosen['episodes']} "
                               f"episodes", policy_timesteps=int(chosen["timesteps"]),

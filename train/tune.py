@@ -124,10 +124,12 @@ def run_trial(config: TrainConfig, folder: str | Path) -> dict[str, Any]:
     """
     from train import run_folder
     from train.selection import is_complete
+    from train.study import check_folder_config
     from train.train import train
 
     folder = Path(folder)
     if (folder / run_folder.CONFIG).exists():
+        check_folder_config(config, folder)
         if not is_complete(folder, config):  # short of its budget, or of its selection
             train(config, folder, resume=True, progress_bar=False,
                   total_timesteps=config.total_timesteps)

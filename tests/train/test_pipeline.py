@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import json
 import os
 import re
 import shutil
@@ -194,6 +195,13 @@ def test_ship_copies_the_best_policy(smoke_run: SmokeRun, tmp_path: Path) -> Non
     assert shipped_meta.pop("policy_timesteps") == chosen["timesteps"]  # which was shipped
     assert shipped_meta.pop("policy") == "selection over 2 episodes"
     assert shipped_meta == run_folder.read_meta(folder)
+    # A selection older than best/ (a resumed run replaced best/ afterwards) is not claimed.
+    stale = tmp_path / "stale"
+    shutil.copytree(folder, stale)
+    run_folder.write_meta(stale, best_selection={**chosen, "timesteps": chosen["timesteps"] + 1})
+    manifest.record(stale, stale / run_folder.META)
+    assert not run_folder.read_meta(ship(stale, tmp_path / "shipped_stale"))[
+        "policy"].startswith("selection")
 
 
 def test_eval_command_prints_the_table(smoke_run: SmokeRun) -> None:
@@ -236,6 +244,9 @@ def test_resume_continues_the_step_count(smoke_config: TrainConfig, tmp_path: Pa
                  "--no-progress"]) == 0
     assert run_folder.read_meta(folder)["timesteps"] == 320
     assert load_policy(folder).model.num_timesteps == 320
+    # A plain --resume keeps the extended budget (meta.json's), not config.yaml's 128.
+    assert load_config(folder / run_folder.CONFIG).total_timesteps == 128
+    assert train(config, folder, resume=True, progress_bar=False).num_timesteps == 320
 
     with pytest.raises(FileExistsError, match="already holds a run"):
         train(config, folder, progress_bar=False)
@@ -262,6 +273,47 @@ def test_resume_keeps_the_evaluation_history_and_best(smoke_config: TrainConfig,
     assert list(after["timesteps"]) == [64, 128, 192]  # history kept, one evaluation added
     assert float(np.max(after["results"].mean(axis=1))) > best_before
     assert digest(best_file) == best_digest
+
+
+def test_a_resumed_run_evaluates_on_the_grid_of_a_fresh_one(smoke_config: TrainConfig,
+                                                             tmp_path: Path) -> None:
+    """Evaluations at multiples of eval_every, also after a resume at a step off that grid: a
+    study's mean curve over seeds needs every seed evaluated at the same steps."""
+    config = dataclasses.replace(smoke_config, total_timesteps=128, checkpoint_every=64,
+                                 eval_every=48)
+    folder = tmp_path / "run"
+    train(config, folder, progress_bar=False)
+    assert list(np.load(folder / "eval" / "evaluations.npz")["timesteps"]) == [48, 96]
+    assert run_folder.resume_point(folder)[2] == 128  # off the grid of 48
+    train(config, folder, resume=True, total_timesteps=256, progress_bar=False)
+    after = np.load(folder / "eval" / "evaluations.npz")
+    assert list(after["timesteps"]) == [48, 96, 144, 192, 240]
+
+
+@pytest.mark.parametrize("damage", ["not in the manifest", "unreadable"])
+def test_a_resume_never_drops_an_evaluation_history_silently(smoke_config: TrainConfig,
+                                                             tmp_path: Path,
+                                                             damage: str) -> None:
+    """A kill between the history's atomic write and its manifest entry leaves a complete file
+    the manifest does not vouch for: it is kept. One that cannot be read is moved aside."""
+    config = dataclasses.replace(smoke_config, total_timesteps=128, checkpoint_every=64,
+                                 eval_every=64, select_episodes=0)
+    folder = tmp_path / "run"
+    train(config, folder, progress_bar=False)
+    history = folder / "eval" / "evaluations.npz"
+    if damage == "not in the manifest":
+        manifest.forget(folder, history)
+    else:
+        history.write_bytes(b"not an npz")
+    train(config, folder, resume=True, total_timesteps=192, progress_bar=False)
+    after = np.load(history)
+    if damage == "not in the manifest":
+        assert list(after["timesteps"]) == [64, 128, 192]
+    else:
+        assert list(after["timesteps"]) == [192]
+        [aside] = (folder / "eval").glob("evaluations.unreadable-*.npz")
+        assert aside.read_bytes() == b"not an npz"
+    assert manifest.matches(folder, history)
 
 
 @pytest.mark.parametrize("signals", [1, 2])
@@ -327,6 +379,25 @@ def test_a_folder_without_a_save_starts_again_from_its_config(smoke_config: Trai
         train(smoke_config, tmp_path / "empty", resume=True, progress_bar=False)
     with pytest.raises(SystemExit):
         main(["train", "--resume"])  # --resume needs --run-dir
+
+
+@pytest.mark.parametrize("damage", ["manifest lost", "digests stale"])
+def test_a_resume_never_starts_over_on_top_of_damaged_saves(smoke_run: SmokeRun,
+                                                            tmp_path: Path, damage: str) -> None:
+    """Saves that once completed but no longer match the manifest are a damaged folder: a
+    resume refuses, and every file is left as it was (a fresh start would overwrite them)."""
+    folder = tmp_path / "run"
+    shutil.copytree(smoke_run[0], folder)
+    if damage == "manifest lost":
+        (folder / manifest.MANIFEST).unlink()
+    else:
+        entries = manifest.read(folder)
+        (folder / manifest.MANIFEST).write_text(
+            json.dumps({name: "0" * 64 for name in entries}))
+    before = {p: digest(p) for p in folder.rglob("*") if p.is_file()}
+    with pytest.raises(manifest.ManifestError, match="not starting over"):
+        train(load_config(folder / run_folder.CONFIG), folder, resume=True, progress_bar=False)
+    assert {p: digest(p) for p in folder.rglob("*") if p.is_file()} == before
 
 
 def test_latest_checkpoint_skips_damaged_ones(smoke_run: SmokeRun, tmp_path: Path) -> None:

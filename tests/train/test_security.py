@@ -210,8 +210,30 @@ def test_old_folders_need_trust_pickle_and_convert(smoke_run: SmokeRun, tmp_path
     for observation in observations:
         np.testing.assert_array_equal(converted.predict(observation)[0],
                                       trusted.predict(observation)[0])
-    convert(folder)  # a second time changes nothing that matters
+    before = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+    convert(folder)  # a second time changes nothing at all (no re-recorded manifest)
+    assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before
     assert load_policy(folder).model.num_timesteps == trusted.model.num_timesteps
+
+
+def test_convert_keeps_the_evaluation_metrics_floating_point(smoke_run: SmokeRun,
+                                                             tmp_path: Path) -> None:
+    """Only step counts and episode lengths are integers: fall rates, forward errors (NaN
+    where an episode had none) and the clock must survive the conversion as they were."""
+    folder = tmp_path / "old"
+    _legacy_folder(smoke_run, folder)
+    (folder / "eval").mkdir()
+    arrays = {"timesteps": np.array([64, 128]), "results": np.array([[1.5], [2.5]]),
+              "ep_lengths": np.array([[50], [50]]), "falls": np.array([[0.0], [1.0]]),
+              "forward_error_mps": np.array([[0.05], [np.nan]]),
+              "elapsed_s": np.array([12.7, 25.3])}
+    np.savez(folder / run_folder.EVALUATIONS, **arrays)
+    convert(folder)
+    with np.load(folder / run_folder.EVALUATIONS, allow_pickle=False) as data:
+        for name, expected in arrays.items():
+            np.testing.assert_array_equal(data[name], expected)
+            assert data[name].dtype.kind == ("i" if name in ("timesteps", "ep_lengths")
+                                             else "f"), name
 
 
 def test_the_committed_policies_load_without_pickle() -> None:

@@ -117,9 +117,14 @@ def test_a_failed_copy_never_pairs_a_model_with_other_statistics(
         select_best(run_copy, episodes=4, workers=1, verbose=False)
     # The statistics were replaced, the model was not: the pair is refused, not mixed.
     assert not run_folder.valid_pair(run_copy, best, run_copy / "best" / run_folder.VECNORMALIZE)
+    # ... and the run does not count as selected (the table of the earlier selection is
+    # still there, but best/ no longer holds its winner): a study runs the selection again.
+    final_steps = run_folder.resume_point(run_copy)[2]
+    assert not selection.covers(run_copy, final_steps)
     monkeypatch.setattr(atomic, "write_bytes", original)
     select_best(run_copy, episodes=4, workers=1, verbose=False)
     assert run_folder.valid_pair(run_copy, best, run_copy / "best" / run_folder.VECNORMALIZE)
+    assert selection.covers(run_copy, final_steps)
 
 
 def test_the_smoke_run_ended_with_a_real_selection(smoke_run: SmokeRun) -> None:

@@ -60,9 +60,11 @@ def test_a_bad_study_file_names_its_fault(tmp_path: Path) -> None:
         load_study(bad)
 
 
-def _fabricate(folder: Path, falls: list[float], errors: list[float], final_falls: int) -> None:
-    """A run folder with four evaluations of 10 episodes and a 100-episode selection."""
-    steps = np.array([100_000, 200_000, 300_000, 400_000])
+def _fabricate(folder: Path, falls: list[float], errors: list[float], final_falls: int,
+               shift: int = 0) -> None:
+    """A run folder with four evaluations of 10 episodes (every 100k steps, plus ``shift``)
+    and a 100-episode selection."""
+    steps = np.array([100_000, 200_000, 300_000, 400_000]) + shift
     n = len(steps)
     rng = np.random.default_rng(0)
     (folder / "eval").mkdir(parents=True)
@@ -173,3 +175,21 @@ def test_the_learning_curve_script_draws_a_run_and_its_running_mean(tmp_path: Pa
 
     image = imageio.imread(out)
     assert image.shape[0] > 200 and image.shape[1] > 800 and image.std() > 5.0
+
+
+def test_the_figure_script_refuses_seeds_evaluated_on_different_grids(tmp_path: Path) -> None:
+    """A seed resumed off the evaluation grid (evaluating at 142,960, ...) shares no step with
+    its siblings after the resume: the mean would silently drop those evaluations."""
+    study = tmp_path / "study"
+    _fabricate(study / "joint_ppo_seed=0", [0.5, 0.2, 0.0, 0.0], [0.3, 0.2, 0.09, 0.05], 2)
+    _fabricate(study / "joint_ppo_seed=1", [0.5, 0.2, 0.0, 0.0], [0.3, 0.2, 0.09, 0.05], 2)
+    path = study / "joint_ppo_seed=1" / "eval" / "evaluations.npz"
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files}
+    arrays["timesteps"] = np.array([100_000, 142_960, 242_960, 342_960])
+    np.savez(path, **arrays)
+    done = subprocess.run([sys.executable, str(SCRIPT), "--study", str(study), "--out",
+                           str(tmp_path / "x.png")], capture_output=True, text=True)
+    assert done.returncode != 0
+    assert "StudyDataError" in done.stderr and "joint_ppo_seed=1" in done.stderr
+    assert "other steps" in done.stderr

@@ -61,6 +61,14 @@ def test_a_trial_resumes_its_run_folder(tmp_path: Path) -> None:
     assert [r["at_timesteps"] for r in meta["resumes"]] == [128]
     assert run_trial(trial.config, trial.folder)["timesteps"] == 256  # finished: left alone
     assert len(run_folder.read_meta(trial.folder)["resumes"]) == 1
+    # The grid file edited after the trial started: its folder would resume on the old
+    # settings beside new trials on the new ones; refused, naming the field. The budget
+    # alone may change (a longer study resumes its trials).
+    edited = dataclasses.replace(trial.config, eval_episodes=3)
+    with pytest.raises(ValueError, match=r"\['eval_episodes'\]"):
+        run_trial(edited, trial.folder)
+    longer = dataclasses.replace(trial.config, total_timesteps=320)
+    assert run_trial(longer, trial.folder)["timesteps"] >= 320
 
 
 def test_a_trial_killed_before_its_selection_is_not_done(tmp_path: Path,
