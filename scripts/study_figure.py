@@ -145,22 +145,37 @@ def read_study(study: Path) -> dict[str, list[tuple[Curve, Final]]]:
 
 
 def mean_curve(curves: Sequence[Curve], field: str) -> tuple[np.ndarray, np.ndarray]:
-    """The seeds' mean of ``field`` at the evaluation steps they all reached."""
-    common = sorted(set.intersection(*(set(c.steps.tolist()) for c in curves)))
+    """The seeds' mean of ``field`` at the evaluation steps they all reached.
+
+    Seeds may have run for different lengths (the mean stops at the shortest) and one may
+    miss an evaluation (a kill during it; the mean skips that step, with a message), but all
+    must be evaluated on one grid: a seed off it (a run resumed off its evaluation grid)
+    would drop most of its evaluations from the mean, so it is refused.
+
+    Raises
+    ------
+    StudyDataError
+        If the seeds share no step, or one was evaluated off the others' grid.
+    """
+    steps = [np.asarray(c.steps, dtype=np.int64) for c in curves]
+    gaps = np.concatenate([np.diff(s) for s in steps if len(s) > 1] or [np.array([], int)])
+    stride = int(np.bincount(gaps).argmax()) if len(gaps) and gaps.min() > 0 else 0
+    if stride > 0:
+        off = {f"{c.config}_seed={c.seed}": [int(v) for v in s if v % stride][:2]
+               for c, s in zip(curves, steps, strict=True)}
+        off = {name: values for name, values in off.items() if values}
+        if off:
+            raise StudyDataError(f"{curves[0].config}: evaluated off its grid of {stride:,} "
+                                 f"steps ({off}): the seeds' curves cannot be averaged step "
+                                 f"by step")
+    common = sorted(set.intersection(*(set(s.tolist()) for s in steps)))
     if not common:
         raise StudyDataError(f"{curves[0].config}: its seeds share no evaluation step")
-    # Seeds may have run for different lengths (the mean stops at the shortest), but up to
-    # there they must share every step: a seed evaluated off the others' grid would drop
-    # evaluations from the mean without a word.
-    last = min(int(c.steps[-1]) for c in curves)
-    off = {f"{c.config}_seed={c.seed}": [int(s) for s in c.steps.tolist()
-                                          if s <= last and s not in common][:2]
-           for c in curves}
-    off = {name: steps for name, steps in off.items() if steps}
-    if off:
-        raise StudyDataError(f"{curves[0].config}: its seeds were evaluated at other steps "
-                             f"than each other ({off}: steps the others lack): the curves "
-                             f"cannot be averaged step by step")
+    last = min(int(s[-1]) for s in steps)
+    holes = sorted(set(v for s in steps for v in s.tolist() if v <= last) - set(common))
+    if holes:
+        print(f"{curves[0].config}: evaluation steps {holes[:5]} missing in some seed; the "
+              f"mean skips them", file=sys.stderr)
     values = [np.array([getattr(c, field)[c.steps.tolist().index(s)] for s in common])
               for c in curves]
     return np.array(common), np.mean(values, axis=0)

@@ -158,8 +158,6 @@ def run_trial(trial: Trial) -> None:
     from train import run_folder
     from train.train import train
 
-    if (trial.folder / run_folder.CONFIG).exists():
-        check_folder_config(trial.config, trial.folder)
     if finished(trial):
         return
     if (trial.folder / run_folder.CONFIG).exists():
@@ -177,6 +175,13 @@ def run_study(path: str | Path, only: str | None = None) -> list[Trial]:
         trials = [t for t in trials if t.base == only]
         if not trials:
             raise ValueError(f"--only {only!r}: no trial of the study {name} uses that config")
+    from train import run_folder
+
+    # Every existing trial folder against the study file first: an edited study stops before
+    # it trains anything, not halfway through.
+    for trial in trials:
+        if (trial.folder / run_folder.CONFIG).exists():
+            check_folder_config(trial.config, trial.folder)
     for index, trial in enumerate(trials, 1):
         state = "done" if finished(trial) else "running"
         print(f"study {name}: trial {index}/{len(trials)} {trial.name} ({state}) -> "

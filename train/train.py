@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import json
 import signal
 import sys
 import threading
@@ -130,9 +131,12 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
           total_timesteps: int | None = None) -> BaseAlgorithm:
     """Train ``config`` into ``folder``; with ``resume``, continue from its last valid save.
 
-    On resume the run's own ``config.yaml`` is used (``config`` is ignored), except that
-    ``total_timesteps``, when given, extends or shortens its budget. A folder with a config
-    but no valid save (killed before its first checkpoint) starts again from that config.
+    On resume the run's own ``config.yaml`` is used (``config`` is ignored), except for its
+    budget: ``total_timesteps`` when given (it extends or shortens the run, and is recorded in
+    ``meta.json``), else the budget an earlier resume recorded there, else the config's. A
+    folder with a config but no valid save (killed before its first checkpoint) starts again
+    from that config; one with checkpoints that no longer match its manifest is refused
+    (:class:`train.manifest.ManifestError`).
 
     ``progress_bar`` shows SB3's bar on a terminal; when stdout is a file or a pipe, where the
     bar stays blank until the end, it prints a :class:`train.progress.ProgressLog` line per
@@ -243,7 +247,7 @@ def _prepare_folder(config: TrainConfig, folder: Path, resume: bool,
         if latest is None:
             _refuse_to_start_over(folder)
         entries = manifest.read(folder)
-        if entries is not None and run_folder.CONFIG not in entries:
+        if entries is None or run_folder.CONFIG not in entries:
             # Killed between writing config.yaml and its entry: without one, selection and
             # ship (which check it) would refuse the finished run.
             manifest.record(folder, folder / run_folder.CONFIG)
@@ -278,25 +282,25 @@ def _prepare_folder(config: TrainConfig, folder: Path, resume: bool,
 
 def _refuse_to_start_over(folder: Path) -> None:
     """Raise :class:`train.manifest.ManifestError` when a resume that found no valid save
-    would start again on top of saves that once completed.
+    would start again on top of checkpoints that once completed.
 
-    A kill before the first save leaves no model, or one the manifest does not list yet (the
-    kill fell between its write and its entry): starting again loses nothing. But models whose
-    manifest entries no longer match (or a lost ``manifest.json``) are a damaged folder, not an
-    empty one; a fresh start would overwrite their checkpoints, ``best/`` and the evaluation
-    history.
+    A kill before the first checkpoint loses at most that much training, whatever it left
+    (no model, a ``model.zip`` or ``best/`` from an evaluation or an interrupt, a model the
+    manifest does not list yet): starting again is the documented outcome. But checkpoints
+    the manifest lists whose files no longer match it (or checkpoints beside a lost
+    ``manifest.json``) are a damaged folder, not an empty one: a fresh start would overwrite
+    them, ``best/`` and the evaluation history.
     """
-    saved = [p for p in (folder / run_folder.MODEL, folder / run_folder.BEST_MODEL,
-                         *sorted((folder / "checkpoints").glob("model_*_steps.zip")))
-             if p.is_file()]
+    checkpoints = sorted((folder / "checkpoints").glob("model_*_steps.zip"))
     entries = manifest.read(folder)
-    listed = [p for p in saved if entries is None or p.relative_to(folder).as_posix() in entries]
-    if listed:
-        names = ", ".join(p.relative_to(folder).as_posix() for p in listed[:4])
+    damaged = [p for p in checkpoints
+               if entries is None or p.relative_to(folder).as_posix() in entries]
+    if damaged:
+        names = ", ".join(p.relative_to(folder).as_posix() for p in damaged[:3])
         cause = ("manifest.json is missing" if entries is None
-                 else "none matches its manifest.json entry")
+                 else "none is a valid pair in manifest.json")
         raise manifest.ManifestError(
-            f"{folder}: {len(listed)} saved models ({names}{', ...' if len(listed) > 4 else ''})"
+            f"{folder}: {len(damaged)} checkpoints ({names}{', ...' if len(damaged) > 3 else ''})"
             f" but {cause}: not starting over on top of them. Restore the folder, or move it "
             f"away to start again")
 
@@ -345,11 +349,12 @@ def _build(config: TrainConfig, folder: Path, latest: tuple[Path, Path, int] | N
                               callback_on_new_best=_SaveBest(folder, env),
                               callback_after_eval=_SaveEvaluations(folder))
     if latest is not None:
-        _restore_evaluations(evaluation, folder)
+        _restore_evaluations(evaluation, folder, latest[2])
         # SB3 evaluates when its call count is a multiple of eval_freq, and a new process
         # counts from zero: a run resumed at 342,960 steps would evaluate at 442,960, ...,
         # off the grid of its sibling seeds (the study's mean curves need one grid). Counting
-        # on from the resumed step keeps every run's evaluations at multiples of eval_every.
+        # on from the resumed step keeps a resumed run's evaluations at the steps of a fresh
+        # one: multiples of (eval_every // n_envs) * n_envs.
         evaluation.n_calls = latest[2] // n
     sac = config.algo == "sac"
     if sac and latest is not None:
@@ -398,13 +403,14 @@ def _close(vec_env: Any) -> None:
             process.terminate()
 
 
-def _restore_evaluations(callback: MetricsEval, folder: Path) -> None:
+def _restore_evaluations(callback: MetricsEval, folder: Path, steps: int) -> None:
     """Give a resumed run's EvalCallback its history and best score.
 
     Without this the first evaluation after a resume would count as a new best (and replace
-    ``best/``) however poor, and ``evaluations.npz`` would lose the earlier evaluations. A
-    history the manifest does not vouch for is still read (plain arrays only) and then
-    recorded; one that cannot be read is moved aside, with a message.
+    ``best/``) however poor, and ``evaluations.npz`` would lose the earlier evaluations. Only
+    the evaluations up to ``steps`` (the resume point) are kept. A history the manifest does
+    not vouch for is still read (plain arrays only) and then recorded; one that cannot be read
+    is moved aside, with a message.
     """
     path = folder / run_folder.EVALUATIONS
     if not path.exists():
@@ -415,6 +421,12 @@ def _restore_evaluations(callback: MetricsEval, folder: Path) -> None:
         # for is still safe to read.
         with np.load(path, allow_pickle=False) as history:
             arrays = {name: history[name] for name in history.files}
+        # Evaluations after the resume point belong to training that is lost (a kill past
+        # the last checkpoint): they would be evaluated again, twice in the curve, and a lost
+        # model's score would stand as the best to beat.
+        kept = np.asarray(arrays["timesteps"]) <= steps
+        arrays = {name: np.asarray(value)[kept] if np.ndim(value) and len(value) == len(kept)
+                  else value for name, value in arrays.items()}
         callback.restore(arrays)
     except (OSError, ValueError, KeyError, TypeError) as error:
         # Not readable: kept beside (the next evaluation would overwrite it), not lost.
@@ -455,7 +467,13 @@ def ship(folder: str | Path, destination: str | Path, use_best: bool = True) -> 
     history = folder / run_folder.EVALUATIONS
     chosen = run_folder.read_meta(folder).get("best_selection")
     if isinstance(chosen, dict) and chosen.get("timesteps") != run_folder.model_timesteps(model):
-        chosen = None  # a selection from before best/ changed (a resumed run's new best)
+        # A selection from before best/ changed (a resumed run's new best): not this model's.
+        chosen = None
+        meta = run_folder.read_meta(destination)
+        meta.pop("best_selection", None)
+        atomic.write_text(destination / run_folder.META,
+                          json.dumps(meta, indent=2, sort_keys=True) + "\n")
+        manifest.record(destination, destination / run_folder.META)
     if model.parent.name == "best" and isinstance(chosen, dict):
         run_folder.write_meta(destination, policy=f"selection over {chosen['episodes']} "
                               f"episodes", policy_timesteps=int(chosen["timesteps"]),

@@ -200,8 +200,9 @@ def test_ship_copies_the_best_policy(smoke_run: SmokeRun, tmp_path: Path) -> Non
     shutil.copytree(folder, stale)
     run_folder.write_meta(stale, best_selection={**chosen, "timesteps": chosen["timesteps"] + 1})
     manifest.record(stale, stale / run_folder.META)
-    assert not run_folder.read_meta(ship(stale, tmp_path / "shipped_stale"))[
-        "policy"].startswith("selection")
+    stale_meta = run_folder.read_meta(ship(stale, tmp_path / "shipped_stale"))
+    assert not stale_meta["policy"].startswith("selection")
+    assert "best_selection" not in stale_meta
 
 
 def test_eval_command_prints_the_table(smoke_run: SmokeRun) -> None:
@@ -244,9 +245,12 @@ def test_resume_continues_the_step_count(smoke_config: TrainConfig, tmp_path: Pa
                  "--no-progress"]) == 0
     assert run_folder.read_meta(folder)["timesteps"] == 320
     assert load_policy(folder).model.num_timesteps == 320
-    # A plain --resume keeps the extended budget (meta.json's), not config.yaml's 128.
+    # A run resumed with --total-timesteps 384 and killed before it got there leaves saves at
+    # 320 and the budget 384 in meta.json (written before training): a plain --resume goes
+    # on to 384, not back to config.yaml's 128.
+    run_folder.write_meta(folder, total_timesteps=384)
     assert load_config(folder / run_folder.CONFIG).total_timesteps == 128
-    assert train(config, folder, resume=True, progress_bar=False).num_timesteps == 320
+    assert train(config, folder, resume=True, progress_bar=False).num_timesteps == 384
 
     with pytest.raises(FileExistsError, match="already holds a run"):
         train(config, folder, progress_bar=False)
@@ -316,6 +320,24 @@ def test_a_resume_never_drops_an_evaluation_history_silently(smoke_config: Train
     assert manifest.matches(folder, history)
 
 
+def test_a_resume_drops_the_evaluations_of_lost_training(smoke_config: TrainConfig,
+                                                         tmp_path: Path) -> None:
+    """Killed past its last checkpoint (no final save), a run resumes from that checkpoint;
+    the evaluations it ran after it belong to lost training and are not kept twice."""
+    config = dataclasses.replace(smoke_config, total_timesteps=128, checkpoint_every=64,
+                                 eval_every=48, select_episodes=0)
+    folder = tmp_path / "run"
+    train(config, folder, progress_bar=False)
+    # What a SIGKILL at about 110 steps leaves: the checkpoint at 64, evaluations at 48 and 96.
+    for path in (folder / run_folder.MODEL, folder / run_folder.VECNORMALIZE,
+                 *run_folder.checkpoint_files(folder, 128)[:2]):
+        path.unlink()
+    assert run_folder.resume_point(folder)[2] == 64
+    train(config, folder, resume=True, total_timesteps=256, progress_bar=False)
+    after = np.load(folder / "eval" / "evaluations.npz")
+    assert list(after["timesteps"]) == [48, 96, 144, 192, 240]
+
+
 @pytest.mark.parametrize("signals", [1, 2])
 def test_sigterm_saves_and_the_run_resumes(smoke_config: TrainConfig, tmp_path: Path,
                                            signals: int) -> None:
@@ -381,11 +403,25 @@ def test_a_folder_without_a_save_starts_again_from_its_config(smoke_config: Trai
         main(["train", "--resume"])  # --resume needs --run-dir
 
 
+def test_a_resume_before_the_first_checkpoint_starts_over(smoke_run: SmokeRun,
+                                                          tmp_path: Path) -> None:
+    """Killed after its first evaluation (a valid best/) but before its first checkpoint and
+    its final save, a run starts again: it loses less than a checkpoint interval."""
+    folder = tmp_path / "run"
+    shutil.copytree(smoke_run[0], folder)
+    shutil.rmtree(folder / "checkpoints")
+    (folder / run_folder.MODEL).unlink()
+    assert run_folder.resume_point(folder) is None
+    config = dataclasses.replace(load_config(folder / run_folder.CONFIG), total_timesteps=64)
+    model = train(config, folder, resume=True, total_timesteps=64, progress_bar=False)
+    assert model._num_timesteps_at_start == 0 and model.num_timesteps == 64
+
+
 @pytest.mark.parametrize("damage", ["manifest lost", "digests stale"])
 def test_a_resume_never_starts_over_on_top_of_damaged_saves(smoke_run: SmokeRun,
                                                             tmp_path: Path, damage: str) -> None:
-    """Saves that once completed but no longer match the manifest are a damaged folder: a
-    resume refuses, and every file is left as it was (a fresh start would overwrite them)."""
+    """Checkpoints that once completed but no longer match the manifest are a damaged folder:
+    a resume refuses, and every file is left as it was (a fresh start would overwrite them)."""
     folder = tmp_path / "run"
     shutil.copytree(smoke_run[0], folder)
     if damage == "manifest lost":

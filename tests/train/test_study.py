@@ -192,4 +192,20 @@ def test_the_figure_script_refuses_seeds_evaluated_on_different_grids(tmp_path: 
                            str(tmp_path / "x.png")], capture_output=True, text=True)
     assert done.returncode != 0
     assert "StudyDataError" in done.stderr and "joint_ppo_seed=1" in done.stderr
-    assert "other steps" in done.stderr
+    assert "off its grid" in done.stderr and "joint_ppo_seed=0" not in done.stderr
+
+
+def test_the_figure_script_skips_an_evaluation_a_seed_missed(tmp_path: Path) -> None:
+    """A kill during an evaluation can leave one seed without it: the mean skips that step
+    (and says so), it does not refuse the config."""
+    study = tmp_path / "study"
+    _fabricate(study / "joint_ppo_seed=0", [0.5, 0.2, 0.0, 0.0], [0.3, 0.2, 0.09, 0.05], 2)
+    _fabricate(study / "joint_ppo_seed=1", [0.5, 0.2, 0.0, 0.0], [0.3, 0.2, 0.09, 0.05], 2)
+    path = study / "joint_ppo_seed=1" / "eval" / "evaluations.npz"
+    with np.load(path) as data:
+        arrays = {k: np.delete(data[k], 2, axis=0) for k in data.files}  # no 300k
+    np.savez(path, **arrays)
+    done = subprocess.run([sys.executable, str(SCRIPT), "--study", str(study), "--out",
+                           str(tmp_path / "x.png")], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "[300000] missing in some seed" in done.stderr
