@@ -279,51 +279,39 @@ def test_resume_keeps_the_evaluation_history_and_best(smoke_config: TrainConfig,
     assert digest(best_file) == best_digest
 
 
-def test_a_resumed_run_evaluates_on_the_grid_of_a_fresh_one(smoke_config: TrainConfig,
-                                                             tmp_path: Path) -> None:
-    """Evaluations at multiples of eval_every, also after a resume at a step off that grid: a
-    study's mean curve over seeds needs every seed evaluated at the same steps."""
-    config = dataclasses.replace(smoke_config, total_timesteps=128, checkpoint_every=64,
-                                 eval_every=48)
-    folder = tmp_path / "run"
-    train(config, folder, progress_bar=False)
-    assert list(np.load(folder / "eval" / "evaluations.npz")["timesteps"]) == [48, 96]
-    assert run_folder.resume_point(folder)[2] == 128  # off the grid of 48
-    train(config, folder, resume=True, total_timesteps=256, progress_bar=False)
-    after = np.load(folder / "eval" / "evaluations.npz")
-    assert list(after["timesteps"]) == [48, 96, 144, 192, 240]
-
-
-@pytest.mark.parametrize("damage", ["not in the manifest", "unreadable"])
 def test_a_resume_never_drops_an_evaluation_history_silently(smoke_config: TrainConfig,
-                                                             tmp_path: Path,
-                                                             damage: str) -> None:
+                                                             tmp_path: Path) -> None:
     """A kill between the history's atomic write and its manifest entry leaves a complete file
     the manifest does not vouch for: it is kept. One that cannot be read is moved aside."""
     config = dataclasses.replace(smoke_config, total_timesteps=128, checkpoint_every=64,
                                  eval_every=64, select_episodes=0)
-    folder = tmp_path / "run"
-    train(config, folder, progress_bar=False)
-    history = folder / "eval" / "evaluations.npz"
-    if damage == "not in the manifest":
-        manifest.forget(folder, history)
-    else:
-        history.write_bytes(b"not an npz")
-    train(config, folder, resume=True, total_timesteps=192, progress_bar=False)
-    after = np.load(history)
-    if damage == "not in the manifest":
-        assert list(after["timesteps"]) == [64, 128, 192]
-    else:
-        assert list(after["timesteps"]) == [192]
-        [aside] = (folder / "eval").glob("evaluations.unreadable-*.npz")
-        assert aside.read_bytes() == b"not an npz"
-    assert manifest.matches(folder, history)
+    trained = tmp_path / "trained"
+    train(config, trained, progress_bar=False)
+    for damage in ("not in the manifest", "unreadable"):
+        folder = tmp_path / damage.replace(" ", "_")
+        shutil.copytree(trained, folder)
+        history = folder / "eval" / "evaluations.npz"
+        if damage == "not in the manifest":
+            manifest.forget(folder, history)
+        else:
+            history.write_bytes(b"not an npz")
+        train(config, folder, resume=True, total_timesteps=192, progress_bar=False)
+        after = np.load(history)
+        if damage == "not in the manifest":
+            assert list(after["timesteps"]) == [64, 128, 192]
+        else:
+            assert list(after["timesteps"]) == [192]
+            [aside] = (folder / "eval").glob("evaluations.unreadable-*.npz")
+            assert aside.read_bytes() == b"not an npz"
+        assert manifest.matches(folder, history)
 
 
-def test_a_resume_drops_the_evaluations_of_lost_training(smoke_config: TrainConfig,
-                                                         tmp_path: Path) -> None:
-    """Killed past its last checkpoint (no final save), a run resumes from that checkpoint;
-    the evaluations it ran after it belong to lost training and are not kept twice."""
+def test_a_resume_keeps_the_evaluation_grid_and_drops_lost_evaluations(
+        smoke_config: TrainConfig, tmp_path: Path) -> None:
+    """Killed past its last checkpoint (no final save), a run resumes from that checkpoint (64,
+    off the evaluation grid of 48). It evaluates where a fresh run would (a study's mean over
+    seeds needs one grid), and the evaluation it ran after the checkpoint (96, lost training)
+    is not kept twice."""
     config = dataclasses.replace(smoke_config, total_timesteps=128, checkpoint_every=64,
                                  eval_every=48, select_episodes=0)
     folder = tmp_path / "run"
