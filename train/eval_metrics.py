@@ -70,18 +70,19 @@ class MetricsEval(EvalCallback):
         if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
             self._falls, self._errors, self._running = [], [], {}
         keep_going = super()._on_step()
-        self._record()  # when no callback_after_eval ran it (see _on_event)
+        self.record_metrics()  # when no callback_after_eval ran it (see _on_event)
         return keep_going
 
     def _on_event(self) -> bool:
         # SB3 runs callback_after_eval (which saves the history) here, after its own arrays
         # have the new evaluation: the metrics must be in by then.
-        self._record()
+        self.record_metrics()
         return super()._on_event()
 
-    def _record(self) -> None:
+    def record_metrics(self) -> None:
         """Append the evaluation just run, once (the episodes SB3 counted: its callback sees
-        exactly those, ``evaluate_policy``)."""
+        exactly those, ``evaluate_policy``); a second call for the same evaluation does
+        nothing. The history's writers call it first (``train.train``)."""
         if len(self.evaluations_elapsed_s) < len(self.evaluations_timesteps):
             self.evaluations_falls.append(self._falls)
             self.evaluations_forward_error.append(self._errors)

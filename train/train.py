@@ -92,14 +92,33 @@ class _Checkpoint(BaseCallback):
         return True
 
 
+def _write_evaluations(folder: Path, evaluation: Any) -> None:
+    """``eval/evaluations.npz`` from a :class:`train.eval_metrics.MetricsEval`'s history,
+    atomic and in the manifest."""
+    if not isinstance(evaluation, MetricsEval):
+        raise TypeError("expected the MetricsEval these callbacks run under")
+    evaluation.record_metrics()  # this evaluation's falls, errors and clock, once
+    path = folder / run_folder.EVALUATIONS
+    arrays = evaluation.arrays()
+    atomic.write_with(path, lambda handle: np.savez(handle, **arrays))
+    manifest.record(folder, path)
+
+
 class _SaveBest(BaseCallback):
-    """On a new best evaluation: ``best/`` statistics and model, atomic and in the manifest."""
+    """On a new best evaluation: the evaluation history, then ``best/`` statistics and model,
+    each atomic and in the manifest.
+
+    SB3 runs this before ``callback_after_eval``: without the history first, a kill between
+    the two would leave a ``best/`` whose score is missing from the history, and a resume would
+    let a poorer evaluation replace it.
+    """
 
     def __init__(self, folder: Path, env: VecNormalize) -> None:
         super().__init__()
         self.folder, self.env = folder, env
 
     def _on_step(self) -> bool:
+        _write_evaluations(self.folder, self.parent)  # parent: the EvalCallback
         steps = int(self.model.num_timesteps)
         save_statistics(self.env, self.folder / "best" / run_folder.VECNORMALIZE, self.folder,
                         steps)
@@ -116,13 +135,7 @@ class _SaveEvaluations(BaseCallback):
         self.folder = folder
 
     def _on_step(self) -> bool:
-        evaluation = self.parent  # set by the EvalCallback this runs after
-        if not isinstance(evaluation, MetricsEval):
-            raise TypeError("_SaveEvaluations must be a MetricsEval's callback_after_eval")
-        path = self.folder / run_folder.EVALUATIONS
-        arrays = evaluation.arrays()
-        atomic.write_with(path, lambda handle: np.savez(handle, **arrays))
-        manifest.record(self.folder, path)
+        _write_evaluations(self.folder, self.parent)  # parent: the EvalCallback
         return True
 
 

@@ -306,6 +306,30 @@ def test_a_resume_never_drops_an_evaluation_history_silently(smoke_config: Train
         assert manifest.matches(folder, history)
 
 
+def test_best_is_saved_after_the_history_that_holds_its_score(
+        smoke_config: TrainConfig, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """SB3 saves a new best before its after-evaluation callback: the history on disk must
+    already hold the best's evaluation, or a kill in between would let a resume replace
+    best/ with a poorer model."""
+    import train.train as trainer
+
+    config = dataclasses.replace(smoke_config, total_timesteps=128, checkpoint_every=64,
+                                 eval_every=64, select_episodes=0)
+    folder = tmp_path / "run"
+    seen: list[tuple[int, list[int]]] = []
+    original = trainer.save_model
+
+    def watching(model: BaseAlgorithm, path: Path, run: Path) -> None:
+        if Path(path).name == "best_model.zip":
+            with np.load(folder / "eval" / "evaluations.npz") as history:
+                seen.append((int(model.num_timesteps), history["timesteps"].tolist()))
+        original(model, path, run)
+
+    monkeypatch.setattr(trainer, "save_model", watching)
+    train(config, folder, progress_bar=False)
+    assert seen and all(steps in history for steps, history in seen)
+
+
 def test_a_resume_keeps_the_evaluation_grid_and_drops_lost_evaluations(
         smoke_config: TrainConfig, tmp_path: Path) -> None:
     """Killed past its last checkpoint (no final save), a run resumes from that checkpoint (64,
