@@ -169,7 +169,15 @@ def tune(grid_path: str | Path, address: str | None = None) -> list[dict[str, An
     except ImportError:
         raise ImportError('Ray Tune is an optional extra: pip install -e ".[tune]"') from None
 
+    from train import run_folder
+    from train.study import check_folder_config
+
     name, trials, cpus = load_grid(grid_path)
+    # Every existing trial folder against the grid before Ray starts: an edited grid file
+    # stops here, not as errors of some trials after others trained.
+    for trial in trials:
+        if (trial.folder / run_folder.CONFIG).exists():
+            check_folder_config(trial.config, trial.folder)
     runs_dir = trials[0].folder.parent
     runs_dir.mkdir(parents=True, exist_ok=True)
     ray.init(address=address, ignore_reinit_error=True, include_dashboard=False,
