@@ -50,12 +50,12 @@ def carried_files(folder: Path, checkpoints: int) -> list[Path]:
             if kept == 0 and replay.exists() and manifest.matches(folder, replay):
                 files.append(replay)  # an off-policy run resumes with its buffer
             kept += 1
-    if resume[0].name == run_folder.MODEL:
-        # The final save's own replay buffer (an off-policy run stopped past its last
-        # checkpoint resumes from it, and would start with an empty one without it).
-        replay = folder / "replay_buffer.npz"
-        if replay.exists() and manifest.matches(folder, replay):
-            files.append(replay)
+    # The resume point's own replay buffer (an off-policy run resumes with it, and with an
+    # empty one without it), also when no checkpoint is carried.
+    replay = (folder / "replay_buffer.npz" if resume[0].name == run_folder.MODEL
+              else run_folder.checkpoint_files(folder, resume[2])[2])
+    if replay.exists() and manifest.matches(folder, replay):
+        files.append(replay)
     # select/: the end-of-training selection's table (a study counts a trial as done only
     # with it, train.selection.is_complete), and the learning curve and logs.
     for sub in ("eval", "tb", "select"):

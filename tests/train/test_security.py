@@ -211,7 +211,14 @@ def test_old_folders_need_trust_pickle_and_convert(smoke_run: SmokeRun, tmp_path
         np.testing.assert_array_equal(converted.predict(observation)[0],
                                       trusted.predict(observation)[0])
     before = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
-    convert(folder)  # a second time changes nothing at all (no re-recorded manifest)
+    recorded: list[object] = []
+    original_record = manifest.record
+    manifest.record = lambda *args: recorded.append(args)  # type: ignore[assignment]
+    try:
+        convert(folder)  # a second time writes nothing, vouches for nothing anew
+    finally:
+        manifest.record = original_record  # type: ignore[assignment]
+    assert recorded == []
     assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before
     assert load_policy(folder).model.num_timesteps == trusted.model.num_timesteps
 
