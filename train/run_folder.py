@@ -72,10 +72,13 @@ def versions() -> dict[str, str]:
     return out
 
 
-def write_meta(folder: Path, **fields: Any) -> None:
-    """Merge ``fields`` into ``meta.json`` (atomically, then recorded in the manifest)."""
+def write_meta(folder: Path, drop: tuple[str, ...] = (), **fields: Any) -> None:
+    """Merge ``fields`` into ``meta.json`` and remove the keys ``drop`` (atomically, then
+    recorded in the manifest)."""
     folder = Path(folder)
     meta = read_meta(folder)
+    for key in drop:
+        meta.pop(key, None)
     meta.update(fields)
     atomic.write_text(folder / META, json.dumps(meta, indent=2, sort_keys=True) + "\n")
     manifest.record(folder, folder / META)

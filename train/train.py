@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import io
-import json
 import signal
 import sys
 import threading
@@ -482,11 +481,7 @@ def ship(folder: str | Path, destination: str | Path, use_best: bool = True) -> 
     if isinstance(chosen, dict) and chosen.get("timesteps") != run_folder.model_timesteps(model):
         # A selection from before best/ changed (a resumed run's new best): not this model's.
         chosen = None
-        meta = run_folder.read_meta(destination)
-        meta.pop("best_selection", None)
-        atomic.write_text(destination / run_folder.META,
-                          json.dumps(meta, indent=2, sort_keys=True) + "\n")
-        manifest.record(destination, destination / run_folder.META)
+        run_folder.write_meta(destination, drop=("best_selection",))
     if model.parent.name == "best" and isinstance(chosen, dict):
         run_folder.write_meta(destination, policy=f"selection over {chosen['episodes']} "
                               f"episodes", policy_timesteps=int(chosen["timesteps"]),
