@@ -178,7 +178,8 @@ def main(argv: list[str] | None = None) -> int:
         folder = Path(args.run_dir or Path("runs") / config.name)
         try:
             train(config, folder, resume=args.resume, progress_bar=not args.no_progress,
-                  total_timesteps=args.total_timesteps if args.resume else None)
+                  total_timesteps=args.total_timesteps if args.resume else None,
+                  hold_signals=True)
         except TrainingInterrupted as stopped:
             print(f"run folder: {folder} (stopped by signal {stopped.signum}; --resume continues)")
             return 128 + stopped.signum
@@ -218,8 +219,14 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.verb == "study":
         from train.study import run_study
+        from train.train import TrainingInterrupted
 
-        run_study(args.config, only=args.only)
+        try:
+            run_study(args.config, only=args.only, hold_signals=True)
+        except TrainingInterrupted as stopped:
+            print(f"study {args.config}: stopped by signal {stopped.signum}; running the same "
+                  f"command again resumes it")
+            return 128 + stopped.signum
         return 0
     if args.verb == "tune":
         from train.tune import tune

@@ -151,10 +151,11 @@ def check_folder_config(config: TrainConfig, folder: Path) -> None:
                          f"file, or move the trial folder away to train it again")
 
 
-def run_trial(trial: Trial) -> None:
+def run_trial(trial: Trial, hold_signals: bool = False) -> None:
     """Train ``trial`` into its folder, resume it, or leave it alone if finished. A folder at
     its budget without its selection resumes with nothing left to train: the save and the
-    selection run again."""
+    selection run again. ``hold_signals`` goes to :func:`train.train.train` (a command that
+    exits when a trial is interrupted)."""
     from train import run_folder
     from train.train import train
 
@@ -162,14 +163,17 @@ def run_trial(trial: Trial) -> None:
         return
     if (trial.folder / run_folder.CONFIG).exists():
         train(trial.config, trial.folder, resume=True, progress_bar=False,
-              total_timesteps=trial.config.total_timesteps)
+              total_timesteps=trial.config.total_timesteps, hold_signals=hold_signals)
     else:
-        train(trial.config, trial.folder, progress_bar=False)
+        train(trial.config, trial.folder, progress_bar=False, hold_signals=hold_signals)
 
 
-def run_study(path: str | Path, only: str | None = None) -> list[Trial]:
+def run_study(path: str | Path, only: str | None = None,
+              hold_signals: bool = False) -> list[Trial]:
     """Run (or resume) every trial of the study at ``path`` in turn; ``only`` keeps the
-    trials of one config. Returns the trials."""
+    trials of one config; ``hold_signals`` as in :func:`run_trial`. Returns the trials.
+    A signal stops the study at its current trial (:class:`train.train.TrainingInterrupted`
+    after that trial's save)."""
     name, trials = load_study(path)
     if only is not None:
         trials = [t for t in trials if t.base == only]
@@ -186,5 +190,5 @@ def run_study(path: str | Path, only: str | None = None) -> list[Trial]:
         state = "done" if finished(trial) else "running"
         print(f"study {name}: trial {index}/{len(trials)} {trial.name} ({state}) -> "
               f"{trial.folder}", flush=True)
-        run_trial(trial)
+        run_trial(trial, hold_signals=hold_signals)
     return trials

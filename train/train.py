@@ -140,7 +140,7 @@ class _SaveEvaluations(BaseCallback):
 
 def train(config: TrainConfig, folder: str | Path, resume: bool = False,
           progress_bar: bool = True, verbose: int = 0,
-          total_timesteps: int | None = None) -> BaseAlgorithm:
+          total_timesteps: int | None = None, hold_signals: bool = False) -> BaseAlgorithm:
     """Train ``config`` into ``folder``; with ``resume``, continue from its last valid save.
 
     On resume the run's own ``config.yaml`` is used (``config`` is ignored), except for its
@@ -158,6 +158,12 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
     then raise :class:`TrainingInterrupted`; the handler is in place before the environments
     start, so a signal during start-up also ends in a clean, resumable folder. A killed
     process loses at most ``checkpoint_every`` steps.
+
+    ``hold_signals`` is for a command that exits once the run stops: after an interrupt, SIGINT
+    and SIGTERM stay remembered-and-ignored instead of getting their earlier handlers back, so
+    a second signal after the save (``timeout`` signals the process and then its group) cannot
+    turn the clean exit (status 128 + signal) into a kill. A library caller keeps the default:
+    its handlers come back in every case.
 
     Raises
     ------
@@ -226,7 +232,7 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
             _final_save(model, env, folder, config.algo == "sac")
         for vec_env in envs:
             _close(vec_env)
-        if main_thread:
+        if main_thread and not (hold_signals and (received or stopped_by is not None)):
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
     if stopped_by is None and received:

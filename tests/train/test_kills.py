@@ -38,9 +38,10 @@ CONFIG = {
 }
 #: The child: ``python -c RUNNER PATTERN NTH ARGV...``; kills itself in the NTH write of a file
 #: whose path matches PATTERN (none: runs normally), or sends itself SIGTERM when the
-#: environments are being built (PATTERN ``startup``).
+#: environments are being built (PATTERN ``startup``), or (PATTERN ``term:REGEX``) sends itself
+#: SIGTERM before every write matching REGEX and once more as the interpreter exits.
 RUNNER = """
-import os, re, signal, sys
+import atexit, os, re, signal, sys
 from pathlib import Path
 from train import atomic
 import train.train as trainer
@@ -48,10 +49,15 @@ from train.__main__ import main
 pattern, nth = sys.argv[1], int(sys.argv[2])
 original_write, original_envs = atomic.write_bytes, trainer.make_vec_env
 seen = 0
+if pattern.startswith("term:"):
+    atexit.register(os.kill, os.getpid(), signal.SIGTERM)
 def write_bytes(path, data):
     global seen
     path = Path(path)
-    if pattern not in ("", "startup") and re.search(pattern, path.as_posix()):
+    if pattern.startswith("term:"):
+        if re.search(pattern[5:], path.as_posix()):
+            os.kill(os.getpid(), signal.SIGTERM)
+    elif pattern not in ("", "startup") and re.search(pattern, path.as_posix()):
         seen += 1
         if seen == nth:
             temporary = path.with_name(f".{path.name}{atomic.TEMPORARY_MARK}{os.getpid()}")
@@ -136,6 +142,20 @@ def test_sigterm_during_start_up_leaves_a_resumable_folder(tmp_path: Path) -> No
     assert process.wait(timeout=240) == 128 + signal.SIGTERM, process.stderr.read().decode()
     assert (folder / run_folder.CONFIG).exists() and run_folder.resume_point(folder) is None
     _resume_and_finish(folder)  # starts again from the config
+
+
+def test_signals_during_and_after_the_save_change_nothing(tmp_path: Path) -> None:
+    """SIGTERM at the first checkpoint stops the run; a second one as the final save writes
+    its model and a third as the interpreter exits (``timeout`` signals the process and then
+    its group; a scheduler repeats itself) are held: the process still exits with 128 +
+    SIGTERM, not as killed, and the save it was making is complete."""
+    process, folder = _start(tmp_path, r"term:(checkpoints/model_\d+_steps|run/model)\.zip$")
+    assert process.wait(timeout=240) == 128 + signal.SIGTERM, process.stderr.read().decode()
+    _assert_readable(folder)
+    steps = run_folder.read_meta(folder)["timesteps"]
+    assert steps >= EVERY and run_folder.resume_point(folder)[2] == steps
+    assert load_policy(folder).model.num_timesteps == steps
+    _resume_and_finish(folder)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

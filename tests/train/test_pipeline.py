@@ -354,8 +354,9 @@ def test_a_resume_keeps_the_evaluation_grid_and_drops_lost_evaluations(
 def test_sigterm_saves_and_the_run_resumes(smoke_config: TrainConfig, tmp_path: Path,
                                            signals: int) -> None:
     """A run killed with SIGTERM (started in the background, where SIGINT is ignored) saves its
-    model and statistics, and resumes from there; a second SIGTERM during the save (``timeout``
-    signals the process and then its group) changes nothing."""
+    model and statistics, and resumes from there; a second SIGTERM 50 ms later (during the save
+    or after it: ``timeout`` signals the process and then its group) changes nothing, exit
+    status included (CI once saw -SIGTERM here when the save beat the second signal)."""
     import signal
     import time
 
