@@ -8,9 +8,10 @@ Prints, from one run:
   survives for 3 s, per direction (bisection to 0.25 N s);
 - the scripted walker's forward speed and how long it stays up, per commanded speed.
 
-The ratio is printed for the default compiled loop (``native`` solver, numba) and for DAQP
-solved from Python between the compiled halves of each tick (what any other WBC backend runs). Run:
-``python benchmarks/env_step.py [--steps 300]``.
+The ratio is printed for the compiled loop with the ``native`` solver (the default), the same
+loop with DAQP's C solver (``solver="daqp"``, :mod:`wbc.solvers.daqp_c`), and DAQP through its
+Python interface between the compiled halves of each tick (``solver_options`` given: what any
+other WBC backend runs). Run: ``python benchmarks/env_step.py [--steps 300] [--ratios-only]``.
 """
 
 from __future__ import annotations
@@ -27,18 +28,22 @@ import bonnie_env  # noqa: F401  (registers the environments)
 from bonnie_env.scripted import ScriptedController
 
 
-def step_ratio(env_id: str, behaviour: str, steps: int,
-               python_loop: bool = False) -> tuple[float, float]:
+#: The WBC backends timed: name, solver, solver_options. DAQP's default iteration limit as an
+#: option changes nothing in its answers but selects its Python interface (daqp_c's docstring).
+BACKENDS = (("compiled loop, native", "native", {}), ("compiled loop, daqp (C)", "daqp", {}),
+            ("daqp (Python), halves", "daqp", {"iter_limit": 10000}))
+
+
+def step_ratio(env_id: str, behaviour: str, steps: int, solver: str = "native",
+               options: dict | None = None) -> tuple[float, float]:
     """Median time of ``env.step`` (the policy's own time excluded) and of the bare
     ``mj_step`` calls it contains, timed in alternating blocks of 20 policy steps from the
     same states, so that the machine's drift hits both alike."""
     env = gym.make(env_id)
-    if python_loop:
-        # Any backend but native: the same action layer around DAQP, solved from Python
-        # between the compiled halves of each tick.
-        config = dataclasses.replace(env.unwrapped.controller.config, solver="daqp")
-        env.close()
-        env = gym.make(env_id, wbc_config=config)
+    config = dataclasses.replace(env.unwrapped.controller.config, solver=solver,
+                                 solver_options=dict(options or {}))
+    env.close()
+    env = gym.make(env_id, wbc_config=config)
     raw = env.unwrapped
     obs, _ = env.reset(seed=0)
     policy = ScriptedController(behaviour)
@@ -107,16 +112,19 @@ def walker(speed: float, seconds: float = 20.0) -> tuple[float, float, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--ratios-only", action="store_true",
+                        help="only the env.step ratios (no pushes, no scripted walker)")
     args = parser.parse_args()
     # v1: the simulator's own state; v2: sensors and the state estimator at every tick.
     for env_id, behaviour in (("BonnieStand-v1", "stand"), ("BonnieStand-v1", "step"),
                               ("BonnieWalk-v1", "walk"), ("BonnieWalk-v2", "walk")):
-        for python_loop in (False, True):
-            env_time, bare_time = step_ratio(env_id, behaviour, args.steps, python_loop)
-            loop = "daqp, halves" if python_loop else "compiled loop"
-            print(f"{env_id:15s} {behaviour:5s} {loop:17s}: {1.0 / env_time:6.0f} env steps/s; "
+        for loop, solver, options in BACKENDS:
+            env_time, bare_time = step_ratio(env_id, behaviour, args.steps, solver, options)
+            print(f"{env_id:15s} {behaviour:5s} {loop:23s}: {1.0 / env_time:6.0f} env steps/s; "
                   f"env.step {env_time * 1e3:.2f} ms vs bare mj_step x20 "
                   f"{bare_time * 1e3:.2f} ms: ratio {env_time / bare_time:.2f}")
+    if args.ratios_only:
+        return
     # Named by where the push comes from: an impulse towards +x pushes from behind.
     for name, direction in (("from behind (+x)", [1, 0, 0]), ("from the front (-x)", [-1, 0, 0]),
                             ("from the left (-y)", [0, -1, 0]),

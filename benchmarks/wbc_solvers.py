@@ -198,14 +198,19 @@ def run(solvers: list[str], ticks: int) -> None:
               f" {max(worst_violation, 0.0):9.1e} {fallbacks:9d}")
 
 
-def run_kernel(ticks: int) -> None:
+def run_kernel(ticks: int, solver: str = "native") -> None:
     """The whole tick as the compiled kernel (``wbc.kernels.wbc_solve``) on prepared arrays:
     what a compiled control loop pays (the env's action layer calls it from compiled code,
-    without even this Python call)."""
+    without even this Python call). ``solver``: ``native``, or ``daqp`` (DAQP's C solver called
+    from the kernel, :mod:`wbc.solvers.daqp_c`)."""
     from wbc import kernels
+    from wbc.solvers import daqp_c
 
     trajectory = make_trajectory(ticks)
-    config = wbc.WBCConfig(solver="native")
+    config = wbc.WBCConfig(solver=solver)
+    if kernels.compiled_solver(config) is None:
+        print(f"{solver + ' kernel':18s} unavailable: {daqp_c.REASON}")
+        return
     packed = tuple(kernels.pack_config(config))  # see kernels.wbc_solve_from_tuple
     calls = []
     for s_kwargs, r_kwargs, contact in trajectory:
@@ -245,7 +250,7 @@ def run_kernel(ticks: int) -> None:
                              config.weight_c, config.beta, config.weight_p)
         worst_cost = max(worst_cost, abs(cost - cost_ref) / max(abs(cost_ref), 1e-9))
         u_prev[:] = u
-    print(f"{'native kernel':18s} {statistics.median(times) * 1e6:9.1f} "
+    print(f"{solver + ' kernel':18s} {statistics.median(times) * 1e6:9.1f} "
           f"{statistics.median(ratios):6.2f} {'(arrays, whole tick)':>15s} {worst_cost:11.2e}"
           f" {'':>9s} {fallbacks:9d}")
 
@@ -262,7 +267,8 @@ def main() -> None:
     args = parser.parse_args()
     silence_highs_banner()
     run(args.solvers, args.ticks)
-    run_kernel(args.ticks)
+    run_kernel(args.ticks, "native")
+    run_kernel(args.ticks, "daqp")
 
 
 if __name__ == "__main__":

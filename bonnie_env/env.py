@@ -230,8 +230,9 @@ class BonnieEnv(BonnieTask):
             terrain's bumps, slopes and steps (:meth:`set_difficulty` changes it between
             episodes; training raises it with the steps, ``train.curriculum``).
         compiled_loop
-            Run whole policy steps as one compiled call (with the ``native`` solver, where
-            :mod:`bonnie_env.mujoco_c` binds MuJoCo; with another solver, each tick's sensing
+            Run whole policy steps as one compiled call (with a compiled solver, ``native``
+            or DAQP's C solver, where :mod:`bonnie_env.mujoco_c` binds MuJoCo; with another
+            solver, each tick's sensing
             and physics as the compiled loop's two calls around the Python QP); False steps
             from Python, with the same result (the tests compare the two).
         state_source
@@ -256,16 +257,17 @@ class BonnieEnv(BonnieTask):
         config = default_wbc_config(self.description) if wbc_config is None else wbc_config
         self.controller = LocomotionController(self.description, config, gains)
         self._weight_n = config.mass_times_gravity_n
-        # The compiled loop (numba and the native solver): whole policy steps in one call.
-        self._compiled_loop = (loop.control_loop if self.controller.native and compiled_loop
+        # The compiled loop (numba and a compiled solver: native, or DAQP's C solver): whole
+        # policy steps in one call.
+        self._compiled_loop = (loop.control_loop if self.controller.compiled and compiled_loop
                                else None)
-        if self.controller.native and compiled_loop and self._compiled_loop is None:
+        if self.controller.compiled and compiled_loop and self._compiled_loop is None:
             _warn_python_loop()
         # Any other backend solves in Python between two compiled halves of each tick
         # (loop.sense_tick, loop.physics_steps): a Python loop around mj_step1, the estimator
         # and each physics step cost more than the backend's QP (measured in one run: DAQP's
         # env.step went from 4.2x to 3.8x its bare mj_step calls on v1, to 3.0-3.5x on v2).
-        self._compiled_halves = (compiled_loop and not self.controller.native
+        self._compiled_halves = (compiled_loop and not self.controller.compiled
                                  and loop.sense_tick is not None)
         c = self.controller
         # The compiled loop's tick: the controller's records, its torques straight into ctrl.

@@ -15,7 +15,9 @@ are the validated interface. The tests hold this kernel to the Python path of
 :class:`wbc.SingleRigidBodyWBC` with DAQP and quadprog.
 
 The configuration reaches the kernels as one named record, :class:`WBCConstants`
-(:func:`pack_config`).
+(:func:`pack_config`). Its ``qp_solver`` picks the compiled QP solver: the native one, or
+DAQP's C solver (:mod:`wbc.solvers.daqp_c`) for ``solver="daqp"`` where that binding is
+available; both get the same reduced problem and their answers the same acceptance check.
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ from wbc.fallback import _static_support
 from wbc.jit import njit
 from wbc.qp import fill_qp_matrices
 from wbc.so3 import orientation_error
-from wbc.solvers import dual_active_set
+from wbc.solvers import daqp_c, dual_active_set
 from wbc.solvers.dual_active_set import SOLVED, solve_dense_qp
 
 #: :func:`wbc_solve` return codes besides the solver's own (``SOLVED`` and the negative ones).
@@ -48,6 +50,8 @@ INVALID_INPUT = -10
 REJECTED = -5
 #: What each negative return code of :func:`wbc_solve` means.
 REASONS = {**dual_active_set.REASONS, REJECTED: "the answer failed the acceptance check"}
+#: :attr:`WBCConstants.qp_solver`: the native dual active-set solver, or DAQP's C solver.
+QP_NATIVE, QP_DAQP = 0, 1
 
 
 
@@ -73,6 +77,8 @@ class WBCConstants(NamedTuple):
     m_c, stance_lower, stance_upper
         (6, 4) the seed's ``M_c`` and a stance foot's bounds on ``M_c w`` (6,)
         (:mod:`wbc.constraints`).
+    qp_solver
+        :data:`QP_NATIVE` or :data:`QP_DAQP` (:func:`compiled_solver`).
     """
 
     mass_kg: float
@@ -95,10 +101,24 @@ class WBCConstants(NamedTuple):
     m_c: NDArray[np.float64]
     stance_lower: NDArray[np.float64]
     stance_upper: NDArray[np.float64]
+    qp_solver: int
+
+
+def compiled_solver(config: WBCConfig) -> int | None:
+    """The compiled QP solver that runs ``config``'s (:data:`QP_NATIVE`, :data:`QP_DAQP`), or
+    None where its solver runs only from Python: another backend, DAQP with
+    ``solver_options`` (the C call uses DAQP's defaults), or DAQP without its C binding
+    (:data:`wbc.solvers.daqp_c.REASON`)."""
+    if config.solver == "native":
+        return QP_NATIVE
+    if config.solver == "daqp" and not config.solver_options and daqp_c.AVAILABLE:
+        return QP_DAQP
+    return None
 
 
 def pack_config(config: WBCConfig) -> WBCConstants:
-    """The kernels' constants from a validated configuration."""
+    """The kernels' constants from a validated configuration (``qp_solver`` from
+    :func:`compiled_solver`; native where that is None, for :func:`assemble`'s callers)."""
     c = config
 
     def matrix(value: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -117,7 +137,8 @@ def pack_config(config: WBCConfig) -> WBCConstants:
         k_wp=matrix(c.k_wp), k_wd=matrix(c.k_wd), weight_s=matrix(c.weight_s),
         regulariser=matrix(c.alpha * c.weight_c + beta_w_p), beta_w_p=matrix(beta_w_p),
         m_c=friction_matrix(c.mu), stance_lower=lower[:ROWS_PER_FOOT],
-        stance_upper=upper[:ROWS_PER_FOOT])
+        stance_upper=upper[:ROWS_PER_FOOT],
+        qp_solver=QP_DAQP if compiled_solver(c) == QP_DAQP else QP_NATIVE)
 
 
 @njit
@@ -266,7 +287,10 @@ def wbc_solve(
                            bounds, per_foot * block, 4 * block)
         x = np.empty(n)
         multipliers = np.empty(m)
-        status = solve_dense_qp(hessian, linear, rows, bounds, x, multipliers)
+        if constants.qp_solver == QP_DAQP:
+            status = daqp_c.dense_qp(hessian, linear, rows, bounds, x, multipliers)
+        else:
+            status = solve_dense_qp(hessian, linear, rows, bounds, x, multipliers)
         if status == SOLVED:
             for i in range(n):
                 u[free[i]] = x[i]

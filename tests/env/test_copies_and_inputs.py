@@ -185,7 +185,10 @@ def test_a_copy_of_a_daqp_env_rebuilds_its_halves_and_steps_like_the_original() 
     from bonnie_env.scripted import ScriptedController
 
     probe = BonnieEnv()
-    config = dataclasses.replace(probe.controller.config, solver="daqp")
+    # DAQP's settings select its Python interface between the halves (without them, where its
+    # C binding loads, DAQP runs inside the compiled loop like native).
+    config = dataclasses.replace(probe.controller.config, solver="daqp",
+                                 solver_options={"iter_limit": 10000})
     env = BonnieEnv(wbc_config=config, terrain="flat")
     env.reset(seed=2)
     action = ScriptedController("walk").action

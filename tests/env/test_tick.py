@@ -24,12 +24,14 @@ import numpy as np
 import pytest
 
 import wbc
+from bonnie_env import mujoco_c
 from bonnie_env.scripted import ScriptedController
 from wbc.locomotion import LocomotionController, LocomotionGains, command_from_action
 from wbc.locomotion.action import standing_action
 from wbc.locomotion.records import new_memory, new_outputs
 from wbc.locomotion.swing import foot_velocity
 from wbc.locomotion.tick import NON_FINITE_TORQUE, control_tick, legs_in_world, omega_world
+from wbc.solvers import daqp_c
 
 MakeEnv = Callable[..., gym.Env]
 
@@ -71,17 +73,27 @@ def test_leg_kinematics_match_mujoco(make_env: MakeEnv) -> None:
     assert (worst < [1e-12, 1e-12, 1e-11]).all(), worst  # m, m/rad, m/s
 
 
-def test_daqp_between_the_compiled_halves_sends_the_native_torques(make_env: MakeEnv) -> None:
+#: The two routes of ``solver="daqp"``: DAQP's C solver inside the compiled tick (no options,
+#: where its binding loads), and its Python interface between the tick's compiled halves
+#: (any ``solver_options``; the default iteration limit changes no answer).
+DAQP_ROUTES = [pytest.param({}, id="C-in-the-compiled-tick"),
+               pytest.param({"iter_limit": 10000}, id="Python-between-the-halves")]
+
+
+@pytest.mark.parametrize("options", DAQP_ROUTES)
+def test_daqp_sends_the_native_torques(make_env: MakeEnv, options: dict) -> None:
     """At every tick of a pushed walk and of stepping in place (all three stance patterns), the
-    action layer with DAQP (prepare, DAQP, finish) gives the native tick's torques and
-    wrenches from the same state and memory."""
+    action layer with DAQP (in the compiled tick, or prepare, DAQP, finish) gives the native
+    tick's torques and wrenches from the same state and memory."""
     env = make_env("BonnieWalk-v1", push_interval_s=(0.5, 1.0), push_impulse_ns=2.0,
                    compiled_loop=False)  # the Python loop calls controller.step at each tick
     raw = env.unwrapped
     native = raw.controller
-    daqp = LocomotionController(native.robot, dataclasses.replace(native.config, solver="daqp"),
-                                native.gains)
-    assert native.native and not daqp.native
+    daqp = LocomotionController(
+        native.robot, dataclasses.replace(native.config, solver="daqp", solver_options=options),
+        native.gains)
+    assert native.native and native.compiled and not daqp.native
+    assert daqp.compiled == (daqp_c.AVAILABLE and not options)
     worst = {"torque": 0.0, "u": 0.0}
     patterns: set[tuple[bool, bool]] = set()
     step = native.step
@@ -105,13 +117,18 @@ def test_daqp_between_the_compiled_halves_sends_the_native_torques(make_env: Mak
     assert worst["torque"] < 1e-8 and worst["u"] < 1e-8, worst  # N m, N
 
 
-def test_daqp_env_steps_the_native_trajectory(make_env: MakeEnv) -> None:
+@pytest.mark.parametrize("options", DAQP_ROUTES)
+def test_daqp_env_steps_the_native_trajectory(make_env: MakeEnv, options: dict) -> None:
     """``gym.make(..., wbc_config=replace(cfg, solver="daqp"))`` walks the native trajectory to
-    round-off: the action layer is the same code, only the QP solver differs."""
+    round-off: the action layer is the same code, only the QP solver differs. Without options
+    it runs the compiled loop (DAQP's C solver in the tick), with them the compiled halves."""
     native = make_env("BonnieWalk-v1")
-    config = dataclasses.replace(native.unwrapped.controller.config, solver="daqp")
+    config = dataclasses.replace(native.unwrapped.controller.config, solver="daqp",
+                                 solver_options=options)
     daqp = make_env("BonnieWalk-v1", wbc_config=config)
-    assert daqp.unwrapped._compiled_loop is None
+    compiled = daqp_c.AVAILABLE and mujoco_c.AVAILABLE and not options
+    assert (daqp.unwrapped._compiled_loop is not None) == compiled
+    assert daqp.unwrapped._compiled_halves == (not compiled and mujoco_c.AVAILABLE)
     obs_n, _ = native.reset(seed=5)
     obs_d, _ = daqp.reset(seed=5)
     policy = ScriptedController("walk")
@@ -161,7 +178,9 @@ def test_a_backend_between_the_compiled_halves_steps_like_the_python_loop(
     ``loop.physics_steps``) give the all-Python loop's trajectory bit for bit, on true state
     (v1) and through the sensors and the estimator (v2), with pushes under way."""
     kwargs = {"push_interval_s": (0.3, 0.6), "push_impulse_ns": 2.0, "terrain": "flat"}
-    config = dataclasses.replace(make_env(env_id).unwrapped.controller.config, solver="daqp")
+    # DAQP through its Python interface (options given), as any backend but the compiled two.
+    config = dataclasses.replace(make_env(env_id).unwrapped.controller.config, solver="daqp",
+                                 solver_options={"iter_limit": 10000})
     halves = make_env(env_id, wbc_config=config, **kwargs)
     python = make_env(env_id, wbc_config=config, compiled_loop=False, **kwargs)
     assert halves.unwrapped._compiled_halves and not python.unwrapped._compiled_halves

@@ -233,18 +233,30 @@ def test_bad_configuration_names_the_field(robot, field: str, value: float) -> N
         StateEstimator(robot, EstimatorConfig()._replace(**{field: value}))
 
 
-def test_the_one_call_robot_tick_is_the_estimator_then_the_controller(robot) -> None:
+def _solvers_compiled() -> list[str]:
+    from wbc.solvers import daqp_c
+
+    return ["native"] + (["daqp"] if daqp_c.AVAILABLE else [])
+
+
+@pytest.mark.parametrize("solver", _solvers_compiled())
+def test_the_one_call_robot_tick_is_the_estimator_then_the_controller(robot,
+                                                                      solver: str) -> None:
     """EstimatedController (one compiled call) against StateEstimator.step, write_state and
     LocomotionController.step called one after the other: the same torques and estimates,
-    bit for bit, over a second of stepping in place (swings included)."""
+    bit for bit, over a second of stepping in place (swings included); with either compiled
+    QP solver."""
+    import dataclasses
+
     from wbc.estimation import EstimatedController
-    from wbc.locomotion import LocomotionController, command_from_action
+    from wbc.locomotion import LocomotionController, command_from_action, default_wbc_config
     from wbc.locomotion.records import State
 
     rng = np.random.default_rng(6)
+    config = dataclasses.replace(default_wbc_config(robot), solver=solver)
     pairs = []
     for _ in range(2):
-        estimator, controller = StateEstimator(robot), LocomotionController(robot)
+        estimator, controller = StateEstimator(robot), LocomotionController(robot, config)
         estimator.reset([0, 0, _base_height(robot)])
         pairs.append((estimator, controller))
     one_call = EstimatedController(*pairs[0])
@@ -267,6 +279,20 @@ def test_the_one_call_robot_tick_is_the_estimator_then_the_controller(robot) -> 
                                       estimator.estimate.v_com_world_mps)
         swings += not all(controller.contact)
     assert swings > 100
+
+
+def test_the_one_call_robot_tick_refuses_a_solver_run_from_python(robot) -> None:
+    import dataclasses
+
+    from wbc.estimation import EstimatedController
+    from wbc.locomotion import LocomotionController, default_wbc_config
+
+    config = dataclasses.replace(default_wbc_config(robot), solver="daqp",
+                                 solver_options={"iter_limit": 100})
+    controller = LocomotionController(robot, config)
+    assert not controller.compiled
+    with pytest.raises(wbc.InvalidInput, match="compiled solver"):
+        EstimatedController(StateEstimator(robot), controller)
 
 
 def test_the_sole_radius_may_be_zero_but_not_negative(robot) -> None:

@@ -21,6 +21,7 @@ from wbc_testing import (
 import wbc
 from wbc import kernels, so3
 from wbc.jit import COMPILED
+from wbc.solvers import daqp_c
 from wbc.solvers import dual_active_set as das
 
 
@@ -129,8 +130,12 @@ def test_log_kernel_matches_so3_log() -> None:
         np.testing.assert_allclose(out, so3.log(rotation), atol=1e-12)
 
 
+#: The compiled QP solvers the kernel can call (DAQP's C solver where its binding loads).
+QP_SOLVERS = [kernels.QP_NATIVE] + ([kernels.QP_DAQP] if daqp_c.AVAILABLE else [])
+
+
 def _kernel(config: wbc.WBCConfig, state: wbc.RigidBodyState, reference: wbc.Reference,
-            contact: tuple[bool, bool], u_prev: np.ndarray):
+            contact: tuple[bool, bool], u_prev: np.ndarray, qp_solver: int = kernels.QP_NATIVE):
     ref = np.vstack([reference.p_com_world_m, reference.v_com_world_mps,
                      reference.R_body_to_world, reference.omega_world_radps])
     desired = np.zeros((4, 3))
@@ -138,14 +143,19 @@ def _kernel(config: wbc.WBCConfig, state: wbc.RigidBodyState, reference: wbc.Ref
     desired[1] = reference.omegadot_feedforward_world_radps2
     u, b_d, residual = np.empty(8), np.empty(6), np.empty(6)
     code = kernels.wbc_solve(
-        kernels.pack_config(config), state.p_com_world_m, state.v_com_world_mps,
+        kernels.pack_config(config)._replace(qp_solver=qp_solver), state.p_com_world_m,
+        state.v_com_world_mps,
         state.R_body_to_world, state.omega_world_radps, state.p_foot_world_m, ref,
         contact[0], contact[1], u_prev, u, b_d, residual, desired)
     return code, u, b_d, residual, desired
 
 
+@pytest.mark.parametrize("qp_solver", QP_SOLVERS)
 @pytest.mark.parametrize("contact", CONTACTS, ids=CONTACT_IDS)
-def test_kernel_matches_the_python_controller(contact: tuple[bool, bool]) -> None:
+def test_kernel_matches_the_python_controller(contact: tuple[bool, bool],
+                                              qp_solver: int) -> None:
+    """The compiled tick, with either compiled solver, against the validated Python path
+    (:class:`wbc.SingleRigidBodyWBC` with DAQP through its Python interface)."""
     rng = np.random.default_rng(11)
     config = wbc.WBCConfig(solver="daqp")
     controller = wbc.SingleRigidBodyWBC(config)
@@ -153,7 +163,8 @@ def test_kernel_matches_the_python_controller(contact: tuple[bool, bool]) -> Non
         state, reference = random_state(rng), random_reference(rng, large=k % 2 == 1)
         u_prev = controller.u_prev
         expected = controller.solve(state, reference, contact)
-        code, u, b_d, residual, desired = _kernel(config, state, reference, contact, u_prev)
+        code, u, b_d, residual, desired = _kernel(config, state, reference, contact, u_prev,
+                                                  qp_solver)
         assert code == das.SOLVED and expected.solved
         force_scale = 300.0
         np.testing.assert_allclose(u, expected.u, atol=1e-9 * force_scale)
@@ -167,7 +178,9 @@ def test_kernel_matches_the_python_controller(contact: tuple[bool, bool]) -> Non
                 assert (u[4 * foot: 4 * foot + 4] == 0.0).all()  # exact zeros
 
 
-def test_kernel_rejects_non_finite_state_and_falls_back_on_solver_failure() -> None:
+@pytest.mark.parametrize("qp_solver", QP_SOLVERS)
+def test_kernel_rejects_non_finite_state_and_falls_back_on_solver_failure(
+        qp_solver: int) -> None:
     rng = np.random.default_rng(5)
     state, reference = random_state(rng), random_reference(rng, large=False)
     config = wbc.WBCConfig()
@@ -176,7 +189,8 @@ def test_kernel_rejects_non_finite_state_and_falls_back_on_solver_failure() -> N
     u = np.full(8, 7.0)
     v_nan = state.v_com_world_mps.copy()
     v_nan[1] = np.nan
-    code = kernels.wbc_solve(kernels.pack_config(config), state.p_com_world_m, v_nan,
+    code = kernels.wbc_solve(kernels.pack_config(config)._replace(qp_solver=qp_solver),
+                             state.p_com_world_m, v_nan,
                              state.R_body_to_world, state.omega_world_radps,
                              state.p_foot_world_m, ref, True, True, np.zeros(8), u,
                              np.empty(6), np.empty(6), np.zeros((4, 3)))
@@ -184,7 +198,8 @@ def test_kernel_rejects_non_finite_state_and_falls_back_on_solver_failure() -> N
     assert (u == 0.0).all()
     # A regulariser that makes P indefinite (the config forbids it; the kernel must not trust
     # that): the solver refuses, and the kernel sends the static support wrench.
-    packed = kernels.pack_config(config)._replace(regulariser=-1e6 * np.eye(8))
+    packed = kernels.pack_config(config)._replace(regulariser=-1e6 * np.eye(8),
+                                                  qp_solver=qp_solver)
     u = np.empty(8)
     code = kernels.wbc_solve(packed, state.p_com_world_m, state.v_com_world_mps,
                              state.R_body_to_world, state.omega_world_radps,

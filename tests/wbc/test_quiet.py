@@ -48,4 +48,4 @@ def test_solver_benchmark_prints_only_its_table() -> None:
     names = [s for s in ("native", "daqp", "quadprog", "proxqp", "osqp", "qpsolvers:daqp",
                          "qpsolvers:osqp", "piqp", "clarabel", "highs")
              if s in wbc.available_solvers]
-    assert rows == [*names, "native"]  # the last row is the native kernel
+    assert rows == [*names, "native", "daqp"]  # the last rows are the compiled kernels

@@ -74,8 +74,9 @@ class EstimatedController:
                 and isinstance(controller, LocomotionController)):
             raise InvalidInput("estimator, controller: expected a StateEstimator and a "
                                "LocomotionController")
-        if not controller.native:
-            raise InvalidInput("controller: the one-call tick needs the native solver")
+        if not controller.compiled:
+            raise InvalidInput("controller: the one-call tick needs a compiled solver (native, "
+                               "or daqp without solver_options where its C binding loads)")
         self.estimator, self.controller = estimator, controller
         #: The action layer's input, written from the estimate each tick.
         self.state = State(np.eye(3), np.zeros(3), np.zeros(10), np.zeros(10), np.zeros(3),

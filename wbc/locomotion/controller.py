@@ -4,7 +4,8 @@ simulator alike.
 Each control tick it takes what the robot measures (:class:`~wbc.locomotion.State`) and the
 policy step's :class:`~wbc.locomotion.Command`, and returns the ten joint torques
 (:func:`wbc.locomotion.tick.control_tick`). With the ``native`` solver the whole tick is one
-compiled call; any other WBC backend runs between the tick's two compiled halves
+compiled call, and with ``daqp`` too where DAQP's C solver is bound
+(:mod:`wbc.solvers.daqp_c`); any other WBC backend runs between the tick's two compiled halves
 (:func:`~wbc.locomotion.tick.prepare` and :func:`~wbc.locomotion.tick.finish`), so the action
 layer is the same code whatever the solver.
 """
@@ -133,7 +134,7 @@ class LocomotionController:
         # object: the command as a plain tuple (tick.records says why), the state inside the
         # tick's context with the other records (tick.TickContext: one reference per call).
         self._last: tuple[Any, tuple, Any, Any] = (None, (), None, None)
-        self._native = self._config.solver == NATIVE
+        self._compiled = kernels.compiled_solver(self._config) is not None
         self.last_message = ""
         self.reset()
 
@@ -151,8 +152,15 @@ class LocomotionController:
 
     @property
     def native(self) -> bool:
-        """Whether a tick is one compiled call (the ``native`` solver)."""
+        """Whether the WBC's solver is the project's own (``native``)."""
         return self._config.solver == NATIVE
+
+    @property
+    def compiled(self) -> bool:
+        """Whether a tick is one compiled call: the ``native`` solver, or DAQP's C solver
+        (:func:`wbc.kernels.compiled_solver`); False: the solver runs from Python between the
+        tick's compiled halves."""
+        return self._compiled
 
     def reset(self, heading_rad: float = 0.0, phase: float = 0.0,
               ground_height_m: float = 0.0) -> None:
@@ -234,7 +242,7 @@ class LocomotionController:
                     check_state_record(state), self._outputs, self.torque, self._a,
                     self._hessian, self._linear)
             self._last = (command, command_tuple, state, context)
-        if self._native:
+        if self._compiled:
             code = tick.control_tick_in(context, command_tuple, dt_s)
         else:
             code = self._step_with_backend(context, state, command_tuple, dt_s)

@@ -9,6 +9,8 @@ and is imported lazily: a missing solver package only removes its name from
   controller runs it inside the compiled tick (:func:`wbc.kernels.wbc_solve`), so
   :func:`make_backend` refuses it.
 - ``daqp``, ``osqp``, ``quadprog``, ``proxqp``: direct interfaces, set up once and warm-started.
+  DAQP also runs inside the compiled tick, through its C library (:mod:`wbc.solvers.daqp_c`),
+  where that binding loads and no ``solver_options`` are given.
 - every other name in ``qpsolvers.available_solvers``: through ``qpsolvers.solve_qp``.
 - ``qpsolvers:NAME``: force the ``qpsolvers.solve_qp`` path for any installed ``NAME``.
 """
