@@ -15,7 +15,10 @@ The floor is numpy's 8x8 ``np.linalg.solve``, timed in the same run between bloc
 Prints median, p99.9 and max, and the medians over the floor. The machine is shared: absolute
 times drift, ratios hold.
 
-    python benchmarks/locomotion_tick.py [--ticks 100000] [--rt-priority 80]
+    python benchmarks/locomotion_tick.py [--ticks 100000] [--rt-priority 80] [--solver daqp]
+
+``--solver daqp`` times the same ticks with DAQP's C solver inside the compiled tick
+(:mod:`wbc.solvers.daqp_c`) instead of the native one.
 
 ``--rt-priority`` times the ticks under ``SCHED_FIFO`` with locked memory
 (:mod:`wbc.deploy.realtime`), as a robot's control thread runs, paced at 500 Hz (one sample per
@@ -29,6 +32,7 @@ an unpaced loop would time as 50-100 ms ticks. Paced, 10^5 ticks take about 7 mi
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import gc
 import time
 
@@ -40,9 +44,10 @@ from bonnie_env.scripted import ScriptedController
 from wbc.deploy.realtime import add_priority_argument, enter_realtime
 from wbc.estimation import EstimatedController, SensorReading, StateEstimator
 from wbc.jit import njit
-from wbc.locomotion import command_from_action
+from wbc.locomotion import LocomotionController, command_from_action
 from wbc.locomotion.records import State
 from wbc.locomotion.tick import control_tick, control_tick_from_tuples
+from wbc.solvers import daqp_c
 
 
 @njit
@@ -107,9 +112,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ticks", type=int, default=100_000)
     add_priority_argument(parser, "the timed loop")
+    parser.add_argument("--solver", choices=("native", "daqp"), default="native",
+                        help="the compiled tick's QP solver (daqp: DAQP's C solver)")
     args = parser.parse_args()
     states, commands, env, readings, contacts = recorded_states(2000)
     controller = env.controller
+    if args.solver != controller.config.solver:
+        controller = LocomotionController(
+            controller.robot, dataclasses.replace(controller.config, solver=args.solver),
+            controller.gains)
+        if not controller.compiled:
+            raise SystemExit(f"--solver {args.solver}: not compiled here ({daqp_c.REASON})")
     c = controller
     live = State(*(np.array(field) for field in states[0]))  # the robot's sensor buffers
 
