@@ -27,7 +27,6 @@ import numpy as np
 import bonnie_env  # noqa: F401  (registers the environments)
 from bonnie_env.scripted import ScriptedController
 
-
 #: The WBC backends timed: name, solver, solver_options. DAQP's default iteration limit as an
 #: option changes nothing in its answers but selects its Python interface (daqp_c's docstring).
 BACKENDS = (("compiled loop, native", "native", {}), ("compiled loop, daqp (C)", "daqp", {}),

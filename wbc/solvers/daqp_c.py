@@ -32,8 +32,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wbc.jit import COMPILED, njit
-from wbc.solvers.dual_active_set import INFEASIBLE, ITERATION_LIMIT, NOT_FINITE, \
-    NOT_POSITIVE_DEFINITE, SOLVED
+from wbc.solvers.dual_active_set import (
+    INFEASIBLE,
+    ITERATION_LIMIT,
+    NOT_FINITE,
+    NOT_POSITIVE_DEFINITE,
+    SOLVED,
+)
 
 #: The ``daqp`` minor version whose struct layout :class:`Problem` and :class:`Result` copy.
 LAYOUT_VERSION = "0.11"
