@@ -47,6 +47,23 @@ _TRUST = ("also load old folders' pickled files (a crafted pickle runs code: onl
           "you trust)")
 
 
+def _exit_status(signum: int) -> int:
+    """128 + ``signum``: the status of a run stopped by a signal after its save."""
+    return 128 + signum
+
+
+def _exit(status: int) -> None:
+    """Exit with ``status``. After a stop by a signal, SIGINT and SIGTERM are blocked first:
+    CPython gives signals their default action back while the interpreter shuts down, and a
+    second one then (``timeout`` signals the process and then its group) would turn the clean
+    exit into a kill. (Here, not in :func:`main`: a caller of ``main`` keeps its signals.)"""
+    import signal
+
+    if status > 128 and hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    sys.exit(status)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m train", formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -182,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
                   hold_signals=True)
         except TrainingInterrupted as stopped:
             print(f"run folder: {folder} (stopped by signal {stopped.signum}; --resume continues)")
-            return 128 + stopped.signum
+            return _exit_status(stopped.signum)
         print(f"run folder: {folder}")
         return 0
     if args.verb == "eval":
@@ -226,7 +243,7 @@ def main(argv: list[str] | None = None) -> int:
         except TrainingInterrupted as stopped:
             print(f"study {args.config}: stopped by signal {stopped.signum}; running the same "
                   f"command again resumes it")
-            return 128 + stopped.signum
+            return _exit_status(stopped.signum)
         return 0
     if args.verb == "tune":
         from train.tune import tune
@@ -243,4 +260,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    _exit(main())

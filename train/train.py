@@ -174,10 +174,14 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
     """
     folder = Path(folder)
     received: list[int] = []
+    # Set once training has ended (or been interrupted): from then on a signal is remembered,
+    # not raised, so one that lands between the end of ``learn`` and the save's own handlers
+    # cannot abort the save from inside ``finally``.
+    finishing = [False]
 
     def interrupt(signum: int, frame: object) -> None:
         received.append(signum)
-        if len(received) > 1:
+        if len(received) > 1 or finishing[0]:
             # A second signal while the first one's save runs (``timeout`` signals the process
             # and then its group; an impatient Ctrl-C): raising again would abort the save's
             # bookkeeping. SIGKILL still stops it, and the atomic saves keep the folder valid.
@@ -212,6 +216,7 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
             model.learn(total_timesteps=remaining, callback=callbacks,
                         reset_num_timesteps=latest is None, progress_bar=progress_bar,
                         tb_log_name="run")
+        finishing[0] = True
     except Exception:
         # A library that catches the interrupt and raises its own error instead still ends
         # in the save below, as an interrupt.
@@ -223,6 +228,7 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
         stopped_by = getattr(error, "signum", signal.SIGINT)
         print(f"interrupted at {model.num_timesteps if model else 0} steps: saving {folder}")
     finally:
+        finishing[0] = True
         if main_thread:
             # The save runs to its end: a signal now (a second one, or the first after the
             # last step) is remembered, not raised, and the default action cannot cut it off.

@@ -39,7 +39,7 @@ CONFIG = {
 #: The child: ``python -c RUNNER PATTERN NTH ARGV...``; kills itself in the NTH write of a file
 #: whose path matches PATTERN (none: runs normally), or sends itself SIGTERM when the
 #: environments are being built (PATTERN ``startup``), or (PATTERN ``term:REGEX``) sends itself
-#: SIGTERM before every write matching REGEX and once more as the interpreter exits.
+#: SIGTERM before every write matching REGEX and once more at exit.
 RUNNER = """
 import atexit, os, re, signal, sys
 from pathlib import Path
@@ -71,7 +71,8 @@ def make_vec_env(*args, **kwargs):
     return original_envs(*args, **kwargs)
 atomic.write_bytes = write_bytes
 trainer.make_vec_env = make_vec_env
-sys.exit(main(sys.argv[3:]))
+from train.__main__ import _exit
+_exit(main(sys.argv[3:]))
 """
 
 
@@ -146,9 +147,9 @@ def test_sigterm_during_start_up_leaves_a_resumable_folder(tmp_path: Path) -> No
 
 def test_signals_during_and_after_the_save_change_nothing(tmp_path: Path) -> None:
     """SIGTERM at the first checkpoint stops the run; a second one as the final save writes
-    its model and a third as the interpreter exits (``timeout`` signals the process and then
-    its group; a scheduler repeats itself) are held: the process still exits with 128 +
-    SIGTERM, not as killed, and the save it was making is complete."""
+    its model and a third at exit (``timeout`` signals the process and then its group; a
+    scheduler repeats itself) are held: the process still exits with 128 + SIGTERM, not as
+    killed, and the save it was making is complete."""
     process, folder = _start(tmp_path, r"term:(checkpoints/model_\d+_steps|run/model)\.zip$")
     assert process.wait(timeout=240) == 128 + signal.SIGTERM, process.stderr.read().decode()
     _assert_readable(folder)

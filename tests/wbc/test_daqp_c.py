@@ -5,7 +5,11 @@ conditions."""
 from __future__ import annotations
 
 import importlib.metadata
+import os
 import platform
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,14 +22,17 @@ from wbc.solvers import dual_active_set as das
 
 daqp = pytest.importorskip("daqp")
 
-#: Where the binding must load: a Linux wheel of the daqp version whose layout it copies.
-EXPECTED = (COMPILED and platform.system() == "Linux"
+REPO = Path(__file__).resolve().parents[2]
+#: Where the binding must load: a Linux wheel of the daqp version whose layout it copies
+#: (elsewhere it may or may not; the Python interface then serves).
+EXPECTED = (COMPILED and platform.system() == "Linux" and os.environ.get("WBC_DAQP_C") != "0"
             and importlib.metadata.version("daqp").startswith(daqp_c.LAYOUT_VERSION + "."))
 needs_binding = pytest.mark.skipif(not daqp_c.AVAILABLE, reason=daqp_c.REASON or "unavailable")
 
 
 def test_the_binding_loads_where_it_should() -> None:
-    assert daqp_c.AVAILABLE == EXPECTED, daqp_c.REASON
+    if EXPECTED:
+        assert daqp_c.AVAILABLE, daqp_c.REASON
     assert (daqp_c.REASON == "") == daqp_c.AVAILABLE
 
 
@@ -83,6 +90,13 @@ def test_failures_get_the_native_solvers_codes() -> None:
     assert daqp_c.dense_qp(bad, zero, rows[:1], bounds[:1], x, lam[:1]) == das.NOT_FINITE
     assert daqp_c.dense_qp(eye, np.array([np.inf, 0.0]), rows[:1], bounds[:1], x,
                            lam[:1]) == das.NOT_FINITE
+    # DAQP itself would drop a NaN row or bound and call the rest solved.
+    assert daqp_c.dense_qp(eye, zero, np.array([[np.nan, 0.0]]), bounds[:1], x,
+                           lam[:1]) == das.NOT_FINITE
+    assert daqp_c.dense_qp(eye, zero, rows[:1], np.array([np.nan]), x, lam[:1]) \
+        == das.NOT_FINITE
+    assert das.solve_dense_qp(eye, zero, rows[:1], np.array([np.nan]), x, lam[:1]) \
+        == das.NOT_FINITE
     # A failure leaves no state behind: the next, feasible problem is solved.
     assert daqp_c.dense_qp(eye, np.array([-3.0, 0.0]), rows[:1], bounds[:1], x,
                            lam[:1]) == das.SOLVED
@@ -99,3 +113,44 @@ def test_which_configurations_run_compiled() -> None:
     assert kernels.compiled_solver(wbc.WBCConfig(solver="osqp")) is None
     packed = kernels.pack_config(wbc.WBCConfig(solver="osqp"))
     assert packed.qp_solver == kernels.QP_NATIVE
+    packed = kernels.pack_config(wbc.WBCConfig(solver="daqp"))
+    assert packed.qp_solver == (kernels.QP_DAQP if daqp_c.AVAILABLE else kernels.QP_NATIVE)
+
+
+#: Runs the compiled WBC tick with both solver codes; prints the two return codes.
+_TICK = """
+import numpy as np
+import wbc
+from wbc import kernels
+from wbc.solvers import daqp_c
+packed = kernels.pack_config(wbc.WBCConfig(solver="native"))
+ref = np.vstack([[0, 0, 0.5], np.zeros(3), np.eye(3), np.zeros(3)])
+feet = np.array([[0.0, -0.1, 0.0], [0.0, 0.1, 0.0]])
+codes = []
+for qp_solver in (kernels.QP_NATIVE, kernels.QP_DAQP):
+    u = np.zeros(8)
+    codes.append(kernels.wbc_solve(packed._replace(qp_solver=qp_solver), np.array([0, 0, 0.5]),
+                                   np.zeros(3), np.eye(3), np.zeros(3), feet, ref, True, True,
+                                   np.zeros(8), u, np.zeros(6), np.zeros(6), np.zeros((4, 3))))
+    assert np.isfinite(u).all() and u[2] > 0 and u[6] > 0, u
+print(daqp_c.AVAILABLE, *codes)
+"""
+
+
+@needs_binding
+def test_a_shared_cache_loads_where_daqp_is_not_bound(tmp_path: Path) -> None:
+    """Machine code cached where DAQP's C solver was bound links its symbol; loaded where the
+    binding is off (WBC_DAQP_C=0, a process without daqp), it must run, not crash: the symbol
+    resolves to a stub that fails the solve, and the tick sends its fallback."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), "PYTHONPATH": str(REPO)}
+    env.pop("WBC_DISABLE_NUMBA", None)
+    first = subprocess.run([sys.executable, "-c", _TICK], env=env, capture_output=True,
+                           text=True, timeout=300)
+    assert first.returncode == 0, first.stderr[-2000:]
+    assert first.stdout.split() == ["True", "1", "1"]
+    assert list(tmp_path.rglob("*.nbi")), "nothing was cached"
+    second = subprocess.run([sys.executable, "-c", _TICK], env={**env, "WBC_DAQP_C": "0"},
+                            capture_output=True, text=True, timeout=300)
+    assert second.returncode == 0, (second.returncode, second.stderr[-2000:])
+    available, native, daqp_code = second.stdout.split()
+    assert available == "False" and native == "1" and int(daqp_code) < 0

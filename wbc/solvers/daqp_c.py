@@ -20,13 +20,14 @@ and frees its workspace each call): on the 8-variable problem that costs less th
 interface's warm start saves.
 
 Settings: DAQP's defaults (``settings = NULL``). A ``solver_options`` for DAQP selects the
-Python interface, which applies them.
+Python interface, which applies them; so does ``WBC_DAQP_C=0`` in the environment.
 """
 
 from __future__ import annotations
 
 import ctypes
 import importlib.metadata
+import os
 
 import numpy as np
 from numpy.typing import NDArray
@@ -82,11 +83,14 @@ REASON = ""
 
 def _binding_problem() -> str:
     """Why ``daqp_quadprog`` must not be called from compiled code ("" if it may be)."""
+    if os.environ.get("WBC_DAQP_C", "") == "0":
+        return "disabled by WBC_DAQP_C=0"
     try:
         import daqp
-    except ImportError:
-        return "daqp is not installed"
-    version = importlib.metadata.version("daqp")
+
+        version = importlib.metadata.version("daqp")
+    except (ImportError, importlib.metadata.PackageNotFoundError) as error:
+        return f"daqp is not installed, or has no package metadata ({error})"
     if ".".join(version.split(".")[:2]) != LAYOUT_VERSION:
         return f"daqp {version}: the binding copies the struct layout of {LAYOUT_VERSION}"
     import llvmlite.binding
@@ -101,29 +105,40 @@ def _binding_problem() -> str:
     return ""
 
 
-if not COMPILED:
-    REASON = "numba is disabled or missing"
-else:
+@ctypes.CFUNCTYPE(None, ctypes.c_uint64, ctypes.c_uint64, ctypes.c_uint64)
+def _refuse(result: int, problem: int, settings: int) -> None:
+    """What ``daqp_quadprog`` resolves to where the binding is unavailable: exit flag 0, a
+    failure (the tick sends its fallback). Machine code that numba cached where DAQP was bound
+    links the symbol even in its native branch; without a definition, loading it would crash
+    the process (a cache shared with a process that has no daqp, or WBC_DAQP_C=0)."""
+    ctypes.c_int.from_address(result + Result.exitflag.offset).value = 0
+
+
+if COMPILED:
+    import llvmlite.binding
+    from numba import types
+    from numba.core.types import ExternalFunction
+
     REASON = _binding_problem()
-    if not REASON:
-        from numba import types
-        from numba.core.types import ExternalFunction
+    AVAILABLE = not REASON
+    if not AVAILABLE:
+        # Explicitly added symbols take precedence over loaded libraries in LLVM's lookup.
+        llvmlite.binding.add_symbol("daqp_quadprog", ctypes.cast(_refuse, ctypes.c_void_p).value)
+    _quadprog = ExternalFunction("daqp_quadprog",
+                                 types.void(types.uint64, types.uint64, types.uint64))
 
-        _quadprog = ExternalFunction("daqp_quadprog",
-                                     types.void(types.uint64, types.uint64, types.uint64))
-        AVAILABLE = True
-
-# ``arrays`` are the buffers the structs point into, passed only to hold them: numba frees an
-# array after its last use in a function, and taking its address is not a use that lasts.
-if AVAILABLE:
+    # ``arrays`` are the buffers the structs point into, passed only to hold them: numba frees
+    # an array after its last use in a function, and taking its address is not a use that
+    # lasts.
     @njit
     def _call(result: NDArray[np.int64], problem: NDArray[np.int64], arrays: tuple) -> None:
         _quadprog(result.ctypes.data, problem.ctypes.data, 0)  # 0: DAQP's default settings
 else:
-    @njit
+    REASON = "numba is disabled or missing"
+
     def _call(result: NDArray[np.int64], problem: NDArray[np.int64], arrays: tuple) -> None:
-        # Never reached: the controller picks this solver only where AVAILABLE. An exit flag
-        # of 0 reads as a failure (the fallback), not as a solution.
+        """Never reached: the controller picks this solver only where AVAILABLE. An exit flag
+        of 0 reads as a failure (the fallback), not as a solution."""
         result.view(np.int32)[_R_FLAG] = 0
 
 
@@ -148,16 +163,20 @@ def dense_qp(hessian: NDArray[np.float64], linear: NDArray[np.float64],
     -------
     int
         ``SOLVED``, or a negative code: ``INFEASIBLE`` (DAQP's infeasible and unbounded),
-        ``ITERATION_LIMIT`` (its iteration limit and cycling), ``NOT_POSITIVE_DEFINITE``
-        (non-convex) or ``NOT_FINITE`` (a non-finite input or result, any other failure).
+        ``ITERATION_LIMIT`` (its iteration and time limits and cycling),
+        ``NOT_POSITIVE_DEFINITE`` (non-convex) or ``NOT_FINITE`` (a non-finite input or
+        result, any other failure). A bound of ``-inf`` is no bound.
     """
     n, m = hessian.shape[0], rows.shape[0]
-    for value in hessian.ravel():
-        if not np.isfinite(value):
-            return NOT_FINITE
-    for value in linear:
-        if not np.isfinite(value):
-            return NOT_FINITE
+    # DAQP would ignore a NaN row or bound (tried: "solved"); the native solver refuses them.
+    for values in (hessian.ravel(), rows.ravel()):
+        for value in values:
+            if not np.isfinite(value):
+                return NOT_FINITE
+    for values in (linear, bounds):
+        for value in values:
+            if np.isnan(value) or value == np.inf:  # a bound of -inf is "no bound"
+                return NOT_FINITE
     # DAQP reads row-major, contiguous arrays; the copies also keep its inputs alive.
     h = np.ascontiguousarray(hessian)
     f = np.ascontiguousarray(linear)
@@ -181,12 +200,14 @@ def dense_qp(hessian: NDArray[np.float64], linear: NDArray[np.float64],
     flag = result.view(np.int32)[_R_FLAG]
     if flag == -1 or flag == -3:
         return INFEASIBLE
-    if flag == -2 or flag == -4:
+    if flag == -2 or flag == -4 or flag == -7:  # cycling, iteration or time limit
         return ITERATION_LIMIT
     if flag == -5:
         return NOT_POSITIVE_DEFINITE
-    if flag != 1 and flag != 2:
+    if flag < 1:  # 0 (the stub), -6 (overdetermined start), -8 (unsupported)
         return NOT_FINITE
+    # 1 optimal, 2 soft-optimal, 4 optimal but inexact, ...: as the Python interface's
+    # backend, any positive flag is an answer, and the tick's acceptance check judges it.
     for i in range(n):
         if not np.isfinite(out[i]):
             return NOT_FINITE
