@@ -159,6 +159,32 @@ def test_signals_during_and_after_the_save_change_nothing(tmp_path: Path) -> Non
     _resume_and_finish(folder)
 
 
+def test_a_signal_stops_a_study_with_128_plus_the_signal(tmp_path: Path) -> None:
+    """``python -m train study`` stopped by SIGTERM at a trial's first checkpoint: the trial
+    saves, the study exits 128 + SIGTERM with a message (no traceback), and the same command
+    then finishes the trial from where it stopped."""
+    config = tmp_path / "kill.yaml"
+    config.write_text(yaml.safe_dump(CONFIG))
+    study = tmp_path / "tiny.yaml"
+    study.write_text(yaml.safe_dump({"name": "tiny", "configs": [str(config)], "seeds": [0],
+                                     "runs_dir": str(tmp_path / "runs")}))
+    argv = [sys.executable, "-c", RUNNER, r"term:checkpoints/model_\d+_steps\.zip$", "1",
+            "study", "--config", str(study)]
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    stopped = subprocess.run(argv, cwd=REPO, env=env, capture_output=True, text=True,
+                             timeout=240)
+    assert stopped.returncode == 128 + signal.SIGTERM, stopped.stderr[-2000:]
+    assert "stopped by signal 15" in stopped.stdout and "Traceback" not in stopped.stderr
+    folder = tmp_path / "runs" / "tiny" / "kill_seed=0"
+    steps = run_folder.read_meta(folder)["timesteps"]
+    assert 0 < steps < TOTAL and run_folder.resume_point(folder)[2] == steps
+    argv[3] = ""  # no more signals
+    finished = subprocess.run(argv, cwd=REPO, env=env, capture_output=True, text=True,
+                              timeout=240)
+    assert finished.returncode == 0, finished.stderr[-2000:]
+    assert run_folder.resume_point(folder)[2] == TOTAL
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_sigkill_at_a_random_moment(tmp_path: Path, seed: int) -> None:
     process, folder = _start(tmp_path)
