@@ -47,11 +47,6 @@ _TRUST = ("also load old folders' pickled files (a crafted pickle runs code: onl
           "you trust)")
 
 
-def _exit_status(signum: int) -> int:
-    """128 + ``signum``: the status of a run stopped by a signal after its save."""
-    return 128 + signum
-
-
 def _exit(status: int) -> None:
     """Exit with ``status``. After a stop by a signal, SIGINT and SIGTERM are blocked first:
     CPython gives signals their default action back while the interpreter shuts down, and a
@@ -199,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
                   hold_signals=True)
         except TrainingInterrupted as stopped:
             print(f"run folder: {folder} (stopped by signal {stopped.signum}; --resume continues)")
-            return _exit_status(stopped.signum)
+            return 128 + stopped.signum
         print(f"run folder: {folder}")
         return 0
     if args.verb == "eval":
@@ -243,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
         except TrainingInterrupted as stopped:
             print(f"study {args.config}: stopped by signal {stopped.signum}; running the same "
                   f"command again resumes it")
-            return _exit_status(stopped.signum)
+            return 128 + stopped.signum
         return 0
     if args.verb == "tune":
         from train.tune import tune

@@ -38,18 +38,11 @@ except ImportError:
     numba = None
 
 def _cache_folder(numba_version: str) -> Path:
-    """``~/.cache/bonnie_wbc/numba-<hash of the sources of wbc and bonnie_env, numba, daqp>``.
+    """``~/.cache/bonnie_wbc/numba-<hash of the sources of wbc and bonnie_env, numba>``.
 
-    daqp's version is in the hash because the compiled tick links DAQP's C solver where that
-    version's binding loads (:mod:`wbc.solvers.daqp_c`): a cache built with it must not be
-    loaded without it."""
-    import importlib.metadata
-
+    A cache is safe to share between processes with and without DAQP's C binding: the symbol
+    the compiled tick links always resolves (:mod:`wbc.solvers.daqp_c`)."""
     digest = hashlib.sha256(numba_version.encode())
-    try:
-        digest.update(f"daqp {importlib.metadata.version('daqp')}".encode())
-    except importlib.metadata.PackageNotFoundError:
-        digest.update(b"no daqp")
     root = Path(__file__).resolve().parent.parent
     for package in ("wbc", "bonnie_env"):
         for source in sorted((root / package).rglob("*.py")):

@@ -82,7 +82,8 @@ REASON = ""
 
 
 def _binding_problem() -> str:
-    """Why ``daqp_quadprog`` must not be called from compiled code ("" if it may be)."""
+    """Why ``daqp_quadprog`` must not be called from compiled code ("" if it may be); with
+    numba present (``llvmlite`` imported below)."""
     if os.environ.get("WBC_DAQP_C", "") == "0":
         return "disabled by WBC_DAQP_C=0"
     try:
@@ -93,8 +94,6 @@ def _binding_problem() -> str:
         return f"daqp is not installed, or has no package metadata ({error})"
     if ".".join(version.split(".")[:2]) != LAYOUT_VERSION:
         return f"daqp {version}: the binding copies the struct layout of {LAYOUT_VERSION}"
-    import llvmlite.binding
-
     try:
         own = ctypes.cast(ctypes.CDLL(daqp.__file__).daqp_quadprog, ctypes.c_void_p).value
     except (OSError, AttributeError) as error:
