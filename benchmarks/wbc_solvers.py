@@ -15,6 +15,9 @@ The trajectory is a standing and stepping robot: the CoM sways, the body wobbles
 state cycles through double support, right stance, left stance and (briefly) flight, and one tick
 in five carries a large random feed-forward acceleration so that friction and force bounds bind.
 
+``daqp`` runs inside the compiled tick (its C solver, :mod:`wbc.solvers.daqp_c`) and
+``daqp-python`` through DAQP's Python interface (any ``solver_options`` select it).
+
 Run: ``python benchmarks/wbc_solvers.py [--ticks 2000] [--solvers daqp osqp ...]``.
 """
 
@@ -38,6 +41,17 @@ from wbc import so3
 # qpsolvers advises sparse matrices for its sparse solvers on their first call; the controller's
 # 8x8 problem is dense by nature, and the advice would land in the middle of the table.
 warnings.filterwarnings("ignore", category=SparseConversionWarning)
+
+#: Rows that are a backend with options: DAQP's own default iteration limit as an option routes
+#: ``daqp`` through its Python interface (``daqp`` alone runs inside the compiled tick where its
+#: C solver binds, :mod:`wbc.solvers.daqp_c`).
+WITH_OPTIONS = {"daqp-python": ("daqp", {"iter_limit": 10000})}
+
+
+def config_for(name: str) -> wbc.WBCConfig:
+    """The configuration of a row: a backend's name, or one of :data:`WITH_OPTIONS`."""
+    solver, options = WITH_OPTIONS.get(name, (name, {}))
+    return wbc.WBCConfig(solver=solver, solver_options=options)
 
 
 def silence_highs_banner() -> None:
@@ -147,7 +161,7 @@ def run(solvers: list[str], ticks: int) -> None:
     print(header)
     print("-" * len(header))
     for name in solvers:
-        config = wbc.WBCConfig(solver=name)
+        config = config_for(name)
         controller = wbc.SingleRigidBodyWBC(config)
         for state, reference, contact in states[:50]:
             controller.solve(state, reference, contact)
@@ -260,9 +274,9 @@ def main() -> None:
         description="Time the WBC's solve per QP backend against numpy's 8x8 solve, and check "
                     "each backend's accuracy against an exact reference.")
     parser.add_argument("--ticks", type=int, default=2000, help="ticks per backend")
-    default = [s for s in ("native", "daqp", "quadprog", "proxqp", "osqp", "qpsolvers:daqp",
-                           "qpsolvers:osqp", "piqp", "clarabel", "highs")
-               if s in wbc.available_solvers]
+    default = [s for s in ("native", "daqp", "daqp-python", "quadprog", "proxqp", "osqp",
+                           "qpsolvers:daqp", "qpsolvers:osqp", "piqp", "clarabel", "highs")
+               if WITH_OPTIONS.get(s, (s,))[0] in wbc.available_solvers]
     parser.add_argument("--solvers", nargs="+", default=default, help="backends to compare")
     args = parser.parse_args()
     silence_highs_banner()

@@ -65,8 +65,10 @@ class SingleRigidBodyWBC:
     a state that is not known.
 
     The equations up to the QP (PD laws, log map, ``A``, ``b_d``, ``P``, ``q``) are one compiled
-    call, :func:`wbc.kernels.assemble`, for every backend; with ``solver="native"`` the QP, the
-    check and the fallback run in the same call (:func:`wbc.kernels.wbc_solve`). The public
+    call, :func:`wbc.kernels.assemble`, for every backend; with ``solver="native"``, and with
+    ``"daqp"`` without ``solver_options`` where DAQP's C solver binds
+    (:func:`wbc.kernels.compiled_solver`), the QP, the check and the fallback run in the same
+    call (:func:`wbc.kernels.wbc_solve`); those have no backend object and no warm start. The public
     functions of ``wbc.desired``, ``wbc.dynamics`` and ``wbc.qp`` are the readable reference,
     and the tests hold the controller to them.
     """
@@ -79,12 +81,14 @@ class SingleRigidBodyWBC:
         self.config = config
         c = config
         self._constraint_matrix = constraint_matrix(c.mu)
-        # ``native`` runs inside the compiled tick (wbc.kernels) and has no backend object.
-        native = c.solver == NATIVE
-        if native and c.solver_options:
+        # ``native``, and DAQP without options where its C solver binds (wbc.solvers.daqp_c),
+        # run inside the compiled tick (wbc.kernels.wbc_solve) and have no backend object:
+        # measured, DAQP's Python interface cost 3.7x the compiled tick's time per solve.
+        if c.solver == NATIVE and c.solver_options:
             raise InvalidInput(
                 f"solver_options: native takes no options, got {sorted(c.solver_options)}")
-        self._backend = (None if native
+        compiled = kernels.compiled_solver(c) is not None
+        self._backend = (None if compiled
                          else make_backend(c.solver, self._constraint_matrix, c.solver_options))
         self._modes = {contact: _ContactMode(contact, c, self._backend) for contact in _CONTACTS}
         # Slack on the acceptance test of a solution: backends that stop at a tolerance (OSQP)
@@ -96,7 +100,7 @@ class SingleRigidBodyWBC:
         # wbc.kernels.assemble; ``native`` runs the whole tick there (wbc.kernels.wbc_solve).
         self._constants = kernels.pack_config(c)
         self._constants_tuple = tuple(self._constants)  # see kernels.wbc_solve_from_tuple
-        self._native = native
+        self._compiled = compiled
 
     def __reduce__(self) -> tuple[Any, ...]:
         """Copies and pickles are rebuilt from the config, with ``u_prev``.
@@ -113,8 +117,9 @@ class SingleRigidBodyWBC:
 
     @property
     def solver_name(self) -> str:
-        """Name of the QP backend in use."""
-        return NATIVE if self._backend is None else self._backend.name
+        """Name of the QP backend in use (``native`` and ``daqp`` where the compiled tick runs
+        them)."""
+        return self.config.solver if self._backend is None else self._backend.name
 
     def reset(self, u_prev: ArrayLike | None = None) -> None:
         """Forget the previous solution (or set it) and the backend's warm start."""
@@ -160,7 +165,7 @@ class SingleRigidBodyWBC:
         b_d = np.empty(6)
         states = (state.p_com_world_m, state.v_com_world_mps, state.R_body_to_world,
                   state.omega_world_radps, state.p_foot_world_m, ref)
-        if self._native:
+        if self._compiled:
             u, residual = np.empty(8), np.empty(6)
             code = kernels.wbc_solve_from_tuple(self._constants_tuple, *states, mode.contact[0],
                                      mode.contact[1], self._u_prev, u, b_d, residual, desired)
@@ -169,7 +174,7 @@ class SingleRigidBodyWBC:
             status, message = WBCStatus.SOLVED, ""
             if code != dual_active_set.SOLVED:
                 status = WBCStatus.FALLBACK
-                message = f"native: {kernels.REASONS.get(code, f'code {code}')}"
+                message = f"{self.config.solver}: {kernels.REASONS.get(code, f'code {code}')}"
         else:
             a, hessian, linear = np.empty((6, 8)), np.empty((8, 8)), np.empty(8)
             if not kernels.assemble_from_tuple(self._constants_tuple, *states, self._u_prev, a, b_d,
@@ -198,8 +203,9 @@ class SingleRigidBodyWBC:
             The wrenches (8,), SOLVED or FALLBACK, and why it fell back.
         """
         if self._backend is None:
-            raise InvalidInput("solver: native solves inside wbc.kernels.wbc_solve; "
-                               "solve_assembled serves the other backends")
+            raise InvalidInput(f"solver: {self.config.solver} solves inside "
+                               "wbc.kernels.wbc_solve; solve_assembled serves the other "
+                               "backends (and DAQP with solver_options)")
         mode = self._modes[contact]
         try:
             return (self._accept(self._backend.solve(hessian, linear, mode.backend_bounds), mode),

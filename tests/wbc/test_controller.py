@@ -35,6 +35,7 @@ import wbc_testing
 from wbc_testing import (
     CONTACT_IDS,
     CONTACTS,
+    DAQP_PYTHON,
     NOMINAL_COM_M,
     NOMINAL_FEET_M,
     kkt_check,
@@ -81,6 +82,7 @@ _TIGHT_PROXQP = {"eps_abs": 1e-9, "eps_rel": 0.0}
 BACKENDS = [
     Backend("native", EXACT, 40),
     Backend("daqp", EXACT, 40),
+    Backend("daqp", EXACT, 40, DAQP_PYTHON),
     Backend("quadprog", EXACT, 40),
     Backend("osqp", ITERATIVE, 40),
     Backend("proxqp", ITERATIVE, 40),
@@ -99,8 +101,9 @@ BACKENDS = [
 BACKENDS += [Backend(name, INTERIOR, 8) for name in wbc.available_solvers
              if name not in {b.name for b in BACKENDS}]
 BACKEND_PARAMS = [
-    pytest.param(b, id=b.name, marks=pytest.mark.skipif(
-        b.name not in wbc.available_solvers, reason=f"{b.name} is not installed"))
+    pytest.param(b, id=b.name + ("-python" if b.options is DAQP_PYTHON else ""),
+                 marks=pytest.mark.skipif(b.name not in wbc.available_solvers,
+                                          reason=f"{b.name} is not installed"))
     for b in BACKENDS
 ]
 DIRECT = ("native", "daqp", "osqp", "quadprog", "proxqp")
@@ -408,7 +411,8 @@ def test_distance_to_u_prev_shrinks_as_beta_grows(rng: np.random.Generator) -> N
 @pytest.mark.parametrize(("name", "attribute"), [("daqp", "_model"), ("osqp", "_solver"),
                                                  ("proxqp", "_qp")])
 def test_backend_is_set_up_once(name: str, attribute: str, rng: np.random.Generator) -> None:
-    controller = wbc.SingleRigidBodyWBC(wbc.WBCConfig(solver=name))
+    options = DAQP_PYTHON if name == "daqp" else {}
+    controller = wbc.SingleRigidBodyWBC(wbc.WBCConfig(solver=name, solver_options=options))
     backend = controller._backend
     controller.solve(random_state(rng), random_reference(rng, False), (True, True))
     model = getattr(backend, attribute)
@@ -647,23 +651,27 @@ class _Raises:
 
 
 @pytest.mark.parametrize("contact", CONTACTS, ids=CONTACT_IDS)
-@pytest.mark.parametrize("backend_name", (*DIRECT, "clarabel"))
+@pytest.mark.parametrize("backend_name", (*DIRECT, "daqp-python", "clarabel"))
 def test_backend_solver_failure_falls_back(backend_name: str, contact: tuple[bool, bool],
                                           quarter_state: wbc.RigidBodyState,
                                           monkeypatch: pytest.MonkeyPatch) -> None:
-    config = wbc.WBCConfig(solver=backend_name)
+    if backend_name == "daqp-python":
+        config = wbc.WBCConfig(solver="daqp", solver_options=DAQP_PYTHON)
+    else:
+        config = wbc.WBCConfig(solver=backend_name)
     controller = wbc.SingleRigidBodyWBC(config)
+    compiled = controller._backend is None
     expected = "boom"
-    if backend_name == "native":
+    if compiled:
         # The whole tick is one compiled call: make its QP fail from the inside, with a
         # regulariser that leaves P indefinite (the config itself refuses one).
         constants = controller._constants._replace(regulariser=-1e6 * np.eye(8))
         monkeypatch.setattr(controller, "_constants_tuple", tuple(constants))
-        expected = "positive definite"
+        expected = f"{backend_name}: P is not positive definite"
     else:
         monkeypatch.setattr(controller._backend, "solve", _Raises(wbc.SolverFailure("boom")))
     result = controller.solve(quarter_state, wbc.Reference(NOMINAL_COM_M), contact)
-    if backend_name == "native" and contact == (False, False):
+    if compiled and contact == (False, False):
         assert result.solved  # no QP at all in flight: u = 0 exactly
         assert (result.u == 0.0).all()
         return
@@ -689,7 +697,7 @@ _BAD_ANSWERS = {
 @pytest.mark.parametrize("answer", list(_BAD_ANSWERS))
 def test_bad_backend_answer_falls_back(answer: str, quarter_state: wbc.RigidBodyState,
                                        monkeypatch: pytest.MonkeyPatch) -> None:
-    config = wbc.WBCConfig()
+    config = wbc.WBCConfig(solver_options=DAQP_PYTHON)
     controller = wbc.SingleRigidBodyWBC(config)
     monkeypatch.setattr(controller._backend, "solve", lambda *args: _BAD_ANSWERS[answer])
     for contact in CONTACTS:
@@ -756,7 +764,7 @@ def test_daqp_library_error_falls_back(quarter_state: wbc.RigidBodyState,
                                        monkeypatch: pytest.MonkeyPatch) -> None:
     import daqp
 
-    config = wbc.WBCConfig(solver="daqp")
+    config = wbc.WBCConfig(solver="daqp", solver_options=DAQP_PYTHON)
     reference = wbc.Reference(NOMINAL_COM_M)
     controller = wbc.SingleRigidBodyWBC(config)
     assert controller.solve(quarter_state, reference, (True, True)).solved

@@ -13,6 +13,7 @@ import quadprog
 from wbc_testing import (
     CONTACT_IDS,
     CONTACTS,
+    DAQP_PYTHON,
     random_reference,
     random_rotation,
     random_state,
@@ -157,7 +158,7 @@ def test_kernel_matches_the_python_controller(contact: tuple[bool, bool],
     """The compiled tick, with either compiled solver, against the validated Python path
     (:class:`wbc.SingleRigidBodyWBC` with DAQP through its Python interface)."""
     rng = np.random.default_rng(11)
-    config = wbc.WBCConfig(solver="daqp")
+    config = wbc.WBCConfig(solver="daqp", solver_options=DAQP_PYTHON)
     controller = wbc.SingleRigidBodyWBC(config)
     for k in range(150):
         state, reference = random_state(rng), random_reference(rng, large=k % 2 == 1)
@@ -234,7 +235,8 @@ def test_solver_equality_written_as_two_rows() -> None:
 def test_kernel_with_zero_yaw_moment_bounds_never_falls_back() -> None:
     """``tau_z`` pinned to 0 in stance (an equality per stance foot): same answers as DAQP."""
     rng = np.random.default_rng(4)
-    config = wbc.WBCConfig(tau_z_min_nm=0.0, tau_z_max_nm=0.0, solver="daqp")
+    config = wbc.WBCConfig(tau_z_min_nm=0.0, tau_z_max_nm=0.0, solver="daqp",
+                           solver_options=DAQP_PYTHON)
     controller = wbc.SingleRigidBodyWBC(config)
     native = wbc.SingleRigidBodyWBC(wbc.WBCConfig(tau_z_min_nm=0.0, tau_z_max_nm=0.0,
                                                   solver="native"))

@@ -45,7 +45,7 @@ def test_solver_benchmark_prints_only_its_table() -> None:
     assert lines[0].startswith("floor: numpy.linalg.solve 8x8 median")
     assert lines[1].split()[:3] == ["backend", "solve", "us"] and set(lines[2]) == {"-"}
     rows = [line.split()[0] for line in lines[3:]]
-    names = [s for s in ("native", "daqp", "quadprog", "proxqp", "osqp", "qpsolvers:daqp",
-                         "qpsolvers:osqp", "piqp", "clarabel", "highs")
-             if s in wbc.available_solvers]
+    names = [s for s in ("native", "daqp", "daqp-python", "quadprog", "proxqp", "osqp",
+                         "qpsolvers:daqp", "qpsolvers:osqp", "piqp", "clarabel", "highs")
+             if s.removesuffix("-python") in wbc.available_solvers]
     assert rows == [*names, "native", "daqp"]  # the last rows are the compiled kernels

@@ -26,6 +26,11 @@ import wbc
 CONTACTS = ((True, True), (True, False), (False, True), (False, False))
 CONTACT_IDS = ("double", "right_only", "left_only", "flight")
 
+#: DAQP's own default iteration limit as an option: the same answers, but an option routes
+#: DAQP through its Python interface (``wbc.solvers.daqp_.DAQPBackend``); without one it runs
+#: inside the compiled tick where its C solver binds (``wbc.solvers.daqp_c``).
+DAQP_PYTHON = {"iter_limit": 10000}
+
 NOMINAL_COM_M = np.array([0.0, 0.0, 0.5])
 NOMINAL_FEET_M = np.array([[0.0, -0.1, 0.0], [0.0, 0.1, 0.0]])
 
