@@ -19,9 +19,9 @@ given the original's state:
   its views and compiled-call tuples keep pointing at its own memory.
 
 The copy continues exactly as the original would (the tests hold it to bit-for-bit equal
-observations). An external QP backend's warm start (``solver="daqp"``, ...) is not copied; the
-copy's first tick sets it up again. A live viewer or renderer is not copied either: the copy
-opens its own when it renders.
+observations). An external QP backend's warm start (OSQP, DAQP through its Python interface,
+...) is not copied; the copy's first tick sets it up again. A live viewer or renderer is not
+copied either: the copy opens its own when it renders.
 """
 
 from __future__ import annotations

@@ -225,9 +225,13 @@ def main(argv: list[str] | None = None) -> int:
             Path(args.json).write_text(json.dumps(out, indent=1))
         return 0 if all(not e["damped"] for e in out["episodes"]) else 1
     if args.verb == "select":
-        from train.selection import select_best
+        from train.train import TrainingInterrupted, stoppable_selection
 
-        select_best(args.run, last=args.last, episodes=args.episodes, workers=args.workers)
+        try:
+            stoppable_selection(args.run, last=args.last, episodes=args.episodes,
+                                workers=args.workers, hold_signals=True)
+        except TrainingInterrupted as stopped:
+            return 128 + stopped.signum
         return 0
     if args.verb == "study":
         from train.study import run_study

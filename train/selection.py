@@ -29,6 +29,8 @@ import io
 import json
 import math
 import multiprocessing as mp
+import signal
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -159,6 +161,89 @@ def _episodes(model: str, env_id: str, env_kwargs: dict[str, Any], seed: int, co
     return [dataclasses.asdict(s) for s in stats]
 
 
+class _StopState:
+    """What :func:`stoppable_select_best`'s signal handler shares with :func:`select_best`
+    (process-wide, as signals are): whether it is installed, the signals received, and whether
+    a signal must only be recorded now (the workers are starting)."""
+
+    def __init__(self) -> None:
+        self.armed = False
+        self.deferring = False
+        self.received: list[int] = []
+
+
+_STOP = _StopState()
+
+
+def stoppable_select_best(folder: str | Path, *, last: int, episodes: int,
+                          workers: int | None = None, verbose: bool = True,
+                          hold_signals: bool = False, received: list[int] | None = None,
+                          restore: dict[int, Any] | None = None) -> int | None:
+    """:func:`select_best` that Ctrl-C and SIGTERM stop at once, its worker processes
+    terminated, not waited for (a chunk of episodes takes minutes). Returns None when the
+    selection ran to its end, or the number of the signal that stopped it.
+
+    The selection only reads the run and writes its table last: a stop loses only the
+    selection, which runs again on the next ``--resume`` or ``python -m train select``. A
+    second signal is recorded, not raised (``timeout`` signals the process and then its group),
+    as are signals after the end: with ``hold_signals`` (a command that exits next) they stay
+    recorded-and-ignored afterwards, else the handlers of ``restore`` (default: those found
+    here) come back. ``received`` is a caller's list of signals already recorded (a training
+    run's, stopped by one just before: then nothing is selected); new ones are added to it.
+    Outside the main thread (a Ray trial) no handler can be installed: :func:`select_best`.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        select_best(folder, last=last, episodes=episodes, workers=workers, verbose=verbose)
+        return None
+    got = [] if received is None else received
+    finished, completed = [False], [False]
+
+    def interrupt(signum: int, frame: object) -> None:
+        got.append(signum)
+        if len(got) == 1 and not _STOP.deferring and not finished[0]:
+            raise KeyboardInterrupt(f"signal {signum}")
+
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    for sig in previous:
+        signal.signal(sig, interrupt)
+    _STOP.armed, _STOP.received = True, got
+    try:
+        if not got:
+            select_best(folder, last=last, episodes=episodes, workers=workers,
+                        verbose=verbose)
+            finished[0] = completed[0] = True
+    except BaseException:
+        # The handler's KeyboardInterrupt, or an error that a signal to the whole group
+        # caused first (a worker killed: BrokenProcessPool): a stop. Anything else is raised.
+        if not got:
+            raise
+    finally:
+        finished[0] = True
+        _STOP.armed, _STOP.received = False, []
+        for sig, handler in (restore or previous).items():
+            signal.signal(sig, (lambda signum, frame: got.append(signum))
+                          if hold_signals and got else handler)
+    # A signal after the table was written stops nothing: the selection is complete.
+    return None if completed[0] or not got else got[0]
+
+
+def _terminate_workers(pool: concurrent.futures.ProcessPoolExecutor) -> None:
+    """Stop ``pool``'s worker processes now (SIGTERM).
+
+    ``ProcessPoolExecutor.terminate_workers`` where Python has it (3.14); before, the
+    executor's own table of its processes. An executor, not ``multiprocessing.Pool``, because
+    a worker that dies (the OOM killer) breaks the executor with ``BrokenProcessPool``, where a
+    pool would wait forever for the lost chunk.
+    """
+    terminate = getattr(pool, "terminate_workers", None)
+    if terminate is not None:
+        terminate()
+        return
+    for process in list(getattr(pool, "_processes", {}).values()):
+        if process.is_alive():
+            process.terminate()
+
+
 def select_best(folder: str | Path, last: int = 5, episodes: int = 100,
                 workers: int | None = None, seed: int = SELECTION_SEED,
                 verbose: bool = True) -> list[Result]:
@@ -216,9 +301,26 @@ def select_best(folder: str | Path, last: int = 5, episodes: int = 100,
     if workers == 1:
         outputs = [_episodes(*job) for job in jobs]
     else:
-        with concurrent.futures.ProcessPoolExecutor(
-                workers, mp_context=mp.get_context("forkserver")) as pool:
-            outputs = list(pool.map(_episodes, *zip(*jobs, strict=True)))
+        pool = concurrent.futures.ProcessPoolExecutor(workers,
+                                                      mp_context=mp.get_context("forkserver"))
+        try:
+            # map() submits every chunk, starting the workers; a process started but not yet
+            # in the executor's table could not be terminated, so a stop waits for map().
+            _STOP.deferring = True
+            try:
+                pending = pool.map(_episodes, *zip(*jobs, strict=True))
+            finally:
+                _STOP.deferring = False
+            if _STOP.armed and _STOP.received:
+                raise KeyboardInterrupt(f"signal {_STOP.received[0]}")
+            outputs = list(pending)
+        except BaseException:
+            # Ctrl-C or SIGTERM (train.train.stoppable_selection), or a failed chunk: the
+            # running chunks, minutes of episodes each, are not waited for.
+            _terminate_workers(pool)
+            raise
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
     per_candidate: dict[str, list[dict[str, Any]]] = {c.name: [] for c in found}
     for (candidate, _, _), output in zip(chunks, outputs, strict=True):
         per_candidate[candidate.name].extend(output)

@@ -157,7 +157,9 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
     Ctrl-C and SIGTERM save the model and statistics (``model.zip``, ``vecnormalize.npz``) and
     then raise :class:`TrainingInterrupted`; the handler is in place before the environments
     start, so a signal during start-up also ends in a clean, resumable folder. A killed
-    process loses at most ``checkpoint_every`` steps.
+    process loses at most ``checkpoint_every`` steps. A signal during the end-of-training
+    selection of ``best/`` stops it at once (:func:`stoppable_selection`), also with
+    :class:`TrainingInterrupted`; ``--resume`` then runs the selection again.
 
     ``hold_signals`` is for a command that exits once the run stops: after an interrupt, SIGINT
     and SIGTERM stay remembered-and-ignored instead of getting their earlier handlers back, so
@@ -202,6 +204,7 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
     model: BaseAlgorithm | None = None
     env: VecNormalize | None = None
     stopped_by: int | None = None
+    learned = False  # training ran to its budget (no signal, no error)
     try:
         config, latest = _prepare_folder(config, folder, resume, total_timesteps)
         model, env, callbacks = _build(config, folder, latest, envs)
@@ -216,7 +219,7 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
             model.learn(total_timesteps=remaining, callback=callbacks,
                         reset_num_timesteps=latest is None, progress_bar=progress_bar,
                         tb_log_name="run")
-        finishing[0] = True
+        finishing[0] = learned = True
     except Exception:
         # A library that catches the interrupt and raises its own error instead still ends
         # in the save below, as an interrupt.
@@ -238,7 +241,11 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
             _final_save(model, env, folder, config.algo == "sac")
         for vec_env in envs:
             _close(vec_env)
-        if main_thread and not (hold_signals and (received or stopped_by is not None)):
+        stopped = bool(received) or stopped_by is not None or model is None
+        # Where the selection follows, the recording handler stays until the selection's own
+        # replaces it (which then restores ``previous``): no signal meets the default action.
+        selects = learned and not stopped and config.select_episodes > 0
+        if main_thread and not selects and not (hold_signals and stopped):
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
     if stopped_by is None and received:
@@ -246,12 +253,29 @@ def train(config: TrainConfig, folder: str | Path, resume: bool = False,
     if stopped_by is not None or model is None:
         raise TrainingInterrupted(int(stopped_by or signal.SIGINT))
     if config.select_episodes > 0:
-        from train.selection import select_best
-
         # Five in-training episodes cannot tell 0 % falls from 5 %: best/ is chosen again.
-        select_best(folder, last=config.select_last, episodes=config.select_episodes,
-                    verbose=progress_bar or verbose > 0)
+        stoppable_selection(folder, last=config.select_last, episodes=config.select_episodes,
+                            verbose=progress_bar or verbose > 0, hold_signals=hold_signals,
+                            received=received, restore=previous)
     return model
+
+
+def stoppable_selection(folder: str | Path, *, last: int, episodes: int,
+                        workers: int | None = None, verbose: bool = True,
+                        hold_signals: bool = False, received: list[int] | None = None,
+                        restore: dict[int, Any] | None = None) -> None:
+    """:func:`train.selection.stoppable_select_best` (Ctrl-C and SIGTERM stop it at once,
+    its workers terminated), raising :class:`TrainingInterrupted` after a stop, as training
+    does; the arguments are that function's."""
+    from train.selection import stoppable_select_best
+
+    stopped_by = stoppable_select_best(folder, last=last, episodes=episodes, workers=workers,
+                                       verbose=verbose, hold_signals=hold_signals,
+                                       received=received, restore=restore)
+    if stopped_by is not None:
+        print(f"interrupted during the selection of best/ in {folder}: the run itself is "
+              "unchanged; --resume (or python -m train select) runs the selection again")
+        raise TrainingInterrupted(int(stopped_by))
 
 
 def _prepare_folder(config: TrainConfig, folder: Path, resume: bool,
@@ -511,4 +535,4 @@ def ship(folder: str | Path, destination: str | Path, use_best: bool = True) -> 
     return destination
 
 
-__all__ = ["TrainingInterrupted", "ship", "train"]
+__all__ = ["TrainingInterrupted", "ship", "stoppable_selection", "train"]

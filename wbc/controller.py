@@ -43,7 +43,8 @@ class SingleRigidBodyWBC:
     """Single-rigid-body whole-body controller (the seed's QP), stateful across ticks.
 
     Each :meth:`solve` evaluates the PD laws, builds ``A`` and ``b_d``, assembles the QP, solves it
-    with the configured backend (set up once, warm-started) and checks the answer. The previous
+    with the configured backend (an external one set up once and warm-started; ``native`` and
+    DAQP's C solver inside the compiled tick) and checks the answer. The previous
     output ``u_prev`` feeds the seed's ``beta`` term; :meth:`reset` clears it.
 
     Parameters
@@ -101,6 +102,9 @@ class SingleRigidBodyWBC:
         self._constants = kernels.pack_config(c)
         self._constants_tuple = tuple(self._constants)  # see kernels.wbc_solve_from_tuple
         self._compiled = compiled
+        # solve_assembled's backend where solve() runs DAQP compiled (made on first use).
+        self._assembled_backend: Any | None = None
+        self._assembled_bounds: dict[tuple[bool, bool], Any] = {}
 
     def __reduce__(self) -> tuple[Any, ...]:
         """Copies and pickles are rebuilt from the config, with ``u_prev``.
@@ -124,8 +128,9 @@ class SingleRigidBodyWBC:
     def reset(self, u_prev: ArrayLike | None = None) -> None:
         """Forget the previous solution (or set it) and the backend's warm start."""
         self._u_prev = np.zeros(8) if u_prev is None else as_array("u_prev", u_prev, (8,)).copy()
-        if self._backend is not None:
-            self._backend.reset()
+        for backend in (self._backend, self._assembled_backend):
+            if backend is not None:
+                backend.reset()
 
     def solve(
         self, state: RigidBodyState, reference: Reference, contact: tuple[bool, bool]
@@ -202,13 +207,24 @@ class SingleRigidBodyWBC:
         u, status, message
             The wrenches (8,), SOLVED or FALLBACK, and why it fell back.
         """
-        if self._backend is None:
-            raise InvalidInput(f"solver: {self.config.solver} solves inside "
-                               "wbc.kernels.wbc_solve; solve_assembled serves the other "
-                               "backends (and DAQP with solver_options)")
+        c = self.config
+        if c.solver == NATIVE:
+            raise InvalidInput("solver: native solves inside wbc.kernels.wbc_solve; "
+                               "solve_assembled serves the other backends")
         mode = self._modes[contact]
+        backend, bounds = self._backend, mode.backend_bounds
+        if backend is None:
+            # DAQP runs inside the compiled tick for solve(); an assembled problem from outside
+            # goes to its Python interface (the same answers), set up at the first such call.
+            if self._assembled_backend is None:
+                self._assembled_backend = make_backend(c.solver, self._constraint_matrix,
+                                                       c.solver_options)
+                self._assembled_bounds = {
+                    key: self._assembled_backend.prepare_bounds(m.lower, m.upper)
+                    for key, m in self._modes.items()}
+            backend, bounds = self._assembled_backend, self._assembled_bounds[mode.contact]
         try:
-            return (self._accept(self._backend.solve(hessian, linear, mode.backend_bounds), mode),
+            return (self._accept(backend.solve(hessian, linear, bounds), mode),
                     WBCStatus.SOLVED, "")
         except SolverFailure as failure:
             u = static_support_wrench(mode.contact, p_com_world_m, p_foot_world_m, self._weight_n,

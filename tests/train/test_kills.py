@@ -11,17 +11,20 @@ from __future__ import annotations
 import json
 import os
 import random
+import selectors
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 import yaml
 
-from train import manifest, run_folder
+from train import manifest, run_folder, selection
+from train.config import load_config
 from train.policy import load_policy
 from train.train import train
 
@@ -39,7 +42,9 @@ CONFIG = {
 #: The child: ``python -c RUNNER PATTERN NTH ARGV...``; kills itself in the NTH write of a file
 #: whose path matches PATTERN (none: runs normally), or sends itself SIGTERM when the
 #: environments are being built (PATTERN ``startup``), or (PATTERN ``term:REGEX``) sends itself
-#: SIGTERM before every write matching REGEX and once more at exit.
+#: SIGTERM before every write matching REGEX and once more at exit, or (PATTERN ``select``)
+#: sends itself SIGTERM 0.5 s into the end-of-training selection (its worker pool starting or
+#: running) and once more at exit.
 RUNNER = """
 import atexit, os, re, signal, sys
 from pathlib import Path
@@ -49,15 +54,23 @@ from train.__main__ import main
 pattern, nth = sys.argv[1], int(sys.argv[2])
 original_write, original_envs = atomic.write_bytes, trainer.make_vec_env
 seen = 0
-if pattern.startswith("term:"):
+if pattern.startswith("term:") or pattern == "select":
     atexit.register(os.kill, os.getpid(), signal.SIGTERM)
+if pattern == "select":
+    import threading
+    from train import selection
+    original_select = selection.select_best
+    def select_best(*args, **kwargs):
+        threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGTERM)).start()
+        return original_select(*args, **kwargs)
+    selection.select_best = select_best
 def write_bytes(path, data):
     global seen
     path = Path(path)
     if pattern.startswith("term:"):
         if re.search(pattern[5:], path.as_posix()):
             os.kill(os.getpid(), signal.SIGTERM)
-    elif pattern not in ("", "startup") and re.search(pattern, path.as_posix()):
+    elif pattern not in ("", "startup", "select") and re.search(pattern, path.as_posix()):
         seen += 1
         if seen == nth:
             temporary = path.with_name(f".{path.name}{atomic.TEMPORARY_MARK}{os.getpid()}")
@@ -100,6 +113,22 @@ def _assert_readable(folder: Path) -> None:
     if manifest.matches(folder, history):
         with np.load(history, allow_pickle=False) as data:
             assert len(data["timesteps"]) == len(data["results"])
+
+
+def _read_to_eof(stream: Any, seconds: float) -> str:
+    """Everything ``stream`` (a pipe) delivers until its end of file, which must come within
+    ``seconds``."""
+    chunks, deadline = [], time.monotonic() + seconds
+    with selectors.DefaultSelector() as selector:
+        selector.register(stream, selectors.EVENT_READ)
+        while True:
+            left = deadline - time.monotonic()
+            assert left > 0, "the pipe stayed open: a process that holds it outlived the command"
+            if selector.select(left):
+                chunk = os.read(stream.fileno(), 65536)
+                if not chunk:
+                    return b"".join(chunks).decode(errors="replace")
+                chunks.append(chunk)
 
 
 def _resume_and_finish(folder: Path) -> None:
@@ -157,6 +186,26 @@ def test_signals_during_and_after_the_save_change_nothing(tmp_path: Path) -> Non
     assert steps >= EVERY and run_folder.resume_point(folder)[2] == steps
     assert load_policy(folder).model.num_timesteps == steps
     _resume_and_finish(folder)
+
+
+def test_sigterm_during_the_selection_stops_it_and_resume_selects(tmp_path: Path) -> None:
+    """SIGTERM while the end-of-training selection's workers evaluate: the selection stops (no
+    wait for its chunks), the command exits 128 + SIGTERM with a message and no traceback (a
+    second signal at exit held), the trained run is intact without a selection, and
+    ``--resume`` runs the selection."""
+    process, folder = _start(tmp_path, "select")
+    status = process.wait(timeout=240)
+    # Every worker of the selection's pool holds the command's stderr: its end of file says
+    # that none outlived the command (the old code's orphans held it open for minutes).
+    stderr = _read_to_eof(process.stderr, 60.0)
+    assert status == 128 + signal.SIGTERM, stderr[-2000:]
+    assert "Traceback" not in stderr
+    _assert_readable(folder)
+    assert run_folder.resume_point(folder)[2] == TOTAL
+    config = load_config(folder / run_folder.CONFIG)
+    assert not selection.is_complete(folder, config)
+    _resume_and_finish(folder)
+    assert selection.is_complete(folder, config)
 
 
 def test_a_signal_stops_a_study_with_128_plus_the_signal(tmp_path: Path) -> None:

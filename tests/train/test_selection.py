@@ -148,3 +148,33 @@ def test_select_refuses_bad_input(tmp_path: Path, run_copy: Path) -> None:
         select_best(tmp_path)
     with pytest.raises(ValueError, match="episodes"):
         select_best(run_copy, episodes=0)
+
+
+def test_a_signal_while_the_workers_start_is_held_until_they_can_be_stopped(
+        run_copy: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """SIGTERM while ``map`` starts the pool's workers (a worker started but not yet in the
+    executor's table could not be terminated): recorded, then the selection stops as soon as
+    ``map`` returns, every worker terminated, no table written, the handler given back."""
+    import concurrent.futures
+    import multiprocessing
+    import os
+    import signal
+
+    original_map = concurrent.futures.ProcessPoolExecutor.map
+    went_on = []
+
+    def map_signalled(self: Any, *args: Any, **kwargs: Any) -> Any:
+        os.kill(os.getpid(), signal.SIGTERM)  # delivered at once, in the middle of map()
+        went_on.append(True)  # not reached if the handler raised here
+        return original_map(self, *args, **kwargs)  # starts the workers
+
+    monkeypatch.setattr(concurrent.futures.ProcessPoolExecutor, "map", map_signalled)
+    table = run_copy / selection.SELECTION_JSON
+    table.unlink(missing_ok=True)
+    before = signal.getsignal(signal.SIGTERM)
+    stopped = selection.stoppable_select_best(run_copy, last=2, episodes=4, workers=2,
+                                              verbose=False)
+    assert went_on == [True] and stopped == signal.SIGTERM
+    assert multiprocessing.active_children() == []
+    assert not table.exists()
+    assert signal.getsignal(signal.SIGTERM) is before

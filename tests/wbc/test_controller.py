@@ -441,12 +441,15 @@ def test_backend_object_is_reused(name: str, rng: np.random.Generator) -> None:
 @pytest.mark.parametrize(("name", "atol"), [("daqp", 1e-9), ("osqp", 1e-3), ("proxqp", 1e-5)])
 def test_warm_start_gives_the_cold_answer(name: str, atol: float,
                                           rng: np.random.Generator) -> None:
-    """The warm-started backend agrees with a fresh one solving the same QP (same u_prev)."""
-    warm = wbc.SingleRigidBodyWBC(wbc.WBCConfig(solver=name))
+    """The warm-started backend agrees with a fresh one solving the same QP (same u_prev).
+    (DAQP through its Python interface: in the compiled tick it starts cold every solve.)"""
+    config = wbc.WBCConfig(solver=name, solver_options=DAQP_PYTHON if name == "daqp" else {})
+    warm = wbc.SingleRigidBodyWBC(config)
+    assert warm._backend is not None
     for i in range(30):
         contact = CONTACTS[(i // 3) % 4]
         state, reference = random_state(rng), random_reference(rng, i % 2 == 0)
-        cold = wbc.SingleRigidBodyWBC(wbc.WBCConfig(solver=name))
+        cold = wbc.SingleRigidBodyWBC(config)
         cold.reset(warm.u_prev)
         np.testing.assert_allclose(warm.solve(state, reference, contact).u,
                                    cold.solve(state, reference, contact).u, rtol=0.0, atol=atol)
@@ -956,10 +959,12 @@ def test_capfd_sees_c_level_output(capfd: pytest.CaptureFixture[str]) -> None:
     assert "Polish" in out
 
 
-@pytest.mark.parametrize("name", DIRECT)
+@pytest.mark.parametrize("name", (*DIRECT, "daqp-python"))
 def test_direct_backends_emit_no_warnings(name: str, rng: np.random.Generator) -> None:
     """A warning per tick at 500 Hz is noise in every log (and OSQP's announces a change)."""
-    controller = wbc.SingleRigidBodyWBC(wbc.WBCConfig(solver=name))
+    config = (wbc.WBCConfig(solver="daqp", solver_options=DAQP_PYTHON) if name == "daqp-python"
+              else wbc.WBCConfig(solver=name))
+    controller = wbc.SingleRigidBodyWBC(config)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         for i in range(8):
@@ -974,3 +979,27 @@ def test_block_structure_of_the_public_constraint_matrix() -> None:
     m_c = wbc.friction_matrix(config.mu)
     np.testing.assert_array_equal(wbc.constraint_matrix(config.mu),
                                   scipy.linalg.block_diag(m_c, m_c))
+
+
+@pytest.mark.parametrize("name", ["daqp", "daqp-python", "osqp"])
+def test_solve_assembled_gives_the_exact_minimiser(name: str,
+                                                   rng: np.random.Generator) -> None:
+    """``solve_assembled`` on ``P`` and ``q`` built from the public functions: quadprog's exact
+    minimiser, for DAQP whose ``solve`` runs compiled too (its Python interface serves here);
+    ``native`` refuses, since it has no backend outside the compiled tick."""
+    options = {"daqp-python": DAQP_PYTHON, "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9}}
+    config = wbc.WBCConfig(solver=name.removesuffix("-python"),
+                           solver_options=options.get(name, {}))
+    controller = wbc.SingleRigidBodyWBC(config)
+    atol = 1e-3 if name == "osqp" else 1e-8
+    for i in range(12):
+        contact = CONTACTS[i % 4]
+        state, reference = random_state(rng), random_reference(rng, i % 2 == 0)
+        qp = public_qp(config, state, reference, contact, np.zeros(8))
+        u, status, message = controller.solve_assembled(qp.P, qp.q, contact, state.p_com_world_m,
+                                                        state.p_foot_world_m)
+        assert status is wbc.WBCStatus.SOLVED, message
+        np.testing.assert_allclose(u, reference_solution(qp), atol=atol)
+    with pytest.raises(wbc.InvalidInput, match="native"):
+        wbc.SingleRigidBodyWBC(wbc.WBCConfig(solver="native")).solve_assembled(
+            qp.P, qp.q, contact, state.p_com_world_m, state.p_foot_world_m)

@@ -28,9 +28,12 @@ def test_config_copies_are_equal_and_validated(how: str) -> None:
 
 
 @pytest.mark.parametrize("how", sorted(COPIES))
-@pytest.mark.parametrize("solver", ["daqp", "native"])
+@pytest.mark.parametrize("solver", ["daqp", "daqp-python", "native"])
 def test_controller_copies_continue_like_the_original(how: str, solver: str) -> None:
-    controller = wbc.SingleRigidBodyWBC(wbc.WBCConfig(solver=solver))
+    # daqp-python: DAQP's Python interface, whose warm start the copy sets up again.
+    config = (wbc.WBCConfig(solver="daqp", solver_options={"iter_limit": 10000})
+              if solver == "daqp-python" else wbc.WBCConfig(solver=solver))
+    controller = wbc.SingleRigidBodyWBC(config)
     state = wbc.RigidBodyState(**STATE)
     reference = wbc.Reference(p_com_world_m=[0.02, 0.0, 0.52])
     controller.solve(state, reference, (True, True))
