@@ -70,6 +70,13 @@ def _watch_trainer(pid: int, period_s: float = 1.0) -> None:
     os._exit(0)
 
 
+def exit_with(pid: int) -> None:
+    """End this process once process ``pid`` is gone (:func:`_watch_trainer`, in a daemon
+    thread): for worker processes of a trainer that may be SIGKILLed (this module's, the
+    end-of-training selection's)."""
+    threading.Thread(target=_watch_trainer, args=(pid,), daemon=True).start()
+
+
 def _worker(remote: Connection, parent_remote: Connection,
             env_fns: CloudpickleWrapper, trainer_pid: int) -> None:
     """Build a block of environments and serve the parent's commands until ``close``.
@@ -78,7 +85,7 @@ def _worker(remote: Connection, parent_remote: Connection,
     traceback, so the trainer raises it with the environment's own message instead of a
     broken pipe. A daemon thread ends the worker if the trainer dies (:func:`_watch_trainer`).
     """
-    threading.Thread(target=_watch_trainer, args=(trainer_pid,), daemon=True).start()
+    exit_with(trainer_pid)
     from stable_baselines3.common.env_util import is_wrapped
 
     parent_remote.close()

@@ -29,6 +29,7 @@ import io
 import json
 import math
 import multiprocessing as mp
+import os
 import signal
 import threading
 from collections.abc import Sequence
@@ -301,8 +302,13 @@ def select_best(folder: str | Path, last: int = 5, episodes: int = 100,
     if workers == 1:
         outputs = [_episodes(*job) for job in jobs]
     else:
-        pool = concurrent.futures.ProcessPoolExecutor(workers,
-                                                      mp_context=mp.get_context("forkserver"))
+        from train.batched_vec_env import exit_with
+
+        # Each worker ends itself when this process is gone (a SIGKILL cleans nothing up: its
+        # orphans lingered, blocked on their queue, for as long as we looked).
+        pool = concurrent.futures.ProcessPoolExecutor(
+            workers, mp_context=mp.get_context("forkserver"), initializer=exit_with,
+            initargs=(os.getpid(),))
         try:
             # map() submits every chunk, starting the workers; a process started but not yet
             # in the executor's table could not be terminated, so a stop waits for map().

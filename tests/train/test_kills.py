@@ -12,6 +12,7 @@ import json
 import os
 import random
 import selectors
+import shutil
 import signal
 import subprocess
 import sys
@@ -289,3 +290,46 @@ def test_a_killed_trainer_leaves_no_batched_workers(tmp_path: Path) -> None:
              and Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"]
     assert not alive, f"workers outlived the killed trainer: {alive}"
     _resume_and_finish(folder)
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+def test_a_killed_selection_leaves_no_workers(smoke_run: tuple, tmp_path: Path) -> None:
+    """``python -m train select`` SIGKILLed while its workers run episodes: they end
+    themselves within seconds instead of lingering blocked on their queue."""
+    folder = tmp_path / "run"
+    shutil.copytree(smoke_run[0], folder)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "train", "select", "--run", str(folder), "--episodes", "400",
+         "--workers", "2"], cwd=REPO,
+        env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")},
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    workers: set[int] = set()
+    while len(workers) < 3 and process.poll() is None:  # the forkserver and two workers
+        assert time.monotonic() < deadline, "the selection's workers did not start"
+        time.sleep(0.2)
+        workers = {pid for pid in _descendants(process.pid)
+                   if "resource_tracker" not in _cmdline(pid)}
+    time.sleep(2.0)  # the workers are in their episodes now
+    process.kill()
+    process.wait(timeout=60)
+    deadline = time.monotonic() + 20
+    while any(_running(pid) for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    alive = [pid for pid in workers if _running(pid)]
+    assert not alive, f"workers outlived the killed selection: {alive}"
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace")
+    except OSError:
+        return ""
+
+
+def _running(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
