@@ -164,11 +164,10 @@ def _episodes(model: str, env_id: str, env_kwargs: dict[str, Any], seed: int, co
 
 class _StopState:
     """What :func:`stoppable_select_best`'s signal handler shares with :func:`select_best`
-    (process-wide, as signals are): whether it is installed, the signals received, and whether
-    a signal must only be recorded now (the workers are starting)."""
+    (process-wide, as signals are): the signals received while it is installed, and whether a
+    signal must only be recorded now (the workers are starting)."""
 
     def __init__(self) -> None:
-        self.armed = False
         self.deferring = False
         self.received: list[int] = []
 
@@ -197,7 +196,7 @@ def stoppable_select_best(folder: str | Path, *, last: int, episodes: int,
         select_best(folder, last=last, episodes=episodes, workers=workers, verbose=verbose)
         return None
     got = [] if received is None else received
-    finished, completed = [False], [False]
+    finished, completed = [False], [False]  # no more raising; the table written
 
     def interrupt(signum: int, frame: object) -> None:
         got.append(signum)
@@ -207,12 +206,12 @@ def stoppable_select_best(folder: str | Path, *, last: int, episodes: int,
     previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
     for sig in previous:
         signal.signal(sig, interrupt)
-    _STOP.armed, _STOP.received = True, got
+    _STOP.received = got
     try:
         if not got:
             select_best(folder, last=last, episodes=episodes, workers=workers,
                         verbose=verbose)
-            finished[0] = completed[0] = True
+            completed[0] = True
     except BaseException:
         # The handler's KeyboardInterrupt, or an error that a signal to the whole group
         # caused first (a worker killed: BrokenProcessPool): a stop. Anything else is raised.
@@ -220,7 +219,7 @@ def stoppable_select_best(folder: str | Path, *, last: int, episodes: int,
             raise
     finally:
         finished[0] = True
-        _STOP.armed, _STOP.received = False, []
+        _STOP.received = []
         for sig, handler in (restore or previous).items():
             signal.signal(sig, (lambda signum, frame: got.append(signum))
                           if hold_signals and got else handler)
@@ -317,7 +316,7 @@ def select_best(folder: str | Path, last: int = 5, episodes: int = 100,
                 pending = pool.map(_episodes, *zip(*jobs, strict=True))
             finally:
                 _STOP.deferring = False
-            if _STOP.armed and _STOP.received:
+            if _STOP.received:
                 raise KeyboardInterrupt(f"signal {_STOP.received[0]}")
             outputs = list(pending)
         except BaseException:

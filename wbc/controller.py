@@ -88,8 +88,7 @@ class SingleRigidBodyWBC:
         if c.solver == NATIVE and c.solver_options:
             raise InvalidInput(
                 f"solver_options: native takes no options, got {sorted(c.solver_options)}")
-        compiled = kernels.compiled_solver(c) is not None
-        self._backend = (None if compiled
+        self._backend = (None if kernels.compiled_solver(c) is not None
                          else make_backend(c.solver, self._constraint_matrix, c.solver_options))
         self._modes = {contact: _ContactMode(contact, c, self._backend) for contact in _CONTACTS}
         # Slack on the acceptance test of a solution: backends that stop at a tolerance (OSQP)
@@ -101,10 +100,9 @@ class SingleRigidBodyWBC:
         # wbc.kernels.assemble; ``native`` runs the whole tick there (wbc.kernels.wbc_solve).
         self._constants = kernels.pack_config(c)
         self._constants_tuple = tuple(self._constants)  # see kernels.wbc_solve_from_tuple
-        self._compiled = compiled
-        # solve_assembled's backend where solve() runs DAQP compiled (made on first use).
-        self._assembled_backend: Any | None = None
-        self._assembled_bounds: dict[tuple[bool, bool], Any] = {}
+        # solve_assembled's backend and contact modes where solve() runs DAQP compiled (made
+        # on first use).
+        self._assembled: tuple[Any, dict[tuple[bool, bool], _ContactMode]] | None = None
 
     def __reduce__(self) -> tuple[Any, ...]:
         """Copies and pickles are rebuilt from the config, with ``u_prev``.
@@ -128,7 +126,7 @@ class SingleRigidBodyWBC:
     def reset(self, u_prev: ArrayLike | None = None) -> None:
         """Forget the previous solution (or set it) and the backend's warm start."""
         self._u_prev = np.zeros(8) if u_prev is None else as_array("u_prev", u_prev, (8,)).copy()
-        for backend in (self._backend, self._assembled_backend):
+        for backend in (self._backend, self._assembled and self._assembled[0]):
             if backend is not None:
                 backend.reset()
 
@@ -170,7 +168,7 @@ class SingleRigidBodyWBC:
         b_d = np.empty(6)
         states = (state.p_com_world_m, state.v_com_world_mps, state.R_body_to_world,
                   state.omega_world_radps, state.p_foot_world_m, ref)
-        if self._compiled:
+        if self._backend is None:  # the compiled tick: native, or DAQP's C solver
             u, residual = np.empty(8), np.empty(6)
             code = kernels.wbc_solve_from_tuple(self._constants_tuple, *states, mode.contact[0],
                                      mode.contact[1], self._u_prev, u, b_d, residual, desired)
@@ -211,20 +209,17 @@ class SingleRigidBodyWBC:
         if c.solver == NATIVE:
             raise InvalidInput("solver: native solves inside wbc.kernels.wbc_solve; "
                                "solve_assembled serves the other backends")
-        mode = self._modes[contact]
-        backend, bounds = self._backend, mode.backend_bounds
+        backend, modes = self._backend, self._modes
         if backend is None:
             # DAQP runs inside the compiled tick for solve(); an assembled problem from outside
             # goes to its Python interface (the same answers), set up at the first such call.
-            if self._assembled_backend is None:
-                self._assembled_backend = make_backend(c.solver, self._constraint_matrix,
-                                                       c.solver_options)
-                self._assembled_bounds = {
-                    key: self._assembled_backend.prepare_bounds(m.lower, m.upper)
-                    for key, m in self._modes.items()}
-            backend, bounds = self._assembled_backend, self._assembled_bounds[mode.contact]
+            if self._assembled is None:
+                made = make_backend(c.solver, self._constraint_matrix, c.solver_options)
+                self._assembled = made, {key: _ContactMode(key, c, made) for key in _CONTACTS}
+            backend, modes = self._assembled
+        mode = modes[contact]
         try:
-            return (self._accept(backend.solve(hessian, linear, bounds), mode),
+            return (self._accept(backend.solve(hessian, linear, mode.backend_bounds), mode),
                     WBCStatus.SOLVED, "")
         except SolverFailure as failure:
             u = static_support_wrench(mode.contact, p_com_world_m, p_foot_world_m, self._weight_n,
