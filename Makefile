@@ -14,7 +14,7 @@ demo: install
 	$(PYTHON) -m bonnie_env.demo
 
 # -n auto: one pytest worker per core (pytest-xdist); --dist loadfile keeps a file's tests, and
-# its module fixtures, on one worker. Serial, the run took 800-900 s on the 2-core CI machine.
+# its module fixtures, on one worker.
 test: install lint
 	$(PYTHON) -m pytest -q -n auto --dist loadfile
 

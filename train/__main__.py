@@ -60,6 +60,7 @@ def _exit(status: int) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from train.selection import POOL_MIN_STEPS
     parser = argparse.ArgumentParser(
         prog="python -m train", formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Train, evaluate, export, deploy and ship Bonnie's walking policies.",
@@ -149,7 +150,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--run", required=True, help="the run folder (e.g. runs/walk_ppo)")
     p.add_argument("--last", type=int, default=5, help="newest checkpoints (default 5)")
     p.add_argument("--episodes", type=int, default=100, help="episodes each (default 100)")
-    p.add_argument("--workers", type=int, help="processes (default one per core)")
+    p.add_argument("--workers", type=int, help="processes (default one per core; this "
+                   f"process alone for a selection of fewer than {POOL_MIN_STEPS:,} policy "
+                   "steps)")
 
     p = verbs.add_parser(
         "study", help="train every config x seed of a study file in turn (resumes after a kill)",

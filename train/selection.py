@@ -44,6 +44,10 @@ from train import atomic, manifest, run_folder
 SELECTION_SEED = 1_000_000
 #: z of a two-sided 95 % normal interval.
 Z_95 = 1.959963984540054
+#: Below this many policy steps in all (episodes x candidates x episode length) a selection
+#: runs its episodes in this process: a worker process takes 5-15 s to start here (torch, SB3,
+#: the env and its compiled kernels), about what 10,000-20,000 policy steps take in process.
+POOL_MIN_STEPS = 20_000
 SELECTION_JSON = "select/selection.json"
 SELECTION_CSV = "select/selection.csv"
 
@@ -259,7 +263,8 @@ def select_best(folder: str | Path, last: int = 5, episodes: int = 100,
     episodes
         Seeded episodes per candidate, the same seeds for every candidate.
     workers
-        Processes running episodes; default one per core; 1 runs them in this process.
+        Processes running episodes; 1 runs them in this process. Default: one per core, or
+        this process alone for a selection of fewer than :data:`POOL_MIN_STEPS` policy steps.
     seed
         Seed of the first episode.
     verbose
@@ -293,7 +298,9 @@ def select_best(folder: str | Path, last: int = 5, episodes: int = 100,
 
         steps = gymnasium.spec(config.env.id).max_episode_steps or 1000
     seconds = steps / float(env_kwargs.get("policy_hz", 50.0))
-    workers = default_workers(episodes * len(found)) if workers is None else workers
+    if workers is None:
+        small = episodes * len(found) * steps < POOL_MIN_STEPS
+        workers = 1 if small else default_workers(episodes * len(found))
     chunks = [(c, start, count) for c in found
               for start, count in _split(seed, episodes, max(1, workers))]
     jobs = [(str(c.model), config.env.id, env_kwargs, start, count, seconds)

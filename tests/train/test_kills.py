@@ -62,6 +62,7 @@ if pattern == "select":
     from train import selection
     original_select = selection.select_best
     def select_best(*args, **kwargs):
+        kwargs["workers"] = 2  # a selection this small would otherwise run in process
         threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGTERM)).start()
         return original_select(*args, **kwargs)
     selection.select_best = select_best

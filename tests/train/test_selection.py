@@ -178,3 +178,30 @@ def test_a_signal_while_the_workers_start_is_held_until_they_can_be_stopped(
     assert multiprocessing.active_children() == []
     assert not table.exists()
     assert signal.getsignal(signal.SIGTERM) is before
+
+
+def test_a_small_selection_runs_in_process_and_a_large_one_starts_a_pool(
+        run_copy: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The default ``workers``: a selection of fewer than ``POOL_MIN_STEPS`` policy steps
+    (here 2 episodes of 50 steps a candidate) starts no process, one past it starts the pool
+    with a worker per core (2 here, whatever the machine: one per environment at most)."""
+    import concurrent.futures
+
+    started: list[int] = []
+
+    class NoPool:
+        def __init__(self, workers: int, **kwargs: Any) -> None:
+            started.append(workers)
+            raise RuntimeError("a pool was started")
+
+    monkeypatch.setattr(concurrent.futures, "ProcessPoolExecutor", NoPool)
+    monkeypatch.setattr(selection, "_episodes", _fabricated({128: 1, 256: 0}))
+    steps = 2 * len(selection.candidates(run_copy, 2)) * 50
+    assert steps < selection.POOL_MIN_STEPS
+    assert select_best(run_copy, last=2, episodes=2, verbose=False)[0].timesteps == 256
+    assert started == []
+    monkeypatch.setattr(selection, "POOL_MIN_STEPS", steps)
+    monkeypatch.setattr(selection.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    with pytest.raises(RuntimeError, match="a pool was started"):
+        select_best(run_copy, last=2, episodes=2, verbose=False)
+    assert started == [2]
