@@ -14,9 +14,11 @@ demo: install
 	$(PYTHON) -m bonnie_env.demo
 
 # -n auto: one pytest worker per core (pytest-xdist); --dist loadfile keeps a file's tests, and
-# its module fixtures, on one worker.
+# its module fixtures, on one worker. At most 8: the run's long pole is its longest file (the
+# training and kill tests), not the core count, and each worker holds 0.5 GB or more (torch, MuJoCo,
+# the compiled kernels), which a many-core machine with little memory per core may not have.
 test: install lint
-	$(PYTHON) -m pytest -q -n auto --dist loadfile
+	$(PYTHON) -m pytest -q -n auto --maxprocesses 8 --dist loadfile
 
 lint:
 	$(PYTHON) -m ruff check .

@@ -12,8 +12,9 @@ back too late to the simulator.
     python benchmarks/realtime_loop.py --seconds 5
     python benchmarks/realtime_loop.py --rt-priority 80  # both loops under SCHED_FIFO
 
-The action layer is the one the shipped policy was trained with (its ``config.yaml``: a v1 id
-runs the v1 action layer, ``--flat-ground``).
+The action layer is the one the shipped policy was trained with
+(``train.deploy.trained_action_layer`` of its ``config.yaml``, asked in a child process so that
+this one imports no gymnasium).
 """
 
 from __future__ import annotations
@@ -41,6 +42,11 @@ def main() -> int:
     args = parser.parse_args()
     policy = ROOT / "models" / "policies" / "walk"
     trained_on = yaml.safe_load((policy / "config.yaml").read_text())["env"]["id"]
+    layer = subprocess.run(
+        [sys.executable, "-c", "import sys; from pathlib import Path; from train.deploy import "
+         "trained_action_layer; print(trained_action_layer(Path(sys.argv[1])))",
+         str(policy / "policy.onnx")], cwd=ROOT, capture_output=True, text=True,
+        check=True).stdout.split()[-1]
     simulator = subprocess.Popen([sys.executable, "-m", "bonnie_env.sim_server", "--port", "0",
                                   "--rt-priority", str(args.rt_priority)],
                                  cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)},
@@ -50,7 +56,7 @@ def main() -> int:
         episodes = max(1, round(args.seconds / 20.0))
         out = run(policy / "policy.onnx", ROOT / "models" / "bonnie_description.json", port,
                   episodes=episodes, seconds=args.seconds / episodes,
-                  flat_ground=trained_on.endswith("-v1"), rt_priority=args.rt_priority)
+                  action_layer=layer, rt_priority=args.rt_priority)
     finally:
         try:
             simulator.wait(timeout=5.0)
@@ -59,7 +65,7 @@ def main() -> int:
     sim = out["simulator"]
     load = os.getloadavg()[0]
     print(f"{args.seconds:.0f} s of the loop on {os.cpu_count()} cores, load average "
-          f"{load:.1f} while it ran; the policy trained on {trained_on}")
+          f"{load:.1f} while it ran; the policy trained on {trained_on} (action layer {layer})")
     print(f"scheduling: controller {out['realtime']}; simulator {sim['realtime']}")
     print(format_summary("simulator 1 kHz", sim["period"]))
     print(format_summary("controller 500 Hz", out["controller"]))

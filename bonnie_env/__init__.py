@@ -2,6 +2,10 @@
 
 ``import bonnie_env`` registers (version history in :class:`bonnie_env.env.BonnieEnv`):
 
+- ``BonnieWalk-v3``/``BonnieStand-v3``: the v2 tasks through the v3 action layer
+  (:mod:`wbc.locomotion.layers`: the action ranges the v2 policy pressed against widened, the
+  CoM height target 0.47 m, the WBC's yaw damping 80). No policy is trained on them yet: the
+  shipped policy is v2's (gymnasium calls v2 out of date; it is the version to run it on);
 - ``BonnieWalk-v2``: on estimated state (the MJCF's IMU and encoders with hardware noise and
   latency, through :mod:`wbc.estimation`), track a velocity command (forward -0.5..1.2 m/s,
   lateral +-0.4 m/s, yaw +-1.2 rad/s, redrawn every 10 s) on flat, rough, sloped or stepped
@@ -28,7 +32,7 @@ require_extra("bonnie_env", "sim", ("mujoco", "gymnasium"))
 
 from gymnasium.envs.registration import register  # noqa: E402  (after the two checks)
 
-from bonnie_env.env import ACTION_TABLE, V1_GAINS, BonnieEnv  # noqa: E402
+from bonnie_env.env import ACTION_TABLE, BonnieEnv  # noqa: E402
 from bonnie_env.joint_env import BonnieJointEnv  # noqa: E402
 
 #: What the second version's walking task draws: the envelope of the walking-envelope issue.
@@ -43,6 +47,20 @@ WALK_V2_KWARGS = {
     "observation_noise": 1.0,
     "terrain": {"flat": 0.4, "rough": 0.2, "slope": 0.2, "steps": 0.2},
 }
+# The third version: v2's tasks through the v3 action layer (wbc.locomotion.layers: the wider
+# action space, the lower CoM target, the stronger yaw damping), for the next retrain.
+register(
+    id="BonnieWalk-v3",
+    entry_point="bonnie_env.env:BonnieEnv",
+    max_episode_steps=1000,
+    kwargs={**WALK_V2_KWARGS, "action_layer": "v3"},
+)
+register(
+    id="BonnieStand-v3",
+    entry_point="bonnie_env.env:BonnieEnv",
+    max_episode_steps=1000,
+    kwargs={"stand_only": True, "action_layer": "v3"},
+)
 register(
     id="BonnieWalk-v2",
     entry_point="bonnie_env.env:BonnieEnv",
@@ -64,7 +82,7 @@ _WALK_V1_KWARGS = {
     "mass_scale_range": (0.9, 1.1),
     "motor_strength_range": (0.9, 1.1),
     "observation_noise": 1.0,
-    "gains": V1_GAINS,
+    "action_layer": "v1",
     "state_source": "true",
 }
 register(
@@ -77,7 +95,7 @@ register(
     id="BonnieStand-v1",
     entry_point="bonnie_env.env:BonnieEnv",
     max_episode_steps=1000,
-    kwargs={"stand_only": True, "gains": V1_GAINS, "state_source": "true"},
+    kwargs={"stand_only": True, "action_layer": "v1", "state_source": "true"},
 )
 
 # The joint-space twins (joint position targets tracked by a PD, no WBC): the same tasks, for
@@ -92,7 +110,7 @@ register(
     id="BonnieJointWalk-v1",
     entry_point="bonnie_env.joint_env:BonnieJointEnv",
     max_episode_steps=1000,
-    kwargs={key: value for key, value in _WALK_V1_KWARGS.items() if key != "gains"},
+    kwargs={key: value for key, value in _WALK_V1_KWARGS.items() if key != "action_layer"},
 )
 
 __all__ = ["ACTION_TABLE", "BonnieEnv", "BonnieJointEnv"]

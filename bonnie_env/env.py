@@ -29,20 +29,19 @@ from wbc.estimation.kalman import IMU_FAILED
 from wbc.locomotion import (
     ACTION_SIZE,
     ACTION_TABLE,
+    ActionLayer,
     Command,
     LocomotionController,
     LocomotionGains,
     action_to_physical,
-    command_from_action,
     observation_structure,
     physical_to_action,
 )
-from wbc.locomotion.action import standing_action
 from wbc.locomotion.command_filter import COMMAND_RATE_LIMIT
 from wbc.locomotion.ground import FLAT_GROUND_GAINS
+from wbc.locomotion.layers import action_layer as layer_named  # the argument's name is taken
 from wbc.locomotion.observation import check_observe, noise_scales
 from wbc.locomotion.tick import INVALID_COMMAND, NON_FINITE_TORQUE, new_tick_context
-from wbc.locomotion.wbc_config import default_wbc_config
 
 __all__ = ["ACTION_SIZE", "ACTION_TABLE", "BonnieEnv", "action_to_physical", "physical_to_action"]
 
@@ -82,6 +81,11 @@ class BonnieEnv(BonnieTask):
     9    foothold_y      0.05 a m                outward offset of the foothold
     10   swing_height    0.04 + 0.04 a, >= 0.02  apex of the swing foot (m)
     ===  ==============  ======================  ==========================================
+
+    That is the v1 and v2 action space (:data:`wbc.locomotion.ACTION_TABLE`). The v3 layer's
+    (``action_layer="v3"``, :data:`wbc.locomotion.ACTION_TABLE_V3`) differs in five rows: roll
+    and pitch ``0.3 a`` rad, period ``0.5 + 0.25 a``, 0.25..0.7 s, foothold_y ``0.1 a`` m, swing
+    height ``0.04 + 0.06 a``, 0.01..0.10 m.
 
     A zero action is therefore the scripted stepping gait; ``a[7] = 1`` stands.
 
@@ -128,6 +132,15 @@ class BonnieEnv(BonnieTask):
 
     **Version history**:
 
+    - v3 (``BonnieWalk-v3``, ``BonnieStand-v3``; no policy trained on it yet): the action
+      layer ``"v3"`` (:mod:`wbc.locomotion.layers`). The action ranges that the v2 policy held
+      at a bound in a quarter to two thirds of its steps widened (roll and pitch +-0.3 rad,
+      period from 0.25 s, lateral footholds +-0.1 m, swing height 0.01..0.10 m;
+      :data:`wbc.locomotion.ACTION_TABLE_V3`), the CoM height target 0.47 m (the v2 policy
+      walked at 0.467 m against 0.50, its vertical feed-forward at -3 m/s^2), and the WBC's
+      yaw damping ``K_wd,z`` 80 (from 30). The task, sensors and randomization are v2's.
+      The v1 ids name their layer (``"v1"``), ``"v2"`` is the default, and both keep their
+      behaviour.
     - v2: the environment runs on estimated state by default (``state_source``); uneven
       ground (``terrain``: rough, slope, steps, or a mixture drawn per episode), with the
       action layer's touch-down detection and ground height from the feet
@@ -170,6 +183,7 @@ class BonnieEnv(BonnieTask):
         action_latency_steps: int = 0,
         gains: LocomotionGains | None = None,
         wbc_config: WBCConfig | None = None,
+        action_layer: str | ActionLayer = "v2",
         xml_file: str | Path | None = None,
         terrain: str | dict[str, float] = "flat",
         terrain_parameters: TerrainParameters | None = None,
@@ -210,11 +224,15 @@ class BonnieEnv(BonnieTask):
         action_latency_steps
             The action applied is the one given this many policy steps before.
         gains
-            Gains of the action layer outside the QP.
+            Gains of the action layer outside the QP; default ``action_layer``'s.
         wbc_config
-            The WBC's configuration; default
-            :func:`wbc.locomotion.default_wbc_config` of the model's description (its mass and
-            composite inertia).
+            The WBC's configuration; default ``action_layer``'s
+            (:meth:`wbc.locomotion.ActionLayer.wbc_config`: the model's mass and composite
+            inertia, the layer's yaw damping).
+        action_layer
+            The action layer of an environment version (:data:`wbc.locomotion.ACTION_LAYERS`:
+            ``"v1"``, ``"v2"``, ``"v3"``): its action space, gains and WBC yaw damping, what
+            the robot-side runner builds from the same name.
         xml_file
             Another MJCF scene of Bonnie's topology (the robot description is read from it);
             default ``models/scene.xml``.
@@ -254,8 +272,11 @@ class BonnieEnv(BonnieTask):
         # Every argument, as given: checked before anything is built, and what a copy of the
         # env is rebuilt from (bonnie_env.copying).
         super().__init__({k: v for k, v in locals().items() if k not in ("self", "__class__")})
-        config = default_wbc_config(self.description) if wbc_config is None else wbc_config
-        self.controller = LocomotionController(self.description, config, gains)
+        #: The action layer (action space, gains, the WBC's yaw damping) of this version.
+        self.action_layer = layer = layer_named(action_layer)
+        config = layer.wbc_config(self.description) if wbc_config is None else wbc_config
+        self.controller = LocomotionController(self.description, config,
+                                               layer.gains if gains is None else gains)
         self._weight_n = config.mass_times_gravity_n
         # The compiled loop (numba and a compiled solver: native, or DAQP's C solver): whole
         # policy steps in one call.
@@ -291,7 +312,7 @@ class BonnieEnv(BonnieTask):
         self._fallbacks = 0
 
     def _initial_action(self) -> NDArray[np.float64]:
-        return standing_action()
+        return self.action_layer.actions.standing()
 
     def _heading_rad(self) -> float:
         # The WBC holds the commanded heading (integrated from the yaw-rate command).
@@ -302,7 +323,7 @@ class BonnieEnv(BonnieTask):
 
     def step(self, action: Any):
         applied = self._start_step(action, ACTION_SIZE)
-        command = command_from_action(applied, self.commands.current)
+        command = self.action_layer.actions.command(applied, self.commands.current)
         draws = (None if self._estimation is None
                  else self.np_random.normal(size=(self.n_control, DRAWS_PER_TICK)))
         same_options = validation.loop_options(self.model) == self._loop_options

@@ -18,7 +18,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from bonnie_env.env import physical_to_action
+from wbc.locomotion import ActionLayer, action_layer
 
 Behaviour = Literal["stand", "step", "walk"]
 
@@ -37,14 +37,17 @@ class ScriptedController:
     ----------
     behaviour
         ``"stand"``, ``"step"`` or ``"walk"``.
+    layer
+        The action layer of the environment it drives (:data:`wbc.locomotion.ACTION_LAYERS`),
+        whose action space maps the gait's values.
     """
 
-    def __init__(self, behaviour: Behaviour = "stand") -> None:
+    def __init__(self, behaviour: Behaviour = "stand", layer: str | ActionLayer = "v2") -> None:
         if behaviour not in _GAITS:
             raise ValueError(f"behaviour: expected one of {sorted(_GAITS)}, got {behaviour!r}")
         self.behaviour = behaviour
         period, duty, height = _GAITS[behaviour]
-        self.action = physical_to_action(
+        self.action = action_layer(layer).actions.to_action(
             np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, period, duty, 0.0, 0.0, height]))
 
     def predict(self, observation: NDArray[np.float32], state: object = None,

@@ -28,6 +28,7 @@ command ``wz``             -4 .. 4 rad/s                     more than a turn pe
 ``width``, ``height``      integer 1 .. 8192 pixels
 ``gains``                  a ``LocomotionGains`` of finite numbers, ``|g| <= 1e6``
 ``wbc_config``             a ``wbc.WBCConfig`` (which checks its own ranges)
+``action_layer``           a name of ``wbc.locomotion.ACTION_LAYERS`` or an ``ActionLayer``
 ``compiled_loop``          a bool
 ``state_source``           ``"true"`` or ``"estimated"``
 ``sensor_noise``           a ``SensorNoise``: noises >= 0, 0..32 encoder bits, 0..100 ticks
@@ -52,7 +53,7 @@ from bonnie_env.terrain import TerrainParameters, check_terrain
 from wbc import WBCConfig
 from wbc.estimation import check_config
 from wbc.exceptions import InvalidInput
-from wbc.locomotion import LocomotionGains
+from wbc.locomotion import LocomotionGains, action_layer
 
 #: Physical ranges of a velocity command ``[vx, vy, wz]`` (m/s, m/s, rad/s, heading frame).
 COMMAND_LIMITS: dict[str, tuple[float, float]] = {
@@ -158,7 +159,7 @@ def command_ranges(value: Mapping[str, Any] | None) -> dict[str, tuple[float, fl
 def env_arguments(arguments: Mapping[str, Any]) -> None:
     """Check an environment's keyword arguments (the table above): those of
     :class:`bonnie_env.BonnieEnv`, or :class:`bonnie_env.BonnieJointEnv`'s, which has no
-    ``gains`` or ``wbc_config``."""
+    ``gains``, ``wbc_config`` or ``action_layer``."""
     a = arguments
     real("policy_hz", a["policy_hz"], 1.0, 1000.0)
     real("control_hz", a["control_hz"], 10.0, 10000.0)
@@ -213,6 +214,8 @@ def env_arguments(arguments: Mapping[str, Any]) -> None:
                          f"{type(a['terrain_parameters']).__name__}")
     if not isinstance(a["compiled_loop"], bool):
         raise ValueError(f"compiled_loop: expected a bool, got {a['compiled_loop']!r}")
+    if "action_layer" in a:
+        action_layer(a["action_layer"])  # a ValueError naming the known layers
     if a.get("wbc_config") is not None and not isinstance(a["wbc_config"], WBCConfig):
         raise ValueError(f"wbc_config: expected a wbc.WBCConfig, got "
                          f"{type(a['wbc_config']).__name__}")

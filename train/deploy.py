@@ -76,33 +76,47 @@ def start_simulator(randomize: bool = True, extra: tuple[str, ...] = ()) -> tupl
     return process, port
 
 
-def trained_on_v1(onnx: Path) -> bool | None:
-    """Whether the policy beside ``onnx`` (a shipped policy or a run folder with its
-    ``config.yaml``) was trained on a v1 environment, whose action layer has the ground
-    features off (:data:`wbc.locomotion.ground.FLAT_GROUND_GAINS`); None when there is no
-    config to tell (an ONNX file exported elsewhere)."""
-    config = onnx.parent / "config.yaml"
-    if not config.is_file():
+def trained_action_layer(onnx: Path) -> str | None:
+    """The action layer (:data:`wbc.locomotion.ACTION_LAYERS`) that the policy beside ``onnx``
+    (a shipped policy or a run folder, with its ``config.yaml``) was trained with: its env's
+    ``action_layer`` argument, else the one its env id registers (``"v1"`` for the v1 ids,
+    ``"v2"`` where an id names none); None when there is no config to tell (an ONNX file
+    exported elsewhere)."""
+    config_file = onnx.parent / "config.yaml"
+    if not config_file.is_file():
         return None
     from train.config import load_config
 
-    return load_config(config).env.id.endswith("-v1")
+    env = load_config(config_file).env
+    layer = env.kwargs.get("action_layer")
+    if layer is None:
+        import gymnasium
+
+        import bonnie_env  # noqa: F401  (registers the environments)
+
+        layer = gymnasium.spec(env.id).kwargs.get("action_layer", "v2")
+    return str(layer)
 
 
-def choose_action_layer(onnx: Path, action_layer: str) -> bool:
-    """Whether to run the v1 action layer: ``"v1"``/``"v2"`` as asked, or ``"auto"`` from the
-    policy's config, with a warning on stderr when there is none (v2 is then assumed)."""
-    if action_layer not in ("auto", "v1", "v2"):
-        raise ValueError(f"action_layer: expected auto, v1 or v2, got {action_layer!r}")
+def choose_action_layer(onnx: Path, action_layer: str) -> str:
+    """The action layer to run: ``action_layer`` as asked (a name of
+    :data:`wbc.locomotion.ACTION_LAYERS`), or for ``"auto"`` the one the policy's config says
+    (:func:`trained_action_layer`), with a warning on stderr when there is none (v2 is then
+    assumed)."""
+    from wbc.locomotion import ACTION_LAYERS
+
+    if action_layer != "auto" and action_layer not in ACTION_LAYERS:
+        raise ValueError(f"action_layer: expected auto or one of {sorted(ACTION_LAYERS)}, got "
+                         f"{action_layer!r}")
     if action_layer != "auto":
-        return action_layer == "v1"
-    v1 = trained_on_v1(onnx)
-    if v1 is None:
-        print(f"deploy: no config.yaml beside {onnx}: running the v2 action layer (ground "
-              f"features on); pass --action-layer v1 for a policy trained on a v1 env",
+        return action_layer
+    trained = trained_action_layer(onnx)
+    if trained is None:
+        print(f"deploy: no config.yaml beside {onnx}: running the v2 action layer; pass "
+              f"--action-layer v1 (or v3) for a policy trained on a v1 (or v3) env",
               file=sys.stderr)
-        return False
-    return v1
+        return "v2"
+    return trained
 
 
 def deploy(onnx_path: str | Path, episodes: int = 1, seconds: float = 20.0,
@@ -122,7 +136,7 @@ def deploy(onnx_path: str | Path, episodes: int = 1, seconds: float = 20.0,
     if timeout_ms is None:
         timeout_ms = 2000.0 if lockstep else 20.0
     onnx = check_onnx(onnx_path)
-    flat_ground = choose_action_layer(onnx, action_layer)
+    layer = choose_action_layer(onnx, action_layer)
     priority = ("--rt-priority", str(check_priority(rt_priority)))
     simulator, port = start_simulator(randomize, priority + (("--lockstep",) if lockstep
                                                              else ()))
@@ -134,9 +148,8 @@ def deploy(onnx_path: str | Path, episodes: int = 1, seconds: float = 20.0,
                           "--port", str(port), "--episodes", str(episodes),
                           "--seconds", str(seconds), "--seed", str(seed),
                           "--timeout-ms", str(timeout_ms), "--json", str(figures),
-                          "--command", *(str(float(c)) for c in command), *priority]
-            if flat_ground:
-                controller.append("--flat-ground")
+                          "--command", *(str(float(c)) for c in command),
+                          "--action-layer", layer, *priority]
             result = subprocess.run(controller, cwd=_ROOT, env=_environment(), check=False)
             if not figures.exists():
                 raise RuntimeError(f"the controller's process failed (exit {result.returncode})")

@@ -163,7 +163,8 @@ def _load(spec: PolicySpec, env_id: str) -> Any:
     if spec.kind == "scripted":
         from bonnie_env.scripted import ScriptedController
 
-        return ScriptedController(spec.path)  # type: ignore[arg-type]
+        layer = gym.spec(env_id).kwargs.get("action_layer", "v2")
+        return ScriptedController(spec.path, layer)  # type: ignore[arg-type]
     if spec.kind == "onnx":
         from train.deploy import load_onnx
 

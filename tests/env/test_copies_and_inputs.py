@@ -161,6 +161,28 @@ def test_gains_and_config_are_checked(make_env: Callable[..., gym.Env]) -> None:
         make_env("BonnieStand-v1", gains={"cop_kp": 1.0})
     with pytest.raises(ValueError, match="wbc_config"):
         make_env("BonnieStand-v1", wbc_config={"mass_kg": 13.9})
+    with pytest.raises(ValueError, match=r"action_layer: expected one of \['v1', 'v2', 'v3'\]"):
+        make_env("BonnieStand-v2", action_layer="v9")
+
+
+def test_the_action_layer_sets_the_controller_and_its_arguments_override_it(
+        make_env: Callable[..., gym.Env]) -> None:
+    """``action_layer="v3"`` on a v2 id: the layer's yaw damping, CoM target and action space;
+    ``gains`` and ``wbc_config`` given beside it win; the v1 ids run the v1 layer."""
+    from wbc.locomotion import ACTION_LAYERS, LocomotionGains
+
+    v3 = make_env("BonnieStand-v2", action_layer="v3").unwrapped
+    assert v3.action_layer is ACTION_LAYERS["v3"]
+    assert v3.controller.config.k_wd[2, 2] == 80.0
+    assert v3.controller.gains.com_height_m == 0.47
+    assert v3._height_target_m(0.0) == 0.47  # the reward's height target follows it
+    v2 = make_env("BonnieStand-v2").unwrapped
+    assert v2.action_layer is ACTION_LAYERS["v2"] and v2.controller.config.k_wd[2, 2] == 30.0
+    assert make_env("BonnieStand-v1").unwrapped.action_layer is ACTION_LAYERS["v1"]
+    mine = make_env("BonnieStand-v2", action_layer="v3", gains=LocomotionGains(),
+                    wbc_config=v2.controller.config).unwrapped
+    assert mine.controller.gains.com_height_m == 0.50
+    assert mine.controller.config.k_wd[2, 2] == 30.0
 
 
 @pytest.mark.parametrize("impulse", [[1e39, 0, 0], [float("nan"), 0, 0], [0, 0], ["1", 0, 0]])

@@ -10,6 +10,7 @@ import pytest
 from bonnie_env import loop
 from bonnie_env.env import BonnieEnv
 from bonnie_env.robot import model_dir
+from bonnie_env.scripted import ScriptedController
 from wbc.deploy import PolicyRunner, RobotSample
 from wbc.locomotion import State
 
@@ -37,17 +38,34 @@ def _recording_env(**kwargs):
     return env, ticks, estimate_state
 
 
-@pytest.mark.parametrize("ramp", [False, True])
-def test_the_runner_sends_the_envs_torques_and_sees_its_observations(monkeypatch,
-                                                                     ramp: bool) -> None:
+class _ObservationDriven:
+    """A deterministic policy: ``base`` moved by up to 0.2 by the observation's first entries
+    (both sides see the same observations, so both get the same actions)."""
+
+    def __init__(self, base: np.ndarray) -> None:
+        self.base = np.asarray(base, dtype=np.float32)
+
+    def predict(self, observation: np.ndarray, **kwargs: object) -> tuple[np.ndarray, None]:
+        moved = self.base + 0.2 * np.tanh(3.0 * observation[: self.base.size])
+        return np.clip(moved, -1.0, 1.0).astype(np.float32), None
+
+
+@pytest.mark.parametrize(("ramp", "layer"), [(False, "v2"), (True, "v2"), (True, "v3")])
+def test_the_runner_sends_the_envs_torques_and_sees_its_observations(monkeypatch, ramp: bool,
+                                                                     layer: str) -> None:
+    """Also for the v3 action layer (another action space, CoM target and yaw damping), which
+    both sides build from its name; no policy was trained on it, so the scripted walker's
+    action moved by the observation drives it."""
     pytest.importorskip("onnxruntime")
     from wbc.locomotion.onnx_policy import OnnxPolicy
 
-    policy = OnnxPolicy(model_dir() / "policies" / "walk_v1" / "policy.onnx")
+    policy = (OnnxPolicy(model_dir() / "policies" / "walk_v1" / "policy.onnx") if layer != "v3"
+              else _ObservationDriven(ScriptedController("walk", layer).action))
     env, ticks, estimate_state = _recording_env(friction_range=(0.7, 1.2),
-                                                mass_scale_range=(0.9, 1.1))
+                                                mass_scale_range=(0.9, 1.1),
+                                                action_layer=layer)
     monkeypatch.setattr(loop, "estimate_state", estimate_state)
-    runner = PolicyRunner(env.description, policy)
+    runner = PolicyRunner(env.description, policy, action_layer=layer)
     first, later = np.array([0.4, 0.0, 0.0]), np.array([0.3, 0.1, 0.4])
     observation, _ = env.reset(seed=3, options={"command": first})
     runner.reset(env.data.qpos[0:3].copy(),

@@ -106,7 +106,7 @@ def _walk_through_the_boundary(simulator, *simulator_args: str, timeout_ms: floa
         [sys.executable, "-m", "wbc.deploy", "--onnx", str(POLICY), "--description",
          str(DESCRIPTION), "--port", str(sim.port), "--seconds", "3",
          "--timeout-ms", str(timeout_ms),
-         "--json", str(out_file), "--flat-ground",  # the shipped policy is a v1 policy
+         "--json", str(out_file), "--action-layer", "v1",  # POLICY is a v1 policy
          *controller_args],
         cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)},
         capture_output=True, text=True, timeout=600)  # compiling the kernels comes first

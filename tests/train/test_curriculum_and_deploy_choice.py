@@ -26,23 +26,28 @@ def test_the_level_rises_linearly_to_one_and_stays() -> None:
             check_curriculum(bad)
 
 
-def _policy_folder(tmp_path: Path, env_id: str | None) -> Path:
-    folder = tmp_path / (env_id or "bare")
+def _policy_folder(tmp_path: Path, env_id: str | None, **kwargs: object) -> Path:
+    folder = tmp_path / (f"{env_id}{sorted(kwargs)}" if env_id else "bare")
     folder.mkdir()
     onnx = folder / "policy.onnx"
     onnx.write_bytes(b"")
     if env_id is not None:
-        save_config(TrainConfig(name="p", env=EnvConfig(id=env_id)), folder / "config.yaml")
+        save_config(TrainConfig(name="p", env=EnvConfig(id=env_id, kwargs=kwargs)),
+                    folder / "config.yaml")
     return onnx
 
 
 def test_deploy_picks_the_action_layer_the_policy_was_trained_with(tmp_path, capsys) -> None:
-    assert choose_action_layer(_policy_folder(tmp_path, "BonnieWalk-v1"), "auto") is True
-    assert choose_action_layer(_policy_folder(tmp_path, "BonnieWalk-v2"), "auto") is False
+    assert choose_action_layer(_policy_folder(tmp_path, "BonnieWalk-v1"), "auto") == "v1"
+    assert choose_action_layer(_policy_folder(tmp_path, "BonnieStand-v1"), "auto") == "v1"
+    assert choose_action_layer(_policy_folder(tmp_path, "BonnieWalk-v2"), "auto") == "v2"
+    # The config's own argument wins over the id's: the v3 layer trained on a v2 id.
+    v3 = _policy_folder(tmp_path, "BonnieWalk-v2", action_layer="v3")
+    assert choose_action_layer(v3, "auto") == "v3"
     bare = _policy_folder(tmp_path, None)
-    assert choose_action_layer(bare, "auto") is False
+    assert choose_action_layer(bare, "auto") == "v2"
     assert "--action-layer v1" in capsys.readouterr().err  # says it could not tell
-    assert choose_action_layer(bare, "v1") is True
-    assert choose_action_layer(bare, "v2") is False
+    for name in ("v1", "v2", "v3"):
+        assert choose_action_layer(bare, name) == name
     with pytest.raises(ValueError, match="action_layer"):
-        choose_action_layer(bare, "v3")
+        choose_action_layer(bare, "v4")

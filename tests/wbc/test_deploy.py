@@ -204,6 +204,10 @@ def test_a_bad_policy_action_is_refused(description) -> None:
         PolicyRunner(description, object())  # type: ignore[arg-type]
     with pytest.raises(InvalidInput, match="divide"):
         PolicyRunner(description, ZeroPolicy(), policy_hz=30.0)
+    with pytest.raises(InvalidInput, match=r"action_layer: expected one of \['v1', 'v2', 'v3'\]"):
+        PolicyRunner(description, ZeroPolicy(), action_layer="v0")
+    v3 = PolicyRunner(description, ZeroPolicy(), action_layer="v3")
+    assert v3.controller.config.k_wd[2, 2] == 80.0 and v3.controller.gains.com_height_m == 0.47
 
 
 def test_a_missed_sample_is_integrated_over_the_ticks_that_passed(description) -> None:

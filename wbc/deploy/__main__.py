@@ -23,8 +23,7 @@ from wbc.deploy.realtime import add_priority_argument, check_priority, enter_rea
 from wbc.deploy.runner import PolicyRunner
 from wbc.deploy.timing import PeriodRecorder, format_summary
 from wbc.deploy.udp_robot import UdpRobot
-from wbc.locomotion import RobotDescription
-from wbc.locomotion.ground import FLAT_GROUND_GAINS
+from wbc.locomotion import ACTION_LAYERS, RobotDescription
 
 #: What the controller's process must never import.
 FORBIDDEN = ("mujoco", "gymnasium", "torch", "stable_baselines3", "bonnie_env")
@@ -38,19 +37,19 @@ def forbidden_imports() -> list[str]:
 def run(onnx: str | Path, description: str | Path, port: int, *, episodes: int = 1,
         seconds: float = 20.0, command: tuple[float, float, float] = (0.5, 0.0, 0.0),
         seed: int = 0, timeout_s: float = SENSOR_TIMEOUT_S,
-        stop_simulator: bool = True, flat_ground: bool = False,
+        stop_simulator: bool = True, action_layer: str = "v2",
         rt_priority: int = 0) -> dict[str, Any]:
     """Run the episodes; returns each episode's :class:`EpisodeResult` (as dicts), the
     controller's tick timing, the scheduling it obtained and the simulator's figures.
-    ``flat_ground`` runs the action layer with :data:`wbc.locomotion.ground.FLAT_GROUND_GAINS`
-    (a policy trained on the v1 environments); ``rt_priority`` > 0 runs the loop under
+    ``action_layer`` names the action layer the policy was trained with
+    (:data:`wbc.locomotion.ACTION_LAYERS`: ``"v1"`` for a policy of the v1 environments, whose
+    ground features are off); ``rt_priority`` > 0 runs the loop under
     ``SCHED_FIFO`` at that priority (:func:`wbc.deploy.realtime.enter_realtime`)."""
     from wbc.locomotion.onnx_policy import OnnxPolicy
 
     with open(description) as file:
         robot_description = RobotDescription.from_dict(json.load(file))
-    runner = PolicyRunner(robot_description, OnnxPolicy(onnx),
-                          gains=FLAT_GROUND_GAINS if flat_ground else None)
+    runner = PolicyRunner(robot_description, OnnxPolicy(onnx), action_layer=action_layer)
     check_priority(rt_priority)
     runner.warm_up()
     # After the warm-up (compiling runs at normal priority), before the loop.
@@ -106,14 +105,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--timeout-ms", type=float, default=1e3 * SENSOR_TIMEOUT_S,
                         help="damping after this long without a sample (default 20)")
     parser.add_argument("--json", help="write the figures to this file")
-    parser.add_argument("--flat-ground", action="store_true",
-                        help="the action layer of the v1 environments (no touch-down detection, "
-                             "fixed ground): for a policy trained on them")
+    parser.add_argument("--action-layer", choices=sorted(ACTION_LAYERS), default="v2",
+                        help="the action layer the policy was trained with (default v2; v1: "
+                             "no touch-down detection, fixed ground)")
     add_priority_argument(parser)
     args = parser.parse_args(argv)
     out = run(args.onnx, args.description, args.port, episodes=args.episodes,
               seconds=args.seconds, command=tuple(args.command), seed=args.seed,
-              timeout_s=args.timeout_ms / 1e3, flat_ground=args.flat_ground,
+              timeout_s=args.timeout_ms / 1e3, action_layer=args.action_layer,
               rt_priority=args.rt_priority)
     falls = sum(e["fell"] for e in out["episodes"])
     print(f"controller: {len(out['episodes'])} episodes, {falls} falls; "

@@ -26,15 +26,15 @@ from wbc.exceptions import InvalidInput
 from wbc.locomotion import (
     ACTION_SIZE,
     OBSERVATION_SIZE,
+    ActionLayer,
     Command,
     LocomotionController,
     LocomotionGains,
     RobotDescription,
     State,
-    command_from_action,
 )
-from wbc.locomotion.action import standing_action
 from wbc.locomotion.command_filter import COMMAND_RATE_LIMIT, VelocityCommand
+from wbc.locomotion.layers import action_layer as layer_named  # the argument's name is taken
 from wbc.locomotion.observation import check_observe, observe_from_tuples
 from wbc.mass_properties import com_in_base
 
@@ -57,8 +57,9 @@ class PolicyRunner:
         Anything with ``predict(observation) -> (action, _)``; its input is float32.
     control_hz, policy_hz
         Tick and policy rates (Hz); ``policy_hz`` must divide ``control_hz``.
-    wbc_config, gains, estimator_config
-        As the environment's arguments of the same names (defaults: the environment's).
+    wbc_config, gains, estimator_config, action_layer
+        As the environment's arguments of the same names (defaults: the environment's; the
+        action layer must be the one the policy was trained with, ``"v2"`` by default).
     command_rate_limit
         Largest change per second of the velocity command (:mod:`wbc.locomotion.command_filter`).
 
@@ -73,7 +74,8 @@ class PolicyRunner:
                  policy_hz: float = 50.0, wbc_config: WBCConfig | None = None,
                  gains: LocomotionGains | None = None,
                  estimator_config: EstimatorConfig | None = None,
-                 command_rate_limit: ArrayLike | None = COMMAND_RATE_LIMIT) -> None:
+                 command_rate_limit: ArrayLike | None = COMMAND_RATE_LIMIT,
+                 action_layer: str | ActionLayer = "v2") -> None:
         control_hz = as_scalar("control_hz", control_hz, minimum=0.0, strict=True)
         policy_hz = as_scalar("policy_hz", policy_hz, minimum=0.0, strict=True)
         if control_hz % policy_hz:
@@ -86,7 +88,15 @@ class PolicyRunner:
         self.control_dt = 1.0 / control_hz
         self.policy_dt = 1.0 / policy_hz
         self.ticks_per_policy_step = round(control_hz / policy_hz)
-        self.controller = LocomotionController(robot, wbc_config, gains)
+        try:
+            layer = layer_named(action_layer)
+        except ValueError as error:
+            raise InvalidInput(str(error)) from None
+        #: The action layer (action space, gains, the WBC's yaw damping) the policy drives.
+        self.action_layer = layer
+        self.controller = LocomotionController(
+            robot, layer.wbc_config(robot) if wbc_config is None else wbc_config,
+            layer.gains if gains is None else gains)
         self.estimator = StateEstimator(robot, estimator_config)
         self.tick = EstimatedController(self.estimator, self.controller)
         self.velocity = VelocityCommand(command_rate_limit)
@@ -98,7 +108,7 @@ class PolicyRunner:
         self._feet, self._jacobians = np.zeros((2, 3)), np.zeros((2, 6, 5))
         self._observe_checked = False
         #: The policy's last action, clipped to [-1, 1] (what the next observation carries).
-        self.last_action = standing_action()
+        self.last_action = self.action_layer.actions.standing()
         #: The Command of the policy step under way (None before the first tick).
         self.command: Command | None = None
         #: Samples handled since the reset, and ticks the robot's clock says were missed.
@@ -132,7 +142,7 @@ class PolicyRunner:
         self._start = start
         self._p_base_start = p_base
         self.velocity.reset(velocity_command)
-        self.last_action = standing_action()
+        self.last_action = self.action_layer.actions.standing()
         self.command = None
         self.ticks = 0
 
@@ -237,5 +247,5 @@ class PolicyRunner:
             raise InvalidInput(f"policy: expected {ACTION_SIZE} finite numbers, got "
                                f"{action.tolist()}")
         action = np.clip(action, -1.0, 1.0)
-        self.command = command_from_action(action, self.velocity.current)
+        self.command = self.action_layer.actions.command(action, self.velocity.current)
         self.last_action = action

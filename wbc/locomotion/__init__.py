@@ -15,6 +15,8 @@ It imports numpy and ``wbc`` only: never mujoco, gymnasium or torch.
 from wbc.locomotion.action import (
     ACTION_SIZE,
     ACTION_TABLE,
+    ACTION_TABLE_V3,
+    ActionSpace,
     action_to_physical,
     command_from_action,
     physical_to_action,
@@ -26,6 +28,7 @@ from wbc.locomotion.controller import (
     make_command,
     make_state,
 )
+from wbc.locomotion.layers import ACTION_LAYERS, ActionLayer, action_layer
 from wbc.locomotion.observation import (
     OBSERVATION_SIZE,
     OBSERVATION_TABLE,
@@ -44,13 +47,17 @@ from wbc.locomotion.robot import JOINT_NAMES, SIDES, RobotDescription
 from wbc.locomotion.wbc_config import default_wbc_config
 
 __all__ = [
+    "ACTION_LAYERS",
     "ACTION_SIZE",
     "ACTION_TABLE",
+    "ACTION_TABLE_V3",
     "COMMAND_LIMITS",
     "JOINT_NAMES",
     "OBSERVATION_SIZE",
     "OBSERVATION_TABLE",
     "SIDES",
+    "ActionLayer",
+    "ActionSpace",
     "Command",
     "LocomotionController",
     "LocomotionGains",
@@ -60,6 +67,7 @@ __all__ = [
     "RobotDescription",
     "RobotRecord",
     "State",
+    "action_layer",
     "action_to_physical",
     "check_gains",
     "command_from_action",

@@ -1,0 +1,114 @@
+"""wbc.locomotion.layers and ActionSpace: each environment version's action layer by name."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wbc.locomotion import (
+    ACTION_LAYERS,
+    ACTION_TABLE,
+    ACTION_TABLE_V3,
+    ActionSpace,
+    LocomotionGains,
+    RobotDescription,
+    action_layer,
+    action_to_physical,
+    command_from_action,
+    default_wbc_config,
+    physical_to_action,
+)
+from wbc.locomotion.action import standing_action
+from wbc.locomotion.ground import FLAT_GROUND_GAINS
+
+_DESCRIPTION = Path(__file__).resolve().parents[2] / "models" / "bonnie_description.json"
+
+
+@pytest.fixture(scope="module")
+def robot() -> RobotDescription:
+    with open(_DESCRIPTION) as file:
+        return RobotDescription.from_dict(json.load(file))
+
+
+def _same_config(a, b) -> bool:
+    return all(np.array_equal(getattr(a, f.name), getattr(b, f.name))
+               if isinstance(getattr(a, f.name), np.ndarray) else getattr(a, f.name) ==
+               getattr(b, f.name) for f in dataclasses.fields(a))
+
+
+def test_v1_and_v2_are_the_layers_their_environments_always_ran(robot) -> None:
+    assert ACTION_LAYERS["v1"].gains == FLAT_GROUND_GAINS
+    assert ACTION_LAYERS["v2"].gains == LocomotionGains()
+    for name in ("v1", "v2"):
+        layer = action_layer(name)
+        assert layer.actions.table == ACTION_TABLE
+        assert _same_config(layer.wbc_config(robot), default_wbc_config(robot))
+        assert _same_config(layer.wbc_config(robot, "daqp"), default_wbc_config(robot, "daqp"))
+
+
+def test_v3_changes_the_yaw_damping_the_height_target_and_the_ranges_only(robot) -> None:
+    v3 = action_layer("v3")
+    config, default = v3.wbc_config(robot), default_wbc_config(robot)
+    assert config.k_wd[2, 2] == 80.0 and default.k_wd[2, 2] == 30.0
+    k_wd = np.array(default.k_wd)
+    k_wd[2, 2] = 80.0
+    assert _same_config(config, dataclasses.replace(default, k_wd=k_wd))
+    assert v3.gains == LocomotionGains(com_height_m=0.47)
+    changed = {new[0] for old, new in zip(ACTION_TABLE, ACTION_TABLE_V3, strict=True)
+               if old != new}
+    assert changed == {"roll_rad", "pitch_rad", "period_s", "foothold_y_m", "swing_height_m"}
+    for old, new in zip(ACTION_TABLE, ACTION_TABLE_V3, strict=True):
+        assert new[1] == old[1]  # the same nominal gait: a zero action steps the same way
+        assert new[3] <= old[3] and new[4] >= old[4]  # widened, never narrowed
+
+
+def test_an_action_space_maps_both_ways_and_clips_to_its_table() -> None:
+    space = ActionSpace(ACTION_TABLE_V3)
+    rng = np.random.default_rng(0)
+    low = np.array([r[3] for r in ACTION_TABLE_V3])
+    high = np.array([r[4] for r in ACTION_TABLE_V3])
+    for _ in range(50):
+        physical = rng.uniform(low, high)
+        back = space.to_physical(space.to_action(physical).astype(float))
+        np.testing.assert_allclose(back, physical, rtol=0, atol=1e-6)  # float32 actions
+    ends = space.to_physical(np.full(11, -1.0))
+    assert ends[6] == 0.25 and ends[7] == 0.5 and ends[10] == 0.01  # clipped at low
+    assert space.to_physical(np.ones(11))[6] == 0.7
+    command = space.command(space.standing(), np.array([0.1, 0.0, 0.0]))
+    assert command.duty == 1.0 and command.period_s == 0.5
+    assert command.swing_height_m == pytest.approx(0.04)
+
+
+def test_the_module_functions_are_the_v2_space() -> None:
+    space = ActionSpace(ACTION_TABLE)
+    action = np.linspace(-1.2, 1.2, 11)
+    assert np.array_equal(action_to_physical(action), space.to_physical(action))
+    physical = np.array([0.5, 0, -1, 0.1, 0, 0, 0.4, 0.7, 0.02, 0.01, 0.05])
+    assert np.array_equal(physical_to_action(physical), space.to_action(physical))
+    assert np.array_equal(standing_action(), space.standing())
+    velocity = np.array([0.3, 0.0, 0.1])
+    assert all(np.array_equal(a, b) for a, b in zip(
+        command_from_action(action, velocity), space.command(action, velocity), strict=True))
+
+
+@pytest.mark.parametrize(("table", "message"), [
+    (ACTION_TABLE[:-1], "expected the entries"),
+    ((ACTION_TABLE[1], ACTION_TABLE[0], *ACTION_TABLE[2:]), "expected the entries"),
+    ((*ACTION_TABLE[:-1], ("swing_height_m", 0.04, 0.0, 0.02, 0.08)), "swing_height_m"),
+    ((*ACTION_TABLE[:-1], ("swing_height_m", 0.10, 0.04, 0.02, 0.08)), "swing_height_m"),
+])
+def test_a_malformed_table_is_refused(table, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        ActionSpace(table)
+
+
+def test_an_unknown_layer_is_refused_naming_the_known_ones() -> None:
+    for bad in ("v9", None, 3):
+        with pytest.raises(ValueError, match=r"\['v1', 'v2', 'v3'\]"):
+            action_layer(bad)
+    layer = ACTION_LAYERS["v3"]
+    assert action_layer(layer) is layer
