@@ -34,6 +34,7 @@ from gymnasium.envs.registration import register  # noqa: E402  (after the two c
 
 from bonnie_env.env import ACTION_TABLE, BonnieEnv  # noqa: E402
 from bonnie_env.joint_env import BonnieJointEnv  # noqa: E402
+from wbc.locomotion.layers import DEFAULT_ACTION_LAYER  # noqa: E402
 
 #: What the second version's walking task draws: the envelope of the walking-envelope issue.
 WALK_V2_KWARGS = {
@@ -113,4 +114,18 @@ register(
     kwargs={key: value for key, value in _WALK_V1_KWARGS.items() if key != "action_layer"},
 )
 
-__all__ = ["ACTION_TABLE", "BonnieEnv", "BonnieJointEnv"]
+
+
+def registered_action_layer(env_id: str) -> str | None:
+    """The action layer (:data:`wbc.locomotion.ACTION_LAYERS`) that ``env_id`` builds: the
+    ``action_layer`` of its registration, or the environment's default; None for an id
+    without one (the joint-space twins)."""
+    import gymnasium
+
+    spec = gymnasium.spec(env_id)
+    if spec.entry_point != "bonnie_env.env:BonnieEnv":
+        return None
+    return str(spec.kwargs.get("action_layer", DEFAULT_ACTION_LAYER))
+
+
+__all__ = ["ACTION_TABLE", "BonnieEnv", "BonnieJointEnv", "registered_action_layer"]

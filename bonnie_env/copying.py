@@ -46,6 +46,7 @@ _REBUILT_ENV = frozenset({
     "_state_tuple", "_totals_tuple", "_loop_options", "observation_space", "action_space",
     "_joint_dofs", "_touch", "robot_record", "_robot_tuple", "_pd_tuple",
     "_loop_context", "_estimation_context", "_tick_context", "_readout", "_warnings",
+    "action_layer",  # rebuilt from the arguments: the same shared layer, not a copy
     *_PARTS,  # the parts are copied part by part, below
 })
 _REBUILT_CONTROLLER = frozenset({

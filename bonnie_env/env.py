@@ -1,10 +1,10 @@
 """``BonnieEnv``: Bonnie in MuJoCo with the single-rigid-body WBC as the action layer.
 
 Registered as ``BonnieWalk-v2`` (velocity tracking on estimated state, uneven ground and
-randomization) and ``BonnieStand-v2`` (zero command, no randomization), and their first
-versions ``-v1``; see ``bonnie_env/__init__.py``. The action layer is
-:mod:`wbc.locomotion` (the code a robot runs); commands, pushes, randomization, rendering and
-rewards are in their own modules of this package.
+randomization) and ``BonnieStand-v2`` (zero command, no randomization), their first versions
+``-v1``, and ``-v3`` (v2's tasks through the v3 action layer); see
+``bonnie_env/__init__.py``. The action layer is :mod:`wbc.locomotion` (the code a robot runs);
+commands, pushes, randomization, rendering and rewards are in their own modules of this package.
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ from wbc.locomotion import (
 )
 from wbc.locomotion.command_filter import COMMAND_RATE_LIMIT
 from wbc.locomotion.ground import FLAT_GROUND_GAINS
+from wbc.locomotion.layers import DEFAULT_ACTION_LAYER
 from wbc.locomotion.layers import action_layer as layer_named  # the argument's name is taken
 from wbc.locomotion.observation import check_observe, noise_scales
 from wbc.locomotion.tick import INVALID_COMMAND, NON_FINITE_TORQUE, new_tick_context
@@ -85,7 +86,8 @@ class BonnieEnv(BonnieTask):
     That is the v1 and v2 action space (:data:`wbc.locomotion.ACTION_TABLE`). The v3 layer's
     (``action_layer="v3"``, :data:`wbc.locomotion.ACTION_TABLE_V3`) differs in five rows: roll
     and pitch ``0.3 a`` rad, period ``0.5 + 0.25 a``, 0.25..0.7 s, foothold_y ``0.1 a`` m, swing
-    height ``0.04 + 0.06 a``, 0.01..0.10 m.
+    height ``0.04 + 0.06 a``, 0.01..0.10 m (foothold_y's inward end: -0.06 m, short of crossing
+    the feet).
 
     A zero action is therefore the scripted stepping gait; ``a[7] = 1`` stands.
 
@@ -135,10 +137,11 @@ class BonnieEnv(BonnieTask):
     - v3 (``BonnieWalk-v3``, ``BonnieStand-v3``; no policy trained on it yet): the action
       layer ``"v3"`` (:mod:`wbc.locomotion.layers`). The action ranges that the v2 policy held
       at a bound in a quarter to two thirds of its steps widened (roll and pitch +-0.3 rad,
-      period from 0.25 s, lateral footholds +-0.1 m, swing height 0.01..0.10 m;
+      period from 0.25 s, lateral footholds -0.06..+0.10 m, swing height 0.01..0.10 m;
       :data:`wbc.locomotion.ACTION_TABLE_V3`), the CoM height target 0.47 m (the v2 policy
       walked at 0.467 m against 0.50, its vertical feed-forward at -3 m/s^2), and the WBC's
-      yaw damping ``K_wd,z`` 80 (from 30). The task, sensors and randomization are v2's.
+      yaw damping ``K_wd,z`` 80 (from 30); the reward's height target follows the CoM target.
+      The task, sensors and randomization are v2's.
       The v1 ids name their layer (``"v1"``), ``"v2"`` is the default, and both keep their
       behaviour.
     - v2: the environment runs on estimated state by default (``state_source``); uneven
@@ -183,7 +186,7 @@ class BonnieEnv(BonnieTask):
         action_latency_steps: int = 0,
         gains: LocomotionGains | None = None,
         wbc_config: WBCConfig | None = None,
-        action_layer: str | ActionLayer = "v2",
+        action_layer: str | ActionLayer = DEFAULT_ACTION_LAYER,
         xml_file: str | Path | None = None,
         terrain: str | dict[str, float] = "flat",
         terrain_parameters: TerrainParameters | None = None,

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wbc.locomotion import ActionLayer, action_layer
+from wbc.locomotion.layers import DEFAULT_ACTION_LAYER
 
 Behaviour = Literal["stand", "step", "walk"]
 
@@ -42,12 +43,15 @@ class ScriptedController:
         whose action space maps the gait's values.
     """
 
-    def __init__(self, behaviour: Behaviour = "stand", layer: str | ActionLayer = "v2") -> None:
+    def __init__(self, behaviour: Behaviour = "stand",
+                 layer: str | ActionLayer = DEFAULT_ACTION_LAYER) -> None:
         if behaviour not in _GAITS:
             raise ValueError(f"behaviour: expected one of {sorted(_GAITS)}, got {behaviour!r}")
         self.behaviour = behaviour
+        #: The action layer whose action space the gait is written in.
+        self.layer = action_layer(layer)
         period, duty, height = _GAITS[behaviour]
-        self.action = action_layer(layer).actions.to_action(
+        self.action = self.layer.actions.to_action(
             np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, period, duty, 0.0, 0.0, height]))
 
     def predict(self, observation: NDArray[np.float32], state: object = None,

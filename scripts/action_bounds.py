@@ -3,12 +3,13 @@ protocol.
 
 A PPO policy's Gaussian mean is not bounded: where an action's best value lies at or past its
 bound, the mean drifts past it, and the action is clipped, first to the action space's
-[-1, 1] (SB3, and the exported ONNX graph), then to the physical range of
-``wbc.locomotion.ACTION_TABLE``. The share of steps at or past each physical bound says which
-ranges a new env version should widen (the walking-envelope issue); the physical values asked
-for (``nominal + scale * a`` of the [-1, 1] action, before the table's clip: some ranges are
-narrower than the action space maps) say how far. Deterministic actions, the protocol's
-seeds and commands (:mod:`train.protocol`), episodes in this process.
+[-1, 1] (SB3, and the exported ONNX graph), then to the physical range of the env's action
+table (its action layer's, ``wbc.locomotion.layers``). The share of steps at or past each
+physical bound says which ranges a new env version should widen (the walking-envelope
+issue); the physical values asked for (``nominal + scale * a`` of the [-1, 1] action, before
+the table's clip: some ranges are narrower than the action space maps) say how far.
+Deterministic actions, the protocol's seeds and commands (:mod:`train.protocol`), episodes in
+this process.
 
 Run: ``python scripts/action_bounds.py [--onnx models/policies/walk/policy.onnx]
 [--episodes 20] [--groups commands steps] [--json out.json]``.
@@ -20,11 +21,10 @@ import argparse
 import json
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-import bonnie_env  # noqa: F401  (registers the environments)
+from bonnie_env import registered_action_layer
 from train.deploy import load_onnx
 from train.protocol import PROTOCOLS, run_group_episode
 from wbc.locomotion import ACTION_TABLE, action_layer
@@ -74,7 +74,7 @@ def main() -> None:
         if name not in names:
             parser.error(f"--groups: {name!r} is not a group of {args.protocol}: {names}")
     # The env's action layer maps the actions (wbc.locomotion.layers).
-    table = action_layer(gym.spec(args.env).kwargs.get("action_layer", "v2")).actions.table
+    table = action_layer(registered_action_layer(args.env)).actions.table
     recorder = _Recorder(load_onnx(args.onnx))
     envs: dict[str, Any] = {}
     tables: dict[str, Any] = {}

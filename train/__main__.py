@@ -60,7 +60,6 @@ def _exit(status: int) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from train.selection import POOL_MIN_STEPS
     parser = argparse.ArgumentParser(
         prog="python -m train", formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Train, evaluate, export, deploy and ship Bonnie's walking policies.",
@@ -152,8 +151,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--last", type=int, default=5, help="newest checkpoints (default 5)")
     p.add_argument("--episodes", type=int, default=100, help="episodes each (default 100)")
     p.add_argument("--workers", type=int, help="processes (default one per core; this "
-                   f"process alone for a selection of fewer than {POOL_MIN_STEPS:,} policy "
-                   "steps)")
+                   "process alone for a selection of fewer than train.selection."
+                   "POOL_MIN_STEPS policy steps in all)")
 
     p = verbs.add_parser(
         "study", help="train every config x seed of a study file in turn (resumes after a kill)",

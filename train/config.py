@@ -53,6 +53,12 @@ class EnvConfig:
             raise ValueError(f"env.n_envs: expected an integer, got {self.n_envs!r}")
         if not isinstance(self.kwargs, dict):
             raise ValueError(f"env.kwargs: expected a mapping, got {type(self.kwargs).__name__}")
+        if "action_layer" in self.kwargs:
+            # The id carries its version's action layer: evaluation, the demo and deployment
+            # read the layer from the id, so a policy trained on another would meet a layer
+            # it never saw.
+            raise ValueError("env.kwargs: action_layer belongs to the env's version; name the "
+                             "id whose layer it is (BonnieWalk-v3 for v3)")
         if self.n_envs < 1:
             raise ValueError(f"env.n_envs: must be >= 1, got {self.n_envs}")
         if self.vec_env not in VEC_ENVS:

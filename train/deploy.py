@@ -78,31 +78,23 @@ def start_simulator(randomize: bool = True, extra: tuple[str, ...] = ()) -> tupl
 
 def trained_action_layer(onnx: Path) -> str | None:
     """The action layer (:data:`wbc.locomotion.ACTION_LAYERS`) that the policy beside ``onnx``
-    (a shipped policy or a run folder, with its ``config.yaml``) was trained with: its env's
-    ``action_layer`` argument, else the one its env id registers (``"v1"`` for the v1 ids,
-    ``"v2"`` where an id names none); None when there is no config to tell (an ONNX file
-    exported elsewhere)."""
+    (a shipped policy or a run folder, with its ``config.yaml``) was trained with: the one its
+    env id registers (:func:`bonnie_env.registered_action_layer`: v1 for the v1 ids, v3 for
+    the v3 ids); None when there is no config to tell (an ONNX file exported elsewhere)."""
     config_file = onnx.parent / "config.yaml"
     if not config_file.is_file():
         return None
+    from bonnie_env import registered_action_layer
     from train.config import load_config
 
-    env = load_config(config_file).env
-    layer = env.kwargs.get("action_layer")
-    if layer is None:
-        import gymnasium
-
-        import bonnie_env  # noqa: F401  (registers the environments)
-
-        layer = gymnasium.spec(env.id).kwargs.get("action_layer", "v2")
-    return str(layer)
+    return registered_action_layer(load_config(config_file).env.id)
 
 
-def choose_action_layer(onnx: Path, action_layer: str) -> str:
+def choose_action_layer(onnx: Path, action_layer: str) -> str | None:
     """The action layer to run: ``action_layer`` as asked (a name of
     :data:`wbc.locomotion.ACTION_LAYERS`), or for ``"auto"`` the one the policy's config says
-    (:func:`trained_action_layer`), with a warning on stderr when there is none (v2 is then
-    assumed)."""
+    (:func:`trained_action_layer`); None where there is no config, which leaves it to the
+    controller: the layer the ONNX file names, else v2 (a note on stderr says so)."""
     from wbc.locomotion import ACTION_LAYERS
 
     if action_layer != "auto" and action_layer not in ACTION_LAYERS:
@@ -112,10 +104,9 @@ def choose_action_layer(onnx: Path, action_layer: str) -> str:
         return action_layer
     trained = trained_action_layer(onnx)
     if trained is None:
-        print(f"deploy: no config.yaml beside {onnx}: running the v2 action layer; pass "
-              f"--action-layer v1 (or v3) for a policy trained on a v1 (or v3) env",
+        print(f"deploy: no config.yaml beside {onnx} naming a WBC env: the controller runs the "
+              f"action layer the ONNX file names, else v2's (--action-layer v1|v2|v3 says it)",
               file=sys.stderr)
-        return "v2"
     return trained
 
 
@@ -149,7 +140,7 @@ def deploy(onnx_path: str | Path, episodes: int = 1, seconds: float = 20.0,
                           "--seconds", str(seconds), "--seed", str(seed),
                           "--timeout-ms", str(timeout_ms), "--json", str(figures),
                           "--command", *(str(float(c)) for c in command),
-                          "--action-layer", layer, *priority]
+                          *(("--action-layer", layer) if layer else ()), *priority]
             result = subprocess.run(controller, cwd=_ROOT, env=_environment(), check=False)
             if not figures.exists():
                 raise RuntimeError(f"the controller's process failed (exit {result.returncode})")

@@ -161,10 +161,11 @@ def _load(spec: PolicySpec, env_id: str) -> Any:
     import bonnie_env  # noqa: F401  (registers the environments)
 
     if spec.kind == "scripted":
+        from bonnie_env import registered_action_layer
         from bonnie_env.scripted import ScriptedController
 
-        layer = gym.spec(env_id).kwargs.get("action_layer", "v2")
-        return ScriptedController(spec.path, layer)  # type: ignore[arg-type]
+        return ScriptedController(spec.path,  # type: ignore[arg-type]
+                                  registered_action_layer(env_id))
     if spec.kind == "onnx":
         from train.deploy import load_onnx
 

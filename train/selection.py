@@ -160,9 +160,13 @@ def _episodes(model: str, env_id: str, env_kwargs: dict[str, Any], seed: int, co
     from train.evaluate import evaluate
     from train.policy import load_policy
 
+    threads = torch.get_num_threads()
     torch.set_num_threads(1)  # one process per core already
-    policy = load_policy(model)
-    stats = evaluate(policy, env_id, count, seed, seconds, env_kwargs=env_kwargs)
+    try:
+        policy = load_policy(model)
+        stats = evaluate(policy, env_id, count, seed, seconds, env_kwargs=env_kwargs)
+    finally:
+        torch.set_num_threads(threads)  # a selection in the caller's process leaves it as found
     return [dataclasses.asdict(s) for s in stats]
 
 

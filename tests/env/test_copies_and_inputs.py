@@ -170,6 +170,7 @@ def test_the_action_layer_sets_the_controller_and_its_arguments_override_it(
     """``action_layer="v3"`` on a v2 id: the layer's yaw damping, CoM target and action space;
     ``gains`` and ``wbc_config`` given beside it win; the v1 ids run the v1 layer."""
     from wbc.locomotion import ACTION_LAYERS, LocomotionGains
+    from wbc.locomotion.ground import FLAT_GROUND_GAINS
 
     v3 = make_env("BonnieStand-v2", action_layer="v3").unwrapped
     assert v3.action_layer is ACTION_LAYERS["v3"]
@@ -178,7 +179,12 @@ def test_the_action_layer_sets_the_controller_and_its_arguments_override_it(
     assert v3._height_target_m(0.0) == 0.47  # the reward's height target follows it
     v2 = make_env("BonnieStand-v2").unwrapped
     assert v2.action_layer is ACTION_LAYERS["v2"] and v2.controller.config.k_wd[2, 2] == 30.0
-    assert make_env("BonnieStand-v1").unwrapped.action_layer is ACTION_LAYERS["v1"]
+    v1 = make_env("BonnieStand-v1").unwrapped
+    assert v1.action_layer is ACTION_LAYERS["v1"]
+    assert v1.controller.gains == FLAT_GROUND_GAINS  # what tests/env/golden.py's v1 passes
+    twin = copy.deepcopy(v3)
+    assert twin.action_layer is ACTION_LAYERS["v3"]  # rebuilt from the name, not copied
+    assert twin.controller.config.k_wd[2, 2] == 80.0
     mine = make_env("BonnieStand-v2", action_layer="v3", gains=LocomotionGains(),
                     wbc_config=v2.controller.config).unwrapped
     assert mine.controller.gains.com_height_m == 0.50

@@ -24,7 +24,6 @@ from wbc.deploy import LIMP, PolicyRunner
 from wbc.deploy.control_loop import run_episode
 from wbc.deploy.udp_robot import UdpRobot
 from wbc.locomotion import RobotDescription
-from wbc.locomotion.ground import FLAT_GROUND_GAINS
 
 pytest.importorskip("onnxruntime")
 REPO = Path(__file__).resolve().parents[2]
@@ -86,7 +85,7 @@ def runner() -> PolicyRunner:
 
     with open(DESCRIPTION) as file:
         description = RobotDescription.from_dict(json.load(file))
-    runner = PolicyRunner(description, OnnxPolicy(POLICY), gains=FLAT_GROUND_GAINS)
+    runner = PolicyRunner(description, OnnxPolicy(POLICY), action_layer="v1")
     runner.warm_up()
     return runner
 

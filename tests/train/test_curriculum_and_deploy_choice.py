@@ -26,28 +26,62 @@ def test_the_level_rises_linearly_to_one_and_stays() -> None:
             check_curriculum(bad)
 
 
-def _policy_folder(tmp_path: Path, env_id: str | None, **kwargs: object) -> Path:
-    folder = tmp_path / (f"{env_id}{sorted(kwargs)}" if env_id else "bare")
+def _policy_folder(tmp_path: Path, env_id: str | None) -> Path:
+    folder = tmp_path / (env_id or "bare")
     folder.mkdir()
     onnx = folder / "policy.onnx"
     onnx.write_bytes(b"")
     if env_id is not None:
-        save_config(TrainConfig(name="p", env=EnvConfig(id=env_id, kwargs=kwargs)),
-                    folder / "config.yaml")
+        save_config(TrainConfig(name="p", env=EnvConfig(id=env_id)), folder / "config.yaml")
     return onnx
 
 
-def test_deploy_picks_the_action_layer_the_policy_was_trained_with(tmp_path, capsys) -> None:
-    assert choose_action_layer(_policy_folder(tmp_path, "BonnieWalk-v1"), "auto") == "v1"
-    assert choose_action_layer(_policy_folder(tmp_path, "BonnieStand-v1"), "auto") == "v1"
-    assert choose_action_layer(_policy_folder(tmp_path, "BonnieWalk-v2"), "auto") == "v2"
-    # The config's own argument wins over the id's: the v3 layer trained on a v2 id.
-    v3 = _policy_folder(tmp_path, "BonnieWalk-v2", action_layer="v3")
-    assert choose_action_layer(v3, "auto") == "v3"
+@pytest.mark.parametrize(("env_id", "layer"), [
+    ("BonnieWalk-v1", "v1"), ("BonnieStand-v1", "v1"), ("BonnieWalk-v2", "v2"),
+    ("BonnieStand-v2", "v2"), ("BonnieWalk-v3", "v3"), ("BonnieStand-v3", "v3"),
+    ("BonnieJointWalk-v2", None),  # no action layer: left to the controller
+])
+def test_deploy_picks_the_action_layer_the_policy_was_trained_with(tmp_path, env_id: str,
+                                                                   layer: str | None) -> None:
+    import gymnasium
+
+    assert choose_action_layer(_policy_folder(tmp_path, env_id), "auto") == layer
+    if layer is not None:  # and the id builds that layer
+        env = gymnasium.make(env_id)
+        assert env.unwrapped.action_layer.name == layer
+        env.close()
+
+
+def test_without_a_config_the_controller_decides_and_asking_wins(tmp_path, capsys) -> None:
     bare = _policy_folder(tmp_path, None)
-    assert choose_action_layer(bare, "auto") == "v2"
-    assert "--action-layer v1" in capsys.readouterr().err  # says it could not tell
+    assert choose_action_layer(bare, "auto") is None
+    assert "the ONNX file names" in capsys.readouterr().err  # says it could not tell
     for name in ("v1", "v2", "v3"):
         assert choose_action_layer(bare, name) == name
     with pytest.raises(ValueError, match="action_layer"):
         choose_action_layer(bare, "v4")
+
+
+def test_a_config_may_not_set_the_action_layer_beside_its_id() -> None:
+    with pytest.raises(ValueError, match="action_layer belongs to the env's version"):
+        EnvConfig(id="BonnieWalk-v2", kwargs={"action_layer": "v3"})
+
+
+def test_the_deploy_commands_offer_every_action_layer() -> None:
+    """``train deploy --action-layer`` lists its choices by hand (its parser imports no
+    controller code), ``python -m wbc.deploy``'s come from the table: both must be the layers
+    there are."""
+    import subprocess
+    import sys
+
+    from wbc.locomotion import ACTION_LAYERS
+
+    for command, extra in ((["-m", "train", "deploy", "--onnx", "x.onnx"], ["auto"]),
+                           (["-m", "wbc.deploy", "--onnx", "x", "--description", "y",
+                             "--port", "1"], [])):
+        done = subprocess.run([sys.executable, *command, "--action-layer", "v0"],
+                              capture_output=True, text=True, timeout=120)
+        assert done.returncode == 2
+        offered = done.stderr.rsplit("choose from", 1)[1]
+        assert sorted(c.strip(" '\n)") for c in offered.split(",")) == sorted(
+            [*extra, *ACTION_LAYERS]), done.stderr

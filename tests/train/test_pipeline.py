@@ -521,6 +521,37 @@ def test_export_reports_parity(smoke_onnx: tuple[Path, float]) -> None:
     assert [o.name for o in graph.output] == ["action"]
 
 
+def test_the_export_names_its_action_layer_and_the_runner_holds_to_it(
+        smoke_onnx: tuple[Path, float], tmp_path: Path) -> None:
+    """The smoke run trained on BonnieStand-v1: its ONNX file says v1; the robot-side runner
+    takes it and refuses another; a file without the entry (an older export) leaves the
+    choice to the caller, v2 by default."""
+    import onnx
+
+    from wbc import InvalidInput
+    from wbc.deploy import PolicyRunner
+    from wbc.locomotion import RobotDescription
+    from wbc.locomotion.onnx_policy import ACTION_LAYER_KEY, OnnxPolicy
+
+    policy = OnnxPolicy(smoke_onnx[0])
+    assert policy.action_layer == "v1"
+    description = RobotDescription.from_dict(
+        json.loads((REPO / "models" / "bonnie_description.json").read_text()))
+    assert PolicyRunner(description, policy).action_layer.name == "v1"
+    assert PolicyRunner(description, policy, action_layer="v1").action_layer.name == "v1"
+    with pytest.raises(InvalidInput, match="trained with the v1 action layer, not v3"):
+        PolicyRunner(description, policy, action_layer="v3")
+    proto = onnx.load(str(smoke_onnx[0]))
+    assert [(e.key, e.value) for e in proto.metadata_props] == [(ACTION_LAYER_KEY, "v1")]
+    del proto.metadata_props[:]
+    older = tmp_path / "older.onnx"
+    onnx.save(proto, str(older))
+    unnamed = OnnxPolicy(older)
+    assert unnamed.action_layer is None
+    assert PolicyRunner(description, unnamed).action_layer.name == "v2"
+    assert PolicyRunner(description, unnamed, action_layer="v3").action_layer.name == "v3"
+
+
 def test_onnx_matches_predict_on_real_observations(smoke_run: SmokeRun,
                                                    smoke_onnx: tuple[Path, float]) -> None:
     folder, _ = smoke_run

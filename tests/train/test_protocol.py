@@ -146,3 +146,11 @@ def test_eval_runs_an_exported_policy_checked_against_its_manifest(tmp_path) -> 
     results = protocol.run_protocol(protocol.PolicySpec("onnx", str(onnx)), "BonnieWalk-v1",
                                     group, episodes=1, seconds=1.5, workers=1)
     assert not results["walk"][0].fell and results["walk"][0].vx_error_mps < 0.2
+
+
+def test_the_scripted_baseline_is_written_in_the_envs_action_layer() -> None:
+    from train.protocol import PolicySpec, _load
+
+    for env_id, layer in (("BonnieWalk-v1", "v1"), ("BonnieWalk-v2", "v2"),
+                          ("BonnieWalk-v3", "v3")):
+        assert _load(PolicySpec("scripted", "walk"), env_id).layer.name == layer

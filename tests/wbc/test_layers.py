@@ -83,16 +83,41 @@ def test_an_action_space_maps_both_ways_and_clips_to_its_table() -> None:
     assert command.swing_height_m == pytest.approx(0.04)
 
 
-def test_the_module_functions_are_the_v2_space() -> None:
-    space = ActionSpace(ACTION_TABLE)
+def test_the_module_functions_map_the_v2_table_as_its_rows_say() -> None:
+    """Against the table's own formula, ``clip(nominal + scale * a, low, high)`` row by row
+    (an oracle apart from ``ActionSpace``'s vectorised code)."""
     action = np.linspace(-1.2, 1.2, 11)
-    assert np.array_equal(action_to_physical(action), space.to_physical(action))
+    want = [min(max(nominal + scale * a, low), high)
+            for (_, nominal, scale, low, high), a in zip(ACTION_TABLE, action, strict=True)]
+    np.testing.assert_allclose(action_to_physical(action), want, rtol=0, atol=1e-15)
     physical = np.array([0.5, 0, -1, 0.1, 0, 0, 0.4, 0.7, 0.02, 0.01, 0.05])
-    assert np.array_equal(physical_to_action(physical), space.to_action(physical))
-    assert np.array_equal(standing_action(), space.standing())
-    velocity = np.array([0.3, 0.0, 0.1])
-    assert all(np.array_equal(a, b) for a, b in zip(
-        command_from_action(action, velocity), space.command(action, velocity), strict=True))
+    want_action = [max(-1.0, min(1.0, (v - nominal) / scale))
+                   for (_, nominal, scale, _, _), v in zip(ACTION_TABLE, physical, strict=True)]
+    np.testing.assert_allclose(physical_to_action(physical), want_action, rtol=0, atol=1e-7)
+    stand = action_to_physical(standing_action())
+    assert stand[7] == pytest.approx(1.0) and stand[6] == pytest.approx(0.5)
+    command = command_from_action(action, np.array([0.3, 0.0, 0.1]))
+    assert command.roll_rad == want[3] and command.period_s == want[6]
+    np.testing.assert_array_equal(command.foothold_offset_m, want[8:10])
+
+
+def test_a_scripted_gait_is_written_in_its_layers_action_space() -> None:
+    """The same physical gait through another table is another action."""
+    from wbc.locomotion import ActionLayer
+
+    shifted = tuple((n, 0.55, s, lo, hi) if n == "period_s" else (n, nom, s, lo, hi)
+                    for n, nom, s, lo, hi in ACTION_TABLE)
+    layer = ActionLayer("shifted", ActionSpace(shifted), LocomotionGains())
+    import importlib.util
+
+    if importlib.util.find_spec("mujoco") is None:
+        pytest.skip("the scripted controller is bonnie_env's")
+    from bonnie_env.scripted import ScriptedController
+
+    mine, theirs = ScriptedController("walk", layer), ScriptedController("walk")
+    assert mine.action[6] != theirs.action[6]
+    assert layer.actions.to_physical(mine.action.astype(float))[6] == pytest.approx(0.5)
+    assert mine.layer is layer and theirs.layer is ACTION_LAYERS["v2"]
 
 
 @pytest.mark.parametrize(("table", "message"), [

@@ -37,19 +37,25 @@ def forbidden_imports() -> list[str]:
 def run(onnx: str | Path, description: str | Path, port: int, *, episodes: int = 1,
         seconds: float = 20.0, command: tuple[float, float, float] = (0.5, 0.0, 0.0),
         seed: int = 0, timeout_s: float = SENSOR_TIMEOUT_S,
-        stop_simulator: bool = True, action_layer: str = "v2",
+        stop_simulator: bool = True, action_layer: str | None = None,
         rt_priority: int = 0) -> dict[str, Any]:
     """Run the episodes; returns each episode's :class:`EpisodeResult` (as dicts), the
     controller's tick timing, the scheduling it obtained and the simulator's figures.
     ``action_layer`` names the action layer the policy was trained with
     (:data:`wbc.locomotion.ACTION_LAYERS`: ``"v1"`` for a policy of the v1 environments, whose
-    ground features are off); ``rt_priority`` > 0 runs the loop under
+    ground features are off); None takes the one the ONNX file names, else v2 with a warning
+    (:class:`wbc.deploy.PolicyRunner`); ``rt_priority`` > 0 runs the loop under
     ``SCHED_FIFO`` at that priority (:func:`wbc.deploy.realtime.enter_realtime`)."""
     from wbc.locomotion.onnx_policy import OnnxPolicy
 
     with open(description) as file:
         robot_description = RobotDescription.from_dict(json.load(file))
-    runner = PolicyRunner(robot_description, OnnxPolicy(onnx), action_layer=action_layer)
+    policy = OnnxPolicy(onnx)
+    if action_layer is None and policy.action_layer is None:
+        print(f"controller: {onnx} names no action layer (an export before session 13): "
+              f"running v2's; pass --action-layer v1 or v3 for a policy of those", flush=True)
+    runner = PolicyRunner(robot_description, policy, action_layer=action_layer)
+    print(f"controller: action layer {runner.action_layer.name}", flush=True)
     check_priority(rt_priority)
     runner.warm_up()
     # After the warm-up (compiling runs at normal priority), before the loop.
@@ -105,9 +111,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--timeout-ms", type=float, default=1e3 * SENSOR_TIMEOUT_S,
                         help="damping after this long without a sample (default 20)")
     parser.add_argument("--json", help="write the figures to this file")
-    parser.add_argument("--action-layer", choices=sorted(ACTION_LAYERS), default="v2",
-                        help="the action layer the policy was trained with (default v2; v1: "
-                             "no touch-down detection, fixed ground)")
+    parser.add_argument("--action-layer", choices=sorted(ACTION_LAYERS),
+                        help="the action layer the policy was trained with (default: the one "
+                             "the ONNX file names, else v2; v1: no touch-down detection, fixed "
+                             "ground); one the file contradicts is refused")
     add_priority_argument(parser)
     args = parser.parse_args(argv)
     out = run(args.onnx, args.description, args.port, episodes=args.episodes,

@@ -5,7 +5,8 @@ and it is the environment's ``state_source="estimated"`` step taken apart tick b
 the same code: every policy step the observation
 (:func:`wbc.locomotion.observation.observe_from_tuples`) of the last tick's estimate, the
 sample's contact, the gait clock, the velocity command and the last action; the policy; the
-action's :class:`wbc.locomotion.Command` (:func:`wbc.locomotion.command_from_action`); then,
+action's :class:`wbc.locomotion.Command` (through the action space of the policy's action
+layer, :mod:`wbc.locomotion.layers`); then,
 every tick, the estimator and the action layer in one compiled call
 (:class:`wbc.estimation.EstimatedController`). The tests hold it to the environment's torques
 and observations bit for bit.
@@ -34,6 +35,7 @@ from wbc.locomotion import (
     State,
 )
 from wbc.locomotion.command_filter import COMMAND_RATE_LIMIT, VelocityCommand
+from wbc.locomotion.layers import DEFAULT_ACTION_LAYER
 from wbc.locomotion.layers import action_layer as layer_named  # the argument's name is taken
 from wbc.locomotion.observation import check_observe, observe_from_tuples
 from wbc.mass_properties import com_in_base
@@ -58,8 +60,11 @@ class PolicyRunner:
     control_hz, policy_hz
         Tick and policy rates (Hz); ``policy_hz`` must divide ``control_hz``.
     wbc_config, gains, estimator_config, action_layer
-        As the environment's arguments of the same names (defaults: the environment's; the
-        action layer must be the one the policy was trained with, ``"v2"`` by default).
+        As the environment's arguments of the same names (defaults: the environment's). The
+        action layer must be the one the policy was trained with: by default the one the
+        policy names (``policy.action_layer``: an exported ONNX file's metadata,
+        :class:`wbc.locomotion.onnx_policy.OnnxPolicy`), else ``"v2"``; one that contradicts
+        the policy's raises.
     command_rate_limit
         Largest change per second of the velocity command (:mod:`wbc.locomotion.command_filter`).
 
@@ -75,7 +80,7 @@ class PolicyRunner:
                  gains: LocomotionGains | None = None,
                  estimator_config: EstimatorConfig | None = None,
                  command_rate_limit: ArrayLike | None = COMMAND_RATE_LIMIT,
-                 action_layer: str | ActionLayer = "v2") -> None:
+                 action_layer: str | ActionLayer | None = None) -> None:
         control_hz = as_scalar("control_hz", control_hz, minimum=0.0, strict=True)
         policy_hz = as_scalar("policy_hz", policy_hz, minimum=0.0, strict=True)
         if control_hz % policy_hz:
@@ -88,10 +93,16 @@ class PolicyRunner:
         self.control_dt = 1.0 / control_hz
         self.policy_dt = 1.0 / policy_hz
         self.ticks_per_policy_step = round(control_hz / policy_hz)
+        declared = getattr(policy, "action_layer", None)  # an exported policy's metadata
+        if action_layer is None:
+            action_layer = DEFAULT_ACTION_LAYER if declared is None else declared
         try:
             layer = layer_named(action_layer)
         except ValueError as error:
             raise InvalidInput(str(error)) from None
+        if declared is not None and declared != layer.name:
+            raise InvalidInput(f"action_layer: the policy was trained with the {declared} "
+                               f"action layer, not {layer.name}")
         #: The action layer (action space, gains, the WBC's yaw damping) the policy drives.
         self.action_layer = layer
         self.controller = LocomotionController(

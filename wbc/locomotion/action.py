@@ -32,11 +32,14 @@ ACTION_TABLE: tuple[tuple[str, float, float, float, float], ...] = (
 #: The v3 action space: the ranges the shipped v2 policy pressed against, widened
 #: (``scripts/action_bounds.py``, 20 episodes of each envelope group, session 13: share of its
 #: steps at a bound): roll +-0.2 (16 % and 16 %) and pitch +0.2 (33 %) to +-0.3 rad, the period's
-#: 0.3 s (34 %) to 0.25 s, the footholds' lateral -0.05 m (63 %) to +-0.10 m, the swing height's
-#: 0.02 m (22 %) and 0.08 m (5 %) to 0.01..0.10 m. Kept: the duty's 0.5 (64 %: below it both
-#: feet would leave the ground, a run, not a walk), and the CoM feed-forward, whose vertical
-#: -3 m/s^2 (69 %) held the CoM 3 cm under the height target; v3 lowers the target instead
-#: (:data:`wbc.locomotion.layers.ACTION_LAYERS`).
+#: 0.3 s (34 %) to 0.25 s, the footholds' lateral -0.05 m (63 %: inwards) to -0.06 m and
+#: +0.05 m to +0.10 m (inwards the hips are 0.09 m off the midline and the soles 0.015 m
+#: capsules, which the model does not let collide: -0.06 m leaves 3 cm between the feet, where
+#: -0.10 m would cross them, a gait the simulator allows and a robot cannot walk), the swing
+#: height's 0.02 m (22 %) and 0.08 m (5 %) to 0.01..0.10 m. Kept: the duty's 0.5 (64 %:
+#: below it both feet would leave the ground, a run, not a walk), and the CoM feed-forward,
+#: whose vertical -3 m/s^2 (69 %) held the CoM 3 cm under the height target; v3 lowers the
+#: target instead (:data:`wbc.locomotion.layers.ACTION_LAYERS`).
 ACTION_TABLE_V3: tuple[tuple[str, float, float, float, float], ...] = (
     ("a_com_x_mps2", 0.0, 3.0, -3.0, 3.0),
     ("a_com_y_mps2", 0.0, 3.0, -3.0, 3.0),
@@ -47,7 +50,7 @@ ACTION_TABLE_V3: tuple[tuple[str, float, float, float, float], ...] = (
     ("period_s", 0.5, 0.25, 0.25, 0.7),
     ("duty", 0.6, 0.4, 0.5, 1.0),
     ("foothold_x_m", 0.0, 0.1, -0.1, 0.1),
-    ("foothold_y_m", 0.0, 0.1, -0.1, 0.1),
+    ("foothold_y_m", 0.0, 0.1, -0.06, 0.1),
     ("swing_height_m", 0.04, 0.06, 0.01, 0.10),
 )
 ACTION_SIZE = len(ACTION_TABLE)
@@ -82,6 +85,12 @@ class ActionSpace:
         self.table = table
         self._nominal, self._scale, self._low, self._high = (
             np.array([row[i] for row in table], dtype=float) for i in (1, 2, 3, 4))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, ActionSpace) and other.table == self.table
+
+    def __hash__(self) -> int:
+        return hash(self.table)
 
     def to_physical(self, action: ArrayLike) -> NDArray[np.float64]:
         """Map a normalised action in [-1, 1] onto physical values."""

@@ -48,29 +48,32 @@ class ActionLayer:
     gains
         The action layer's gains.
     yaw_damping
-        The WBC's yaw-rate gain ``K_wd,z`` (1/s^2 per rad/s: ``WBCConfig.k_wd[2, 2]``).
+        The WBC's yaw-rate gain ``K_wd,z`` (1/s^2 per rad/s: ``WBCConfig.k_wd[2, 2]``); None
+        keeps :func:`wbc.locomotion.default_wbc_config`'s.
     """
 
     name: str
     actions: ActionSpace
     gains: LocomotionGains
-    yaw_damping: float
+    yaw_damping: float | None = None
 
     def wbc_config(self, robot: RobotDescription, solver: str = "native") -> WBCConfig:
         """:func:`wbc.locomotion.default_wbc_config` of ``robot`` with this layer's yaw
         damping."""
         config = default_wbc_config(robot, solver)
-        if config.k_wd[2, 2] == self.yaw_damping:
+        if self.yaw_damping is None:
             return config
         k_wd = np.array(config.k_wd, dtype=float)
         k_wd[2, 2] = self.yaw_damping
         return dataclasses.replace(config, k_wd=k_wd)
 
 
+#: The layer an environment or a runner gets when none is named.
+DEFAULT_ACTION_LAYER = "v2"
 #: Every environment version's action layer, by name.
 ACTION_LAYERS: dict[str, ActionLayer] = {
-    "v1": ActionLayer("v1", DEFAULT_ACTIONS, FLAT_GROUND_GAINS, 30.0),
-    "v2": ActionLayer("v2", DEFAULT_ACTIONS, LocomotionGains(), 30.0),
+    "v1": ActionLayer("v1", DEFAULT_ACTIONS, FLAT_GROUND_GAINS),
+    "v2": ActionLayer("v2", DEFAULT_ACTIONS, LocomotionGains()),
     "v3": ActionLayer("v3", V3_ACTIONS, LocomotionGains(com_height_m=0.47), 80.0),
 }
 

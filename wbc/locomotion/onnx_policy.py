@@ -12,6 +12,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+#: The ONNX metadata key (``metadata_props``) that names the policy's action layer.
+ACTION_LAYER_KEY = "bonnie.action_layer"
+
 
 class OnnxPolicy:
     """``predict(observation) -> (action, None)``, like an SB3 model, from a ``policy.onnx``.
@@ -44,6 +47,10 @@ class OnnxPolicy:
                                                     providers=["CPUExecutionProvider"])
         self.input_name = self.session.get_inputs()[0].name
         self.observation_size = int(self.session.get_inputs()[0].shape[-1])
+        #: The action layer the policy was trained with (:mod:`wbc.locomotion.layers`), as the
+        #: export wrote it into the file's metadata; None for a file without it.
+        self.action_layer: str | None = self.session.get_modelmeta().custom_metadata_map.get(
+            ACTION_LAYER_KEY)
 
     def predict(self, observation: ArrayLike, state: object = None,
                 episode_start: object = None, deterministic: bool = True,
