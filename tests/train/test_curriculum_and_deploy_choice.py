@@ -85,3 +85,15 @@ def test_the_deploy_commands_offer_every_action_layer() -> None:
         offered = done.stderr.rsplit("choose from", 1)[1]
         assert sorted(c.strip(" '\n)") for c in offered.split(",")) == sorted(
             [*extra, *ACTION_LAYERS]), done.stderr
+
+
+def test_each_shipped_policy_file_names_the_layer_its_config_trained_it_on() -> None:
+    pytest.importorskip("onnxruntime")
+    from bonnie_env.robot import model_dir
+    from train.deploy import trained_action_layer
+    from wbc.locomotion.onnx_policy import OnnxPolicy
+
+    shipped = sorted((model_dir() / "policies").glob("*/policy.onnx"))
+    assert len(shipped) >= 2
+    for onnx in shipped:
+        assert OnnxPolicy(onnx).action_layer == trained_action_layer(onnx) is not None, onnx
