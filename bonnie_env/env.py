@@ -84,10 +84,10 @@ class BonnieEnv(BonnieTask):
     ===  ==============  ======================  ==========================================
 
     That is the v1 and v2 action space (:data:`wbc.locomotion.ACTION_TABLE`). The v3 layer's
-    (``action_layer="v3"``, :data:`wbc.locomotion.ACTION_TABLE_V3`) differs in five rows: roll
-    and pitch ``0.3 a`` rad, period ``0.5 + 0.25 a``, 0.25..0.7 s, foothold_y ``0.1 a`` m, swing
-    height ``0.04 + 0.06 a``, 0.01..0.10 m (foothold_y's inward end: -0.06 m, short of crossing
-    the feet).
+    (``action_layer="v3"``, :data:`wbc.locomotion.ACTION_TABLE_V3`) differs in six rows:
+    a_com_z ``5 a`` m/s^2, -5..3; roll and pitch ``0.3 a`` rad; period ``0.5 + 0.25 a``,
+    0.25..0.7 s; foothold_y ``0.1 a`` m, -0.06..0.10 (inwards short of crossing the feet);
+    swing height ``0.04 + 0.06 a``, 0.01..0.10 m.
 
     A zero action is therefore the scripted stepping gait; ``a[7] = 1`` stands.
 
@@ -135,15 +135,13 @@ class BonnieEnv(BonnieTask):
     **Version history**:
 
     - v3 (``BonnieWalk-v3``, ``BonnieStand-v3``; no policy trained on it yet): the action
-      layer ``"v3"`` (:mod:`wbc.locomotion.layers`). The action ranges that the v2 policy held
-      at a bound in a quarter to two thirds of its steps widened (roll and pitch +-0.3 rad,
-      period from 0.25 s, lateral footholds -0.06..+0.10 m, swing height 0.01..0.10 m;
-      :data:`wbc.locomotion.ACTION_TABLE_V3`), the CoM height target 0.47 m (the v2 policy
-      walked at 0.467 m against 0.50, its vertical feed-forward at -3 m/s^2), and the WBC's
-      yaw damping ``K_wd,z`` 80 (from 30); the reward's height target follows the CoM target.
-      The task, sensors and randomization are v2's.
-      The v1 ids name their layer (``"v1"``), ``"v2"`` is the default, and both keep their
-      behaviour.
+      layer ``"v3"`` (:mod:`wbc.locomotion.layers`): the action ranges that the v2 policy held
+      at a bound in a fifth to two thirds of its steps widened (vertical CoM feed-forward
+      down to -5 m/s^2, roll and pitch +-0.3 rad, period from 0.25 s, lateral footholds
+      -0.06..+0.10 m, swing height 0.01..0.10 m; :data:`wbc.locomotion.ACTION_TABLE_V3`), the
+      nominal values, gains and WBC configuration v2's (a zero action is the same gait). The
+      task, sensors and randomization are v2's. The v1 ids name their layer (``"v1"``),
+      ``"v2"`` is the default, and both keep their behaviour.
     - v2: the environment runs on estimated state by default (``state_source``); uneven
       ground (``terrain``: rough, slope, steps, or a mixture drawn per episode), with the
       action layer's touch-down detection and ground height from the feet

@@ -167,28 +167,33 @@ def test_gains_and_config_are_checked(make_env: Callable[..., gym.Env]) -> None:
 
 def test_the_action_layer_sets_the_controller_and_its_arguments_override_it(
         make_env: Callable[..., gym.Env]) -> None:
-    """``action_layer="v3"`` on a v2 id: the layer's yaw damping, CoM target and action space;
-    ``gains`` and ``wbc_config`` given beside it win; the v1 ids run the v1 layer."""
+    """``action_layer="v3"``: the layer's action space maps the actions (its vertical
+    feed-forward reaches -5 m/s^2); ``gains`` and ``wbc_config`` given beside it win; the v1
+    ids run the v1 layer; a copy shares the layer."""
+    import dataclasses
+
     from wbc.locomotion import ACTION_LAYERS, LocomotionGains
     from wbc.locomotion.ground import FLAT_GROUND_GAINS
 
-    v3 = make_env("BonnieStand-v2", action_layer="v3").unwrapped
+    v3 = make_env("BonnieStand-v3").unwrapped
     assert v3.action_layer is ACTION_LAYERS["v3"]
-    assert v3.controller.config.k_wd[2, 2] == 80.0
-    assert v3.controller.gains.com_height_m == 0.47
-    assert v3._height_target_m(0.0) == 0.47  # the reward's height target follows it
     v2 = make_env("BonnieStand-v2").unwrapped
-    assert v2.action_layer is ACTION_LAYERS["v2"] and v2.controller.config.k_wd[2, 2] == 30.0
+    assert v2.action_layer is ACTION_LAYERS["v2"]
+    low = np.full(11, -1.0, dtype=np.float32)
+    assert v3.action_layer.actions.command(low, np.zeros(3)).a_com_feedforward_mps2[2] == -5.0
+    assert v2.action_layer.actions.command(low, np.zeros(3)).a_com_feedforward_mps2[2] == -3.0
     v1 = make_env("BonnieStand-v1").unwrapped
     assert v1.action_layer is ACTION_LAYERS["v1"]
     assert v1.controller.gains == FLAT_GROUND_GAINS  # what tests/env/golden.py's v1 passes
-    twin = copy.deepcopy(v3)
+    config = dataclasses.replace(v2.controller.config, k_wd=np.diag([10.0, 10.0, 50.0]))
+    mine = make_env("BonnieStand-v3", gains=LocomotionGains(com_height_m=0.48),
+                    wbc_config=config).unwrapped
+    assert mine.controller.gains.com_height_m == 0.48
+    assert mine._height_target_m(0.0) == 0.48  # the reward's height target follows the gains
+    assert mine.controller.config.k_wd[2, 2] == 50.0
+    twin = copy.deepcopy(mine)
     assert twin.action_layer is ACTION_LAYERS["v3"]  # rebuilt from the name, not copied
-    assert twin.controller.config.k_wd[2, 2] == 80.0
-    mine = make_env("BonnieStand-v2", action_layer="v3", gains=LocomotionGains(),
-                    wbc_config=v2.controller.config).unwrapped
-    assert mine.controller.gains.com_height_m == 0.50
-    assert mine.controller.config.k_wd[2, 2] == 30.0
+    assert twin.controller.config.k_wd[2, 2] == 50.0
 
 
 @pytest.mark.parametrize("impulse", [[1e39, 0, 0], [float("nan"), 0, 0], [0, 0], ["1", 0, 0]])

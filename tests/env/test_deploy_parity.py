@@ -53,13 +53,13 @@ class _ObservationDriven:
 @pytest.mark.parametrize(("ramp", "layer"), [(False, "v2"), (True, "v2"), (True, "v3")])
 def test_the_runner_sends_the_envs_torques_and_sees_its_observations(monkeypatch, ramp: bool,
                                                                      layer: str) -> None:
-    """Also for the v3 action layer (another action space, CoM target and yaw damping), which
+    """Also for the v3 action layer (another action space), which
     both sides build from its name; no policy was trained on it, so the scripted walker's
     action moved by the observation drives it."""
     pytest.importorskip("onnxruntime")
     from wbc.locomotion.onnx_policy import OnnxPolicy
 
-    policy = (OnnxPolicy(model_dir() / "policies" / "walk_v1" / "policy.onnx") if layer != "v3"
+    policy = (OnnxPolicy(model_dir() / "policies" / "walk" / "policy.onnx") if layer != "v3"
               else _ObservationDriven(ScriptedController("walk", layer).action))
     env, ticks, estimate_state = _recording_env(friction_range=(0.7, 1.2),
                                                 mass_scale_range=(0.9, 1.1),

@@ -207,7 +207,7 @@ def test_a_bad_policy_action_is_refused(description) -> None:
     with pytest.raises(InvalidInput, match=r"action_layer: expected one of \['v1', 'v2', 'v3'\]"):
         PolicyRunner(description, ZeroPolicy(), action_layer="v0")
     v3 = PolicyRunner(description, ZeroPolicy(), action_layer="v3")
-    assert v3.controller.config.k_wd[2, 2] == 80.0 and v3.controller.gains.com_height_m == 0.47
+    assert v3.action_layer.actions.to_physical(np.full(11, -1.0))[2] == -5.0  # v3's space
 
 
 def test_a_missed_sample_is_integrated_over_the_ticks_that_passed(description) -> None:

@@ -50,20 +50,31 @@ def test_v1_and_v2_are_the_layers_their_environments_always_ran(robot) -> None:
         assert _same_config(layer.wbc_config(robot, "daqp"), default_wbc_config(robot, "daqp"))
 
 
-def test_v3_changes_the_yaw_damping_the_height_target_and_the_ranges_only(robot) -> None:
+def test_v3_changes_only_the_ranges_of_v2s_action_space(robot) -> None:
     v3 = action_layer("v3")
-    config, default = v3.wbc_config(robot), default_wbc_config(robot)
-    assert config.k_wd[2, 2] == 80.0 and default.k_wd[2, 2] == 30.0
-    k_wd = np.array(default.k_wd)
-    k_wd[2, 2] = 80.0
-    assert _same_config(config, dataclasses.replace(default, k_wd=k_wd))
-    assert v3.gains == LocomotionGains(com_height_m=0.47)
+    assert _same_config(v3.wbc_config(robot), default_wbc_config(robot))
+    assert v3.gains == LocomotionGains()
     changed = {new[0] for old, new in zip(ACTION_TABLE, ACTION_TABLE_V3, strict=True)
                if old != new}
-    assert changed == {"roll_rad", "pitch_rad", "period_s", "foothold_y_m", "swing_height_m"}
+    assert changed == {"a_com_z_mps2", "roll_rad", "pitch_rad", "period_s", "foothold_y_m",
+                       "swing_height_m"}
     for old, new in zip(ACTION_TABLE, ACTION_TABLE_V3, strict=True):
         assert new[1] == old[1]  # the same nominal gait: a zero action steps the same way
         assert new[3] <= old[3] and new[4] >= old[4]  # widened, never narrowed
+    zero = np.zeros(11)
+    assert np.array_equal(v3.actions.to_physical(zero), action_layer("v2").actions.to_physical(
+        zero))
+
+
+def test_a_layers_yaw_damping_replaces_the_defaults_and_nothing_else(robot) -> None:
+    from wbc.locomotion import ActionLayer
+
+    stiff = ActionLayer("stiff", ActionSpace(ACTION_TABLE), LocomotionGains(), 80.0)
+    default = default_wbc_config(robot)
+    k_wd = np.array(default.k_wd)
+    k_wd[2, 2] = 80.0
+    assert _same_config(stiff.wbc_config(robot), dataclasses.replace(default, k_wd=k_wd))
+    assert default.k_wd[2, 2] == 30.0  # the default's own array untouched
 
 
 def test_an_action_space_maps_both_ways_and_clips_to_its_table() -> None:

@@ -31,19 +31,19 @@ ACTION_TABLE: tuple[tuple[str, float, float, float, float], ...] = (
 )
 #: The v3 action space: the ranges the shipped v2 policy pressed against, widened
 #: (``scripts/action_bounds.py``, 20 episodes of each envelope group, session 13: share of its
-#: steps at a bound): roll +-0.2 (16 % and 16 %) and pitch +0.2 (33 %) to +-0.3 rad, the period's
-#: 0.3 s (34 %) to 0.25 s, the footholds' lateral -0.05 m (63 %: inwards) to -0.06 m and
-#: +0.05 m to +0.10 m (inwards the hips are 0.09 m off the midline and the soles 0.015 m
-#: capsules, which the model does not let collide: -0.06 m leaves 3 cm between the feet, where
-#: -0.10 m would cross them, a gait the simulator allows and a robot cannot walk), the swing
-#: height's 0.02 m (22 %) and 0.08 m (5 %) to 0.01..0.10 m. Kept: the duty's 0.5 (64 %:
-#: below it both feet would leave the ground, a run, not a walk), and the CoM feed-forward,
-#: whose vertical -3 m/s^2 (69 %) held the CoM 3 cm under the height target; v3 lowers the
-#: target instead (:data:`wbc.locomotion.layers.ACTION_LAYERS`).
+#: steps at a bound): the vertical CoM feed-forward's -3 m/s^2 (69 %: the policy held its CoM at
+#: 0.467 m against the 0.50 m target) to -5 m/s^2; roll +-0.2 (16 % and 16 %) and pitch +0.2
+#: (33 %) to +-0.3 rad; the period's 0.3 s (34 %) to 0.25 s; the footholds' lateral -0.05 m
+#: (63 %, inwards) to -0.06 m and +0.05 m to +0.10 m (inwards, the hips are 0.09 m off the
+#: midline and the soles 0.015 m capsules, which the model does not let collide: -0.06 m leaves
+#: 3 cm between the feet, where -0.10 m would cross them, a gait the simulator allows and a
+#: robot cannot walk); the swing height's 0.02 m (22 %) and 0.08 m (5 %) to 0.01..0.10 m. Kept:
+#: the duty's 0.5 (64 %: below it both feet would leave the ground, a run, not a walk). Every
+#: nominal value is v2's, so a zero action is the same stepping gait.
 ACTION_TABLE_V3: tuple[tuple[str, float, float, float, float], ...] = (
     ("a_com_x_mps2", 0.0, 3.0, -3.0, 3.0),
     ("a_com_y_mps2", 0.0, 3.0, -3.0, 3.0),
-    ("a_com_z_mps2", 0.0, 3.0, -3.0, 3.0),
+    ("a_com_z_mps2", 0.0, 5.0, -5.0, 3.0),
     ("roll_rad", 0.0, 0.3, -0.3, 0.3),
     ("pitch_rad", 0.0, 0.3, -0.3, 0.3),
     ("yaw_offset_rad", 0.0, 0.3, -0.3, 0.3),

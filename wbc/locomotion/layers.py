@@ -3,22 +3,24 @@ damping, by name, so that the robot runs the layer its policy was trained with.
 
 A policy is trained against one action layer; on any other it meets a controller it never saw
 (the shipped v2 policy with only the yaw damping raised from 30 to 150 fell in 8 of 20 command
-episodes instead of 3; README, "The walking envelope"). The environment (``action_layer=``) and
-the robot-side runner (:class:`wbc.deploy.PolicyRunner`) both build theirs from this table.
+episodes instead of 3; README, "The walking envelope"). A layer's yaw damping (``K_wd,z``)
+may differ from :func:`wbc.locomotion.default_wbc_config`'s; none does yet. The environment
+(``action_layer=``) and the robot-side runner (:class:`wbc.deploy.PolicyRunner`) both build
+theirs from this table.
 
 - ``v1``: :data:`wbc.locomotion.action.ACTION_TABLE`, the ground features off
   (:data:`wbc.locomotion.ground.FLAT_GROUND_GAINS`), yaw damping ``K_wd,z = 30``;
 - ``v2``: the same with the ground features on (touch-down detection, the ground's height from
   the feet);
-- ``v3``: the wider action space :data:`wbc.locomotion.action.ACTION_TABLE_V3`, the CoM height
-  target 0.47 m (the v2 policy held its CoM at 0.467 m on average, 3.3 cm under v2's 0.50 m
-  target, with a vertical feed-forward at its -3 m/s^2 bound in 69 % of its steps), and yaw
-  damping ``K_wd,z = 80``. With the v2 policy, not retrained, the instantaneous yaw-rate error
-  across the envelope's groups was 0.33-0.58 rad/s at 30, 0.19-0.31 at 80 and 0.11-0.19 at 150
-  (``benchmarks/yaw_damping.py``); but 150 made the scripted walker's yaw diverge on the
-  protocol's commands group (1.5 rad/s of error, 20 of 20 episodes fallen, against 0.48 and 17
-  at 30), where 80 kept it at 0.28 rad/s (19 fallen; on rough ground 15 fallen at 80 and 17
-  at 150, against 13 at 30; 20 seeded episodes each, session 13).
+- ``v3``: the wider action space :data:`wbc.locomotion.action.ACTION_TABLE_V3` (the ranges the
+  v2 policy held at a bound in a fifth to two thirds of its steps), with v2's gains and yaw
+  damping. Two more changes were measured and left out, because each alone made the
+  controller's own stepping gait (the zero action) fall: the CoM height target at 0.47 m (where
+  the v2 policy walked, against 0.50) and yaw damping ``K_wd,z`` 80 (from 30; with the v2
+  policy, not retrained, it took the yaw-rate error from 0.33-0.58 to 0.19-0.31 rad/s,
+  ``benchmarks/yaw_damping.py``): scripted stepping in place for 10 s fell in 5 and 9 of 10
+  seeded episodes, against 0 of 10 at v2's values (0.48 m and 50: 0 of 10 each, together 7
+  of 10; session 13). The policy reaches a lower CoM through the wider vertical feed-forward.
 """
 
 from __future__ import annotations
@@ -74,7 +76,7 @@ DEFAULT_ACTION_LAYER = "v2"
 ACTION_LAYERS: dict[str, ActionLayer] = {
     "v1": ActionLayer("v1", DEFAULT_ACTIONS, FLAT_GROUND_GAINS),
     "v2": ActionLayer("v2", DEFAULT_ACTIONS, LocomotionGains()),
-    "v3": ActionLayer("v3", V3_ACTIONS, LocomotionGains(com_height_m=0.47), 80.0),
+    "v3": ActionLayer("v3", V3_ACTIONS, LocomotionGains()),
 }
 
 
