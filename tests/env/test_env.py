@@ -359,6 +359,22 @@ def test_scripted_step_alternates_feet_for_ten_seconds(make_env: MakeEnv) -> Non
     assert (1.0, 0.0) in measured and (0.0, 1.0) in measured
 
 
+@pytest.mark.parametrize("env_id", ["BonnieStand-v1", "BonnieStand-v2", "BonnieStand-v3"])
+def test_every_layers_zero_action_steps_in_place(make_env: MakeEnv, env_id: str) -> None:
+    """The gait a policy starts from (a zero action: the layer's nominal values) steps in place
+    for 10 s on each version's layer, seeds 0-2. A CoM target of 0.47 m or yaw damping 80,
+    considered for v3, failed this (README, "The action layer the robot runs")."""
+    import bonnie_env
+
+    env = make_env(env_id)
+    controller = ScriptedController("step", bonnie_env.registered_action_layer(env_id))
+    for seed in range(3):
+        observation, _ = env.reset(seed=seed)
+        for _ in range(TEN_SECONDS):
+            observation, _, terminated, _, info = env.step(controller.predict(observation)[0])
+            assert not terminated, (env_id, seed, info["time_s"])
+
+
 def test_scripted_walk_moves_forward(make_env: MakeEnv) -> None:
     env = make_env(STAND)
     env.reset(seed=0)
