@@ -12,9 +12,8 @@ back too late to the simulator.
     python benchmarks/realtime_loop.py --seconds 5
     python benchmarks/realtime_loop.py --rt-priority 80  # both loops under SCHED_FIFO
 
-The action layer is the one the shipped policy was trained with
-(``train.deploy.trained_action_layer`` of its ``config.yaml``, asked in a child process so that
-this one imports no gymnasium).
+The action layer is the one the shipped policy was trained with, which its ONNX file names
+(``wbc.deploy.PolicyRunner`` takes it from there).
 """
 
 from __future__ import annotations
@@ -33,6 +32,7 @@ sys.path.insert(0, str(ROOT))
 from wbc.deploy.__main__ import forbidden_imports, run  # noqa: E402
 from wbc.deploy.realtime import add_priority_argument  # noqa: E402
 from wbc.deploy.timing import format_summary  # noqa: E402
+from wbc.locomotion.onnx_policy import OnnxPolicy  # noqa: E402
 
 
 def main() -> int:
@@ -42,11 +42,7 @@ def main() -> int:
     args = parser.parse_args()
     policy = ROOT / "models" / "policies" / "walk"
     trained_on = yaml.safe_load((policy / "config.yaml").read_text())["env"]["id"]
-    layer = subprocess.run(
-        [sys.executable, "-c", "import sys; from pathlib import Path; from train.deploy import "
-         "trained_action_layer; print(trained_action_layer(Path(sys.argv[1])))",
-         str(policy / "policy.onnx")], cwd=ROOT, capture_output=True, text=True,
-        check=True).stdout.split()[-1]
+    layer = OnnxPolicy(policy / "policy.onnx").action_layer  # the export names it
     simulator = subprocess.Popen([sys.executable, "-m", "bonnie_env.sim_server", "--port", "0",
                                   "--rt-priority", str(args.rt_priority)],
                                  cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)},
@@ -56,7 +52,7 @@ def main() -> int:
         episodes = max(1, round(args.seconds / 20.0))
         out = run(policy / "policy.onnx", ROOT / "models" / "bonnie_description.json", port,
                   episodes=episodes, seconds=args.seconds / episodes,
-                  action_layer=layer, rt_priority=args.rt_priority)
+                  rt_priority=args.rt_priority)  # the runner takes the file's layer
     finally:
         try:
             simulator.wait(timeout=5.0)

@@ -115,7 +115,6 @@ register(
 )
 
 
-
 def registered_action_layer(env_id: str) -> str | None:
     """The action layer (:data:`wbc.locomotion.ACTION_LAYERS`) that ``env_id`` builds: the
     ``action_layer`` of its registration, or the environment's default; None for an id

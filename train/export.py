@@ -18,6 +18,7 @@ import torch
 from stable_baselines3 import PPO, SAC
 
 from train import atomic
+from train.deploy import trained_action_layer
 from train.policy import TrainedPolicy, load_policy
 from wbc.locomotion.onnx_policy import ACTION_LAYER_KEY
 
@@ -54,18 +55,6 @@ class _NormalizedActor(torch.nn.Module):
         return torch.clamp(action, -1.0, 1.0)
 
 
-def _trained_action_layer(policy_path: Path) -> str | None:
-    """The action layer of the env in the run or policy folder's ``config.yaml`` (the folder,
-    or the folder of a model file); None without a config or for an env without a layer."""
-    folder = policy_path if policy_path.is_dir() else policy_path.parent
-    if not (folder / "config.yaml").is_file():
-        return None
-    from bonnie_env import registered_action_layer
-    from train.config import load_config
-
-    return registered_action_layer(load_config(folder / "config.yaml").env.id)
-
-
 def export_onnx(policy_path: str | Path, out: str | Path, check: bool = True,
                 trust_pickle: bool = False) -> float:
     """Write ``out`` (atomically); return the largest action difference to SB3's ``predict``
@@ -81,7 +70,7 @@ def export_onnx(policy_path: str | Path, out: str | Path, check: bool = True,
                       output_names=["action"], dynamic_axes={"observation": {0: "batch"}},
                       opset_version=17, dynamo=False)
     data = graph.getvalue()
-    layer = _trained_action_layer(Path(policy_path))
+    layer = trained_action_layer(Path(policy_path))
     if layer is not None:
         # The robot-side runner reads it and refuses to drive another layer
         # (wbc.deploy.PolicyRunner): the file says what it was trained on.

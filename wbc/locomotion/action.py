@@ -29,6 +29,15 @@ ACTION_TABLE: tuple[tuple[str, float, float, float, float], ...] = (
     ("foothold_y_m", 0.0, 0.05, -0.05, 0.05),
     ("swing_height_m", 0.04, 0.04, 0.02, 0.08),
 )
+
+
+def _with_rows(table: tuple[tuple[str, float, float, float, float], ...],
+               **rows: tuple[float, float, float, float],
+               ) -> tuple[tuple[str, float, float, float, float], ...]:
+    """``table`` with the named rows' (nominal, scale, low, high) replaced."""
+    return tuple((row[0], *rows[row[0]]) if row[0] in rows else row for row in table)
+
+
 #: The v3 action space: the ranges the shipped v2 policy pressed against, widened
 #: (``scripts/action_bounds.py``, 20 episodes of each envelope group, session 13: share of its
 #: steps at a bound): the vertical CoM feed-forward's -3 m/s^2 (69 %: the policy held its CoM at
@@ -40,18 +49,14 @@ ACTION_TABLE: tuple[tuple[str, float, float, float, float], ...] = (
 #: robot cannot walk); the swing height's 0.02 m (22 %) and 0.08 m (5 %) to 0.01..0.10 m. Kept:
 #: the duty's 0.5 (64 %: below it both feet would leave the ground, a run, not a walk). Every
 #: nominal value is v2's, so a zero action is the same stepping gait.
-ACTION_TABLE_V3: tuple[tuple[str, float, float, float, float], ...] = (
-    ("a_com_x_mps2", 0.0, 3.0, -3.0, 3.0),
-    ("a_com_y_mps2", 0.0, 3.0, -3.0, 3.0),
-    ("a_com_z_mps2", 0.0, 5.0, -5.0, 3.0),
-    ("roll_rad", 0.0, 0.3, -0.3, 0.3),
-    ("pitch_rad", 0.0, 0.3, -0.3, 0.3),
-    ("yaw_offset_rad", 0.0, 0.3, -0.3, 0.3),
-    ("period_s", 0.5, 0.25, 0.25, 0.7),
-    ("duty", 0.6, 0.4, 0.5, 1.0),
-    ("foothold_x_m", 0.0, 0.1, -0.1, 0.1),
-    ("foothold_y_m", 0.0, 0.1, -0.06, 0.1),
-    ("swing_height_m", 0.04, 0.06, 0.01, 0.10),
+ACTION_TABLE_V3 = _with_rows(
+    ACTION_TABLE,
+    a_com_z_mps2=(0.0, 5.0, -5.0, 3.0),
+    roll_rad=(0.0, 0.3, -0.3, 0.3),
+    pitch_rad=(0.0, 0.3, -0.3, 0.3),
+    period_s=(0.5, 0.25, 0.25, 0.7),
+    foothold_y_m=(0.0, 0.1, -0.06, 0.1),
+    swing_height_m=(0.04, 0.06, 0.01, 0.10),
 )
 ACTION_SIZE = len(ACTION_TABLE)
 #: A duty within this of 1 is standing: float32 actions cannot hit 1.0 exactly.
