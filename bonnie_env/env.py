@@ -139,9 +139,10 @@ class BonnieEnv(BonnieTask):
       at a bound in a fifth to two thirds of its steps widened (vertical CoM feed-forward
       down to -5 m/s^2, roll and pitch +-0.3 rad, period from 0.25 s, lateral footholds
       -0.06..+0.10 m, swing height 0.01..0.10 m; :data:`wbc.locomotion.ACTION_TABLE_V3`), the
-      nominal values, gains and WBC configuration v2's (a zero action is the same gait). The
-      task, sensors and randomization are v2's. The v1 ids name their layer (``"v1"``),
-      ``"v2"`` is the default, and both keep their behaviour.
+      nominal values and WBC configuration v2's, and v2's gains but the swing hip yaw, which
+      holds the swing foot at the commanded heading (``swing_yaw_world``) instead of at zero
+      relative to the trunk. The task, sensors and randomization are v2's. The v1 ids name
+      their layer (``"v1"``), ``"v2"`` is the default, and both keep their behaviour.
     - v2: the environment runs on estimated state by default (``state_source``); uneven
       ground (``terrain``: rough, slope, steps, or a mixture drawn per episode), with the
       action layer's touch-down detection and ground height from the feet

@@ -375,6 +375,50 @@ def test_every_layers_zero_action_steps_in_place(make_env: MakeEnv, env_id: str)
             assert not terminated, (env_id, seed, info["time_s"])
 
 
+def _lift_offs_and_landings(env_id: str, make_env: MakeEnv, seconds: float = 5.0,
+                            ) -> tuple[list[float], list[float]]:
+    """Scripted stepping in place on ``env_id``, seeds 0-2: the swing hip-yaw torque (N m) at
+    the first policy step of each swing, and each landing foot's world yaw off the heading
+    (rad)."""
+    import bonnie_env
+
+    env = make_env(env_id)
+    raw = env.unwrapped
+    feet = [mujoco.mj_name2id(raw.model, mujoco.mjtObj.mjOBJ_BODY, name)
+            for name in ("right_foot", "left_foot")]
+    controller = ScriptedController("step", bonnie_env.registered_action_layer(env_id))
+    kicks, landings = [], []
+    for seed in range(3):
+        observation, _ = env.reset(seed=seed)
+        before = (True, True)
+        for _ in range(round(50 * seconds)):
+            observation, _, terminated, _, info = env.step(controller.predict(observation)[0])
+            assert not terminated
+            schedule = info["contact_schedule"]
+            for side in range(2):
+                if before[side] and not schedule[side]:
+                    kicks.append(abs(float(raw.data.ctrl[5 * side])))
+                if schedule[side] and not before[side]:
+                    R = raw.data.xmat[feet[side]].reshape(3, 3)
+                    error = math.atan2(R[1, 0], R[0, 0]) - raw.heading_rad
+                    landings.append(abs(math.atan2(math.sin(error), math.cos(error))))
+            before = schedule
+    return kicks, landings
+
+
+def test_v3_swing_feet_hold_the_heading_without_a_lift_off_kick(make_env: MakeEnv) -> None:
+    """v3's swing hip yaw holds the foot at the heading (``swing_yaw_world``): measured in the
+    simulator, the hip-yaw torque at lift-off fell from up to 9.6 N m (v2, the joint snapped
+    back to zero) to 2.1, and the landing foot's yaw off the heading from 0.12 rad on average
+    (up to 0.41) to 0.05 (up to 0.07)."""
+    kicks_v2, landings_v2 = _lift_offs_and_landings("BonnieStand-v2", make_env)
+    kicks_v3, landings_v3 = _lift_offs_and_landings("BonnieStand-v3", make_env)
+    assert len(kicks_v3) >= 25 and len(landings_v3) >= 25
+    assert max(kicks_v3) < 0.4 * max(kicks_v2), (max(kicks_v3), max(kicks_v2))
+    assert max(landings_v3) < 0.1 < max(landings_v2)
+    assert np.mean(landings_v3) < 0.6 * np.mean(landings_v2)
+
+
 def test_scripted_walk_moves_forward(make_env: MakeEnv) -> None:
     env = make_env(STAND)
     env.reset(seed=0)

@@ -50,16 +50,16 @@ def test_v1_and_v2_are_the_layers_their_environments_always_ran(robot) -> None:
         assert _same_config(layer.wbc_config(robot, "daqp"), default_wbc_config(robot, "daqp"))
 
 
-def test_v3_changes_only_the_ranges_of_v2s_action_space(robot) -> None:
+def test_v3_changes_v2s_action_ranges_and_the_swing_yaw_alone(robot) -> None:
     v3 = action_layer("v3")
     assert _same_config(v3.wbc_config(robot), default_wbc_config(robot))
-    assert v3.gains == LocomotionGains()
+    assert v3.gains == LocomotionGains(swing_yaw_world=1.0)
     changed = {new[0] for old, new in zip(ACTION_TABLE, ACTION_TABLE_V3, strict=True)
                if old != new}
     assert changed == {"a_com_z_mps2", "roll_rad", "pitch_rad", "period_s", "foothold_y_m",
                        "swing_height_m"}
     for old, new in zip(ACTION_TABLE, ACTION_TABLE_V3, strict=True):
-        assert new[1] == old[1]  # the same nominal gait: a zero action steps the same way
+        assert new[1] == old[1]  # the same nominal gait values
         assert new[3] <= old[3] and new[4] >= old[4]  # widened, never narrowed
     zero = np.zeros(11)
     assert np.array_equal(v3.actions.to_physical(zero), action_layer("v2").actions.to_physical(

@@ -48,7 +48,7 @@ def _with_rows(table: tuple[tuple[str, float, float, float, float], ...],
 #: 3 cm between the feet, where -0.10 m would cross them, a gait the simulator allows and a
 #: robot cannot walk); the swing height's 0.02 m (22 %) and 0.08 m (5 %) to 0.01..0.10 m. Kept:
 #: the duty's 0.5 (64 %: below it both feet would leave the ground, a run, not a walk). Every
-#: nominal value is v2's, so a zero action is the same stepping gait.
+#: nominal value is v2's, so a zero action asks for the same stepping gait.
 ACTION_TABLE_V3 = _with_rows(
     ACTION_TABLE,
     a_com_z_mps2=(0.0, 5.0, -5.0, 3.0),

@@ -317,7 +317,7 @@ def check_gains(gains: LocomotionGains) -> LocomotionGains:
     for name in LocomotionGains._fields:
         signed = name.startswith("ankle_k")
         values[name] = as_scalar(name, getattr(gains, name), minimum=None if signed else 0.0)
-    if not 0.0 <= values["cop_edge_fraction"] <= 1.0:
-        raise InvalidInput(f"cop_edge_fraction: must be in [0, 1], got "
-                           f"{values['cop_edge_fraction']}")
+    for name in ("cop_edge_fraction", "swing_yaw_world"):
+        if not 0.0 <= values[name] <= 1.0:
+            raise InvalidInput(f"{name}: must be in [0, 1], got {values[name]}")
     return LocomotionGains(**values)

@@ -13,8 +13,12 @@ theirs from this table.
 - ``v2``: the same with the ground features on (touch-down detection, the ground's height from
   the feet);
 - ``v3``: the wider action space :data:`wbc.locomotion.action.ACTION_TABLE_V3` (the ranges the
-  v2 policy held at a bound in a fifth to two thirds of its steps), with v2's gains and yaw
-  damping. Two more changes were measured and left out, because each alone made the
+  v2 policy held at a bound in a fifth to two thirds of its steps), v2's yaw damping, and v2's
+  gains but one: a swing foot holds the commanded heading in the world instead of turning with
+  the trunk (``swing_yaw_world = 1``, :func:`wbc.locomotion.swing.swing_hip_yaw_target`),
+  which removes the hip-yaw snap at every lift-off; the scripted walker on the walking
+  envelope, 20 episodes a group, fell in 103 of 140 episodes against 115 (session 14). Two
+  more changes were measured and left out, because each alone made the
   controller's own stepping gait (the zero action) fall: the CoM height target at 0.47 m (where
   the v2 policy walked, against 0.50) and yaw damping ``K_wd,z`` 80 (from 30; with the v2
   policy, not retrained, it took the yaw-rate error from 0.33-0.58 to 0.19-0.31 rad/s,
@@ -76,7 +80,7 @@ DEFAULT_ACTION_LAYER = "v2"
 ACTION_LAYERS: dict[str, ActionLayer] = {
     "v1": ActionLayer("v1", DEFAULT_ACTIONS, FLAT_GROUND_GAINS),
     "v2": ActionLayer("v2", DEFAULT_ACTIONS, LocomotionGains()),
-    "v3": ActionLayer("v3", V3_ACTIONS, LocomotionGains()),
+    "v3": ActionLayer("v3", V3_ACTIONS, LocomotionGains(swing_yaw_world=1.0)),
 }
 
 

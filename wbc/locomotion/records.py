@@ -54,6 +54,10 @@ class LocomotionGains(NamedTuple):
     ground_time_constant_s
         Time constant (s) of the first-order filter from a stance foot's height to the
         ground's: a foot that lands on a bump or on its toe moves the CoM target smoothly.
+    swing_yaw_world
+        In [0, 1]: what a swing leg's hip yaw holds
+        (:func:`wbc.locomotion.swing.swing_hip_yaw_target`): 0 the joint at zero, the foot
+        turning with the trunk (v1, v2); 1 the foot at the commanded heading in the world (v3).
     """
 
     ankle_kp_nm_per_rad: float = 0.0
@@ -73,6 +77,7 @@ class LocomotionGains(NamedTuple):
     touchdown_progress: float = 0.5
     ground_from_feet: float = 1.0
     ground_time_constant_s: float = 0.3
+    swing_yaw_world: float = 0.0
 
 
 class Command(NamedTuple):

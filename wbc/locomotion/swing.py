@@ -1,8 +1,10 @@
 """A swing leg: where the foot lands (Raibert's heuristic), the path it takes, and the torques.
 
 The sole follows a path from its lift-off point to a Raibert foothold under task-space PD
-(``tau = J_v^T F`` on hip roll, hip pitch and knee); hip yaw holds its angle relative to the
-trunk, and the ankle keeps the foot level.
+(``tau = J_v^T F`` on hip roll, hip pitch and knee); the ankle keeps the foot level. Hip yaw
+holds the foot's yaw: relative to the trunk (v1, v2: the joint at zero) or, with
+``LocomotionGains.swing_yaw_world`` 1, at the commanded heading in the world
+(:func:`swing_hip_yaw_target`).
 """
 
 from __future__ import annotations
@@ -17,6 +19,39 @@ from wbc.locomotion.records import Command, LocomotionGains, State
 
 #: Shortest swing duration used in the path's time scaling (s): guards ``1 - duty -> 0``.
 MIN_SWING_S = 1e-3
+#: Largest hip-yaw angle (rad) the world-heading swing target asks for: inside the joint's
+#: +-0.6 rad range (bonnie.xml) with room for the PD's overshoot.
+SWING_YAW_LIMIT_RAD = 0.4
+
+
+@njit
+def swing_hip_yaw_target(gains: LocomotionGains, command: Command, heading_rad: float,
+                         R_body_to_world: NDArray[np.float64],
+                         omega_world: NDArray[np.float64]) -> tuple[float, float]:
+    """Target angle (rad) and rate (rad/s) of a swing leg's hip-yaw joint.
+
+    The foot's world yaw is the trunk's plus the hip-yaw angle. ``gains.swing_yaw_world``
+    blends between two targets: 0 holds the joint at zero (the foot turns with the trunk; v1,
+    v2), 1 holds the foot at the desired heading ``heading + yaw_offset``:
+    ``q* = wrap(heading + yaw_offset - yaw_trunk)``, clipped to +-:data:`SWING_YAW_LIMIT_RAD`,
+    and ``qd* = wz_command - omega_z``.
+
+    Why the world target: in single support the trunk yaws about the stance hip by +-0.2 rad
+    (the sole's torsional friction, about 3 N m, cannot stop it), and the stance hip-yaw joint
+    follows. Held at zero relative to the trunk, that leg snapped back at lift-off with up to
+    9 N m, whose reaction kicked the trunk the other way: a yaw limit cycle. A foot held at the
+    heading leaves the ground at about the angle it stood at, and lands facing where the robot
+    is told to face. Measured with the scripted gait under the v3 environment's mass and motor
+    randomization (16 seeds each, stepping in place, 0.3 m/s forward, 0.2 m/s lateral,
+    0.6 rad/s yaw): 18 falls of 64 against 35 at 0; the trunk's yaw wobble grew (mean yaw-rate
+    error 0.78 against 0.63 rad/s), and at a blend of 0.5 the falls were 31.
+    """
+    w = gains.swing_yaw_world
+    error = heading_rad + command.yaw_offset_rad - math.atan2(R_body_to_world[1, 0],
+                                                              R_body_to_world[0, 0])
+    error = math.atan2(math.sin(error), math.cos(error))
+    angle = min(SWING_YAW_LIMIT_RAD, max(-SWING_YAW_LIMIT_RAD, error))
+    return w * angle, w * (command.velocity_command[2] - omega_world[2])
 
 
 @njit
@@ -87,8 +122,8 @@ def swing_torques(side: int, gains: LocomotionGains, command: Command, state: St
     The foot lands at the height ``ground_z_m`` (m, world): the ground it expects.
 
     ``pitch_rad`` is the trunk's pitch in the heading frame; the ankle holds the foot level by
-    cancelling it with hip pitch and knee. The sole's velocity is the base's plus
-    ``omega x (p_foot - p_base)`` plus the leg's ``J qd``.
+    cancelling it with hip pitch and knee. Hip yaw: a PD to :func:`swing_hip_yaw_target`. The
+    sole's velocity is the base's plus ``omega x (p_foot - p_base)`` plus the leg's ``J qd``.
     """
     ch, sh = math.cos(heading_rad), math.sin(heading_rad)
     R, p_base = state.R_body_to_world, state.p_base_world_m
@@ -119,7 +154,8 @@ def swing_torques(side: int, gains: LocomotionGains, command: Command, state: St
         torque[j0 + j] = (force[0] * jacobian_world[0, j] + force[1] * jacobian_world[1, j]
                           + force[2] * jacobian_world[2, j])
     q, qd = state.q_rad, state.qd_radps
-    torque[j0] = -gains.hip_yaw_kp * q[j0] - gains.hip_yaw_kd * qd[j0]
+    q_yaw, qd_yaw = swing_hip_yaw_target(gains, command, heading_rad, R, omega_world)
+    torque[j0] = -gains.hip_yaw_kp * (q[j0] - q_yaw) - gains.hip_yaw_kd * (qd[j0] - qd_yaw)
     ankle_level = -(pitch_rad + q[j0 + 2] + q[j0 + 3])
     torque[j0 + 4] = gains.swing_ankle_kp * (ankle_level - q[j0 + 4]) \
         - gains.swing_ankle_kd * qd[j0 + 4]
