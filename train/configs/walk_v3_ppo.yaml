@@ -1,9 +1,10 @@
 # PPO on BonnieWalk-v3 from scratch: v2's task (estimated state with sensor noise and latency,
 # commands forward -0.5..1.2 m/s, lateral +-0.4 m/s, yaw +-1.2 rad/s, pushes up to 10 N s,
 # friction 0.4..1.2, flat/rough/slope/steps ground) through the v3 action layer
-# (wbc.locomotion.layers: the action ranges the v2 policy pressed against widened, the nominal
-# gait, gains and WBC v2's). The next retrain for the walking-envelope issue; every
-# setting but the env id is walk_v2_ppo's, so the two runs compare action layers.
+# (wbc.locomotion.layers: the action ranges the v2 policy pressed against widened, the swing
+# foot held at the heading, the nominal gait, other gains and WBC v2's). The next retrain for
+# the walking-envelope issue; every setting but the env id is walk_v2_ppo's, so the two runs
+# compare action layers.
 name: walk_v3_ppo
 algo: ppo
 total_timesteps: 10000000
