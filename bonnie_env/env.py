@@ -226,7 +226,10 @@ class BonnieEnv(BonnieTask):
         action_latency_steps
             The action applied is the one given this many policy steps before.
         gains
-            Gains of the action layer outside the QP; default ``action_layer``'s.
+            Gains of the action layer outside the QP; default ``action_layer``'s. A record
+            given here replaces the layer's whole: to change one gain, start from the layer's
+            (``ACTION_LAYERS["v3"].gains._replace(com_height_m=0.48)``), or the other fields
+            are the ``LocomotionGains`` defaults (v2's).
         wbc_config
             The WBC's configuration; default ``action_layer``'s
             (:meth:`wbc.locomotion.ActionLayer.wbc_config`: the model's mass and composite

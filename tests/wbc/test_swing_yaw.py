@@ -39,22 +39,23 @@ def _command(yaw_offset_rad: float = 0.0, yaw_rate_radps: float = 0.0):
                                np.array([0.0, 0.0, yaw_rate_radps]))
 
 
-@pytest.mark.parametrize(("heading", "offset", "trunk_yaw", "expected"), [
-    (0.0, 0.0, 0.1, -0.1),  # the trunk turned left: the foot turns right of it, back to 0
-    (0.2, 0.05, 0.1, 0.15),  # heading plus offset, less the trunk's yaw
-    (0.0, 0.0, -1.0, SWING_YAW_LIMIT_RAD),  # clipped to the joint's safe range
-    (0.0, 0.0, 1.0, -SWING_YAW_LIMIT_RAD),
-    (3.0, 0.0, -3.0, 6.0 - 2.0 * math.pi),  # wrapped: 6 rad of error is -0.283 rad
+@pytest.mark.parametrize(("heading", "offset", "trunk_yaw", "expected", "moving"), [
+    (0.0, 0.0, 0.1, -0.1, True),  # the trunk turned left: the foot turns right of it, back to 0
+    (0.2, 0.05, 0.1, 0.1, True),  # the heading less the trunk's yaw; the yaw offset left out
+    (0.0, 0.0, -1.0, SWING_YAW_LIMIT_RAD, False),  # clipped to the joint's safe range, still
+    (0.0, 0.0, 1.0, -SWING_YAW_LIMIT_RAD, False),
+    (3.0, 0.0, -3.0, 6.0 - 2.0 * math.pi, True),  # wrapped: 6 rad of error is -0.283 rad
 ])
 def test_world_target_by_hand(heading: float, offset: float, trunk_yaw: float,
-                              expected: float) -> None:
+                              expected: float, moving: bool) -> None:
     command = _command(yaw_offset_rad=offset, yaw_rate_radps=0.3)
+    assert command.yaw_offset_rad == pytest.approx(offset, abs=1e-6)
     omega = np.array([0.0, 0.0, 0.5])
     gains = LocomotionGains(swing_yaw_world=1.0)
     angle, rate = swing_hip_yaw_target(gains, command, heading, _yaw(trunk_yaw), omega)
-    assert command.yaw_offset_rad == pytest.approx(offset, abs=1e-6)
-    assert angle == pytest.approx(expected, abs=1e-6)
-    assert rate == pytest.approx(0.3 - 0.5, abs=1e-12)  # commanded yaw rate less the trunk's
+    assert angle == pytest.approx(expected, abs=1e-12)
+    # The commanded yaw rate less the trunk's; 0 where the clipped target stands still.
+    assert rate == pytest.approx(0.3 - 0.5 if moving else 0.0, abs=1e-12)
     # A blend scales both; 0 is the v1/v2 law, the joint held at zero.
     half = swing_hip_yaw_target(LocomotionGains(swing_yaw_world=0.5), command, heading,
                                 _yaw(trunk_yaw), omega)
@@ -63,32 +64,48 @@ def test_world_target_by_hand(heading: float, offset: float, trunk_yaw: float,
                                 omega) == (0.0, 0.0)
 
 
+def _tilted(yaw_rad: float, roll_rad: float, pitch_rad: float) -> np.ndarray:
+    """``R_z(yaw) R_y(pitch) R_x(roll)``."""
+    cr, sr, cp, sp = math.cos(roll_rad), math.sin(roll_rad), math.cos(pitch_rad), \
+        math.sin(pitch_rad)
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    return _yaw(yaw_rad) @ ry @ rx
+
+
+@pytest.mark.parametrize("side", [0, 1], ids=["right", "left"])
 @pytest.mark.parametrize("world", [0.0, 1.0])
-def test_swing_hip_yaw_torque_is_the_pd_to_the_target(robot: RobotDescription,
-                                                      world: float) -> None:
-    """The tick's torque on the swinging right leg's hip yaw, against the PD written out here:
-    ``-kp (q - q*) - kd (qd - qd*)`` with ``q* = clip(heading - yaw_trunk)`` and ``qd* =
-    wz_command - omega_z`` (both 0 at ``swing_yaw_world`` 0)."""
+def test_swing_hip_yaw_torque_is_the_pd_to_the_target(robot: RobotDescription, world: float,
+                                                      side: int) -> None:
+    """The tick's torque on the swinging leg's hip yaw, against the PD written out here:
+    ``-kp (q - q*) - kd (qd - qd*)`` with ``q* = heading - yaw_trunk`` and ``qd* = wz_command -
+    omega_z`` (world frame: the gyro is in the base frame of a rolled and pitched trunk; both
+    0 at ``swing_yaw_world`` 0), the yaw offset ignored."""
     gains = LocomotionGains(swing_yaw_world=world)
     controller = LocomotionController(robot, gains=gains)
-    controller.reset(heading_rad=0.0, phase=0.1)  # the right leg (phase < 0.4) swings
-    trunk_yaw, q_yaw, qd_yaw, wz = 0.15, -0.05, 0.4, -0.2
+    controller.reset(heading_rad=0.0, phase=0.1 if side == 0 else 0.6)  # that leg swings
+    R = _tilted(0.15, 0.05, -0.08)
+    gyro = np.array([0.3, -0.2, -0.2])
+    q_yaw, qd_yaw = -0.05, 0.4
     q = np.array(robot.q_stand_rad, dtype=float)
     qd = np.zeros(10)
-    q[0], qd[0] = q_yaw, qd_yaw
+    q[5 * side], qd[5 * side] = q_yaw, qd_yaw
     base = np.array([0.0, 0.0, 0.5])
-    state = make_state(R_body_to_world=_yaw(trunk_yaw), gyro_body_radps=np.array([0, 0, wz]),
-                       q_rad=q, qd_radps=qd, p_base_world_m=base,
-                       v_base_world_mps=np.zeros(3), p_com_world_m=base,
-                       v_com_world_mps=np.zeros(3), foot_contact=np.array([0.0, 1.0]))
-    command = _command(yaw_rate_radps=0.1)
+    contact = np.array([0.0, 1.0]) if side == 0 else np.array([1.0, 0.0])
+    state = make_state(R_body_to_world=R, gyro_body_radps=gyro, q_rad=q, qd_radps=qd,
+                       p_base_world_m=base, v_base_world_mps=np.zeros(3),
+                       p_com_world_m=base, v_com_world_mps=np.zeros(3), foot_contact=contact)
+    command = _command(yaw_offset_rad=0.1, yaw_rate_radps=0.1)
     torque = controller.step(state, command, DT_S)
-    assert controller.contact == (False, True)
+    assert controller.contact == ((False, True) if side == 0 else (True, False))
     heading = 0.1 * DT_S  # the clock integrated the yaw-rate command once
+    trunk_yaw = math.atan2(R[1, 0], R[0, 0])
+    omega_z = (R @ gyro)[2]
     target = world * (heading - trunk_yaw)
-    rate = world * (0.1 - wz)
+    rate = world * (0.1 - omega_z)
     expected = -gains.hip_yaw_kp * (q_yaw - target) - gains.hip_yaw_kd * (qd_yaw - rate)
-    assert torque[0] == pytest.approx(expected, abs=1e-9)
+    assert abs(target) < SWING_YAW_LIMIT_RAD
+    assert torque[5 * side] == pytest.approx(expected, abs=1e-9)
 
 
 @pytest.mark.parametrize("value", [-0.1, 1.5, float("nan")])

@@ -30,28 +30,34 @@ def swing_hip_yaw_target(gains: LocomotionGains, command: Command, heading_rad: 
                          omega_world: NDArray[np.float64]) -> tuple[float, float]:
     """Target angle (rad) and rate (rad/s) of a swing leg's hip-yaw joint.
 
-    The foot's world yaw is the trunk's plus the hip-yaw angle. ``gains.swing_yaw_world``
-    blends between two targets: 0 holds the joint at zero (the foot turns with the trunk; v1,
-    v2), 1 holds the foot at the desired heading ``heading + yaw_offset``:
-    ``q* = wrap(heading + yaw_offset - yaw_trunk)``, clipped to +-:data:`SWING_YAW_LIMIT_RAD`,
-    and ``qd* = wz_command - omega_z``.
+    The foot's world yaw is the trunk's plus the hip-yaw angle (to first order in the trunk's
+    roll and pitch). ``gains.swing_yaw_world`` blends between two targets: 0 holds the joint at
+    zero (the foot turns with the trunk; v1, v2), 1 holds the foot at the commanded heading
+    (the walking direction, the yaw-rate command integrated): ``q* = wrap(heading -
+    yaw_trunk)``, clipped to +-:data:`SWING_YAW_LIMIT_RAD`, and ``qd* = wz_command - omega_z``
+    (0 while clipped, where the target does not move). The trunk's yaw offset
+    (``command.yaw_offset_rad``, a policy action) is left out, so that a change of it never
+    steps the target under a swinging leg.
 
     Why the world target: in single support the trunk yaws about the stance hip by +-0.2 rad
     (the sole's torsional friction, about 3 N m, cannot stop it), and the stance hip-yaw joint
     follows. Held at zero relative to the trunk, that leg snapped back at lift-off with up to
     9 N m, whose reaction kicked the trunk the other way: a yaw limit cycle. A foot held at the
-    heading leaves the ground at about the angle it stood at, and lands facing where the robot
-    is told to face. Measured with the scripted gait under the v3 environment's mass and motor
+    heading leaves the ground at about the angle it stood at, and lands facing the way the
+    robot walks. Measured with the scripted gait under the v3 environment's mass and motor
     randomization (16 seeds each, stepping in place, 0.3 m/s forward, 0.2 m/s lateral,
-    0.6 rad/s yaw): 18 falls of 64 against 35 at 0; the trunk's yaw wobble grew (mean yaw-rate
-    error 0.78 against 0.63 rad/s), and at a blend of 0.5 the falls were 31.
+    0.6 rad/s yaw): 18 falls of 64 against 35 at 0, 31 at a blend of 0.5; the mean yaw-rate
+    error of the trunk grew from 0.63 to 0.78 rad/s (README, "the swing foot holds the
+    heading").
     """
     w = gains.swing_yaw_world
-    error = heading_rad + command.yaw_offset_rad - math.atan2(R_body_to_world[1, 0],
-                                                              R_body_to_world[0, 0])
+    error = heading_rad - math.atan2(R_body_to_world[1, 0], R_body_to_world[0, 0])
     error = math.atan2(math.sin(error), math.cos(error))
-    angle = min(SWING_YAW_LIMIT_RAD, max(-SWING_YAW_LIMIT_RAD, error))
-    return w * angle, w * (command.velocity_command[2] - omega_world[2])
+    if error > SWING_YAW_LIMIT_RAD:
+        return w * SWING_YAW_LIMIT_RAD, 0.0
+    if error < -SWING_YAW_LIMIT_RAD:
+        return -w * SWING_YAW_LIMIT_RAD, 0.0
+    return w * error, w * (command.velocity_command[2] - omega_world[2])
 
 
 @njit
