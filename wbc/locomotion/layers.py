@@ -17,7 +17,7 @@ theirs from this table.
   gains but one: a swing foot holds the commanded heading in the world instead of turning with
   the trunk (``swing_yaw_world = 1``, :func:`wbc.locomotion.swing.swing_hip_yaw_target`),
   which removes the hip-yaw snap at every lift-off; the scripted walker on the walking
-  envelope, 20 episodes a group, fell in 103 of 140 episodes against 115 (session 14). Two
+  envelope, 20 episodes a group, fell in 107 of 140 episodes against 115 (session 14). Two
   more changes were measured and left out, because each alone made the
   controller's own stepping gait (the zero action) fall: the CoM height target at 0.47 m (where
   the v2 policy walked, against 0.50) and yaw damping ``K_wd,z`` 80 (from 30; with the v2

@@ -46,8 +46,8 @@ def swing_hip_yaw_target(gains: LocomotionGains, command: Command, heading_rad: 
     heading leaves the ground at about the angle it stood at, and lands facing the way the
     robot walks. Measured with the scripted gait under the v3 environment's mass and motor
     randomization (16 seeds each, stepping in place, 0.3 m/s forward, 0.2 m/s lateral,
-    0.6 rad/s yaw): 18 falls of 64 against 35 at 0, 31 at a blend of 0.5; the mean yaw-rate
-    error of the trunk grew from 0.63 to 0.78 rad/s (README, "the swing foot holds the
+    0.6 rad/s yaw): 16 and 20 falls of 64 on two seed sets against 35 and 34 at 0; the trunk's
+    mean yaw-rate error grew from about 0.6 to 0.7 rad/s (README, "the swing foot holds the
     heading").
     """
     w = gains.swing_yaw_world
