@@ -5,8 +5,9 @@
 # run again does not invalidate the later ones). Nothing is shipped: the candidate lands in
 # RUN/finish/candidate, and copying it to models/policies/walk is a reviewed commit of its own.
 #
-#   bash scripts/finish_retrain.sh runs/walk_v2_ppo [ENV_ID]
+#   bash scripts/finish_retrain.sh runs/walk_v3_ppo [ENV_ID]
 #
+# ENV_ID (the protocol's environment) defaults to the one the run trained on (its config.yaml).
 # EPISODES (100), DEPLOY_EPISODES (20) and DEPLOY_SECONDS (20) shrink it for a smoke run.
 #
 # 1. select: best/ among the newest checkpoints, 100 seeded episodes each (train/selection.py);
@@ -18,12 +19,15 @@
 # 5. the terrain filmstrip with the candidate (docs/terrain.png is redrawn from it by hand)
 set -euo pipefail
 RUN=$(realpath "${1:?usage: finish_retrain.sh RUN_DIR [ENV_ID]}")
-ENV_ID=${2:-BonnieWalk-v2}
 EPISODES=${EPISODES:-100}
 DEPLOY_EPISODES=${DEPLOY_EPISODES:-20}
 DEPLOY_SECONDS=${DEPLOY_SECONDS:-20}
 cd "$(dirname "$0")/.."
 PYTHON=${PYTHON:-.venv/bin/python}
+ENV_ID=${2:-$("$PYTHON" -c 'import sys
+from pathlib import Path
+from bonnie_env.demo import trained_on
+print(trained_on(Path(sys.argv[1])))' "$RUN")}
 OUT="$RUN/finish"
 mkdir -p "$OUT"
 log() { echo "finish: $*" | tee -a "$OUT/finish.log"; }
