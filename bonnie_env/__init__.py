@@ -3,8 +3,8 @@
 ``import bonnie_env`` registers (version history in :class:`bonnie_env.env.BonnieEnv`):
 
 - ``BonnieWalk-v3``/``BonnieStand-v3``: the v2 tasks through the v3 action layer
-  (:mod:`wbc.locomotion.layers`: the action ranges the v2 policy pressed against widened,
-  everything else v2's). No policy is trained on them yet: the
+  (:mod:`wbc.locomotion.layers`: the action ranges the v2 policy pressed against widened, the
+  swing foot held at the heading, everything else v2's). No policy is trained on them yet: the
   shipped policy is v2's (gymnasium calls v2 out of date; it is the version to run it on);
 - ``BonnieWalk-v2``: on estimated state (the MJCF's IMU and encoders with hardware noise and
   latency, through :mod:`wbc.estimation`), track a velocity command (forward -0.5..1.2 m/s,
@@ -49,7 +49,7 @@ WALK_V2_KWARGS = {
     "terrain": {"flat": 0.4, "rough": 0.2, "slope": 0.2, "steps": 0.2},
 }
 # The third version: v2's tasks through the v3 action layer (wbc.locomotion.layers: the wider
-# action space), for the next retrain.
+# action space, the swing foot on the heading), for the next retrain.
 register(
     id="BonnieWalk-v3",
     entry_point="bonnie_env.env:BonnieEnv",
