@@ -51,6 +51,8 @@ def swing_hip_yaw_target(gains: LocomotionGains, command: Command, heading_rad: 
     heading").
     """
     w = gains.swing_yaw_world
+    if w == 0.0:  # v1, v2: the joint at zero; no trigonometry on their hot path
+        return 0.0, 0.0
     error = heading_rad - math.atan2(R_body_to_world[1, 0], R_body_to_world[0, 0])
     error = math.atan2(math.sin(error), math.cos(error))
     if error > SWING_YAW_LIMIT_RAD:
