@@ -13,9 +13,10 @@ Reads every run folder under ``--study`` (one per trial, ``<config>_seed=<seed>`
 
 It draws fall rate, forward error and return against steps and against wall-clock (the mean
 over a config's seeds, each seed thin) into ``--out`` and prints a Markdown table (also
-written beside the figure as ``.md``): the steps at which a config's seed-mean curve first
-reaches <= 5 % falls and <= 0.1 m/s forward error (or "not within budget"), and the final
-figures. Missing or malformed data raises: a study figure must not quietly drop a seed.
+written beside the figure as ``.md``): the steps at which a config's seed-mean curves first
+reach <= 5 % falls, <= 0.1 m/s forward error, and both (or "not within budget"), and the
+final figures, per seed and pooled. Missing or malformed data raises: a study figure must not
+quietly drop a seed.
 """
 
 from __future__ import annotations
@@ -181,32 +182,52 @@ def mean_curve(curves: Sequence[Curve], field: str) -> tuple[np.ndarray, np.ndar
     return np.array(common), np.mean(values, axis=0)
 
 
-def steps_to_target(curves: Sequence[Curve]) -> float | None:
-    """The first evaluation step at which the seed-mean fall rate is <= 5 % and the forward
-    error <= 0.1 m/s; None if never."""
-    steps, falls = mean_curve(curves, "fall_rate")
+def steps_to_target(curves: Sequence[Curve], falls: bool = True,
+                    forward: bool = True) -> float | None:
+    """The first evaluation step at which the seed-mean curves meet the targets asked for:
+    the fall rate <= 5 % (``falls``) and the forward error <= 0.1 m/s (``forward``); None if
+    never within the runs' budget."""
+    steps, fall_rate = mean_curve(curves, "fall_rate")
     _, error = mean_curve(curves, "forward_error_mps")
-    reached = np.flatnonzero((falls <= FALL_TARGET) & (error <= FORWARD_TARGET_MPS))
+    met = np.ones(len(steps), dtype=bool)
+    if falls:
+        met &= fall_rate <= FALL_TARGET
+    if forward:
+        met &= error <= FORWARD_TARGET_MPS
+    reached = np.flatnonzero(met)
     return float(steps[reached[0]]) if len(reached) else None
 
 
 def table(by_config: dict[str, list[tuple[Curve, Final]]]) -> str:
-    """The Markdown table (module docstring)."""
-    lines = ["| config | seeds | steps to <= 5 % falls and <= 0.1 m/s | final falls (95 % CI) "
-             "| final forward error (m/s) | final return |",
-             "|---|---|---|---|---|---|"]
+    """The Markdown table (module docstring).
+
+    The steps to each target are read off the seed-mean curves of the in-training
+    evaluations; each target apart, then both together. The final figures are the selected
+    ``best/`` models' over 100 seeded episodes: the falls of each seed, then pooled over the
+    seeds with the Wilson 95 % interval (which counts episodes, not seeds: the seeds' spread
+    is in the per-seed column beside it).
+    """
+    lines = ["| config | seeds | steps to <= 5 % falls | to <= 0.1 m/s forward error | to both "
+             "| final falls of 100, per seed | pooled (95 % CI) | final forward error (m/s) "
+             "| final return |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for config, runs in by_config.items():
         curves = [c for c, _ in runs]
-        reached = steps_to_target(curves)
         budget = max(c.steps[-1] for c in curves)
-        reach = "not within budget" if reached is None else f"{reached / 1e6:.2f} M"
+        reach = []
+        for falls, forward in ((True, False), (False, True), (True, True)):
+            reached = steps_to_target(curves, falls=falls, forward=forward)
+            reach.append(f"not within budget ({budget / 1e6:.2f} M)" if reached is None
+                         else f"{reached / 1e6:.2f} M")
         episodes = sum(f.episodes for _, f in runs)
         falls = sum(f.falls for _, f in runs)
         low, high = wilson_interval(falls, episodes)
+        per_seed = ", ".join(str(f.falls) if f.episodes == 100 else f"{f.falls}/{f.episodes}"
+                             for _, f in runs)
         errors = [f.forward_error_mps for _, f in runs]
         returns = [f.mean_return for _, f in runs]
         lines.append(
-            f"| {config} | {len(runs)} | {reach} (budget {budget / 1e6:.2f} M) "
+            f"| {config} | {len(runs)} | {' | '.join(reach)} | {per_seed} "
             f"| {falls}/{episodes} = {100 * falls / episodes:.1f} % "
             f"[{100 * low:.1f}, {100 * high:.1f}] "
             f"| {np.mean(errors):.3f} +- {np.std(errors):.3f} "

@@ -96,7 +96,12 @@ def test_the_figure_script_draws_and_tabulates_fabricated_runs(tmp_path: Path) -
     assert out.stat().st_size > 10_000
     rows = {line.split("|")[1].strip(): line for line in out.with_suffix(".md").read_text()
             .splitlines()[2:]}
-    assert "0.30 M" in rows["fast"] and "not within budget" in rows["slow"]
+    cells = {name: [cell.strip() for cell in row.split("|")[3:8]] for name, row in rows.items()}
+    # Each target apart, then both: "slow" meets the forward error at 400k, never the falls.
+    assert cells["fast"][:3] == ["0.30 M", "0.30 M", "0.30 M"]
+    assert cells["slow"][:3] == ["not within budget (0.40 M)", "0.40 M",
+                                 "not within budget (0.40 M)"]
+    assert cells["fast"][3] == "2, 3" and cells["slow"][3] == "30"
     # Final falls pooled over the seeds, with the Wilson interval of 5 in 200.
     assert "5/200 = 2.5 %" in rows["fast"] and "[1.1, 5.7]" in rows["fast"]
     assert "30/100 = 30.0 %" in rows["slow"]
