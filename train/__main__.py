@@ -170,7 +170,9 @@ def main(argv: list[str] | None = None) -> int:
                     "trial whose folder holds a run resumes it, so running the command again "
                     "after a kill continues where it stopped. See train/tune.py for the grid "
                     "file.")
-    p.add_argument("--config", required=True, help="the grid YAML file")
+    p.add_argument("--config", required=True,
+                   help="the grid YAML file, or a study's (path, or name in train/studies: "
+                        "wbc_vs_joint runs the study's trials and folders on Ray)")
     p.add_argument("--address", help="a Ray cluster (ray://head:10001); default: this machine")
 
     args = parser.parse_args(argv)

@@ -10,6 +10,7 @@ The study file names the configs to compare, the seeds and the budget::
     seeds: [0, 1, 2]
     total_timesteps: 3000000         # optional: overrides each config's budget
     runs_dir: runs/study             # optional (default runs/study)
+    cpus_per_trial: 2                # optional: Ray's cores per trial, for `train tune`
     grid:                            # optional: dotted config keys -> values, every
       algo_kwargs.learning_rate: [0.0003, 0.0001]   # combination for every config
 
@@ -17,7 +18,9 @@ Trials run one after another on this machine (each one's environments already fi
 cores). A trial whose folder holds a finished run is skipped, an unfinished one resumes from
 its last complete checkpoint (``train.train.train`` with ``resume``), so the command run again
 after a kill continues where it stopped. Every trial's config is built and checked before the
-first one starts.
+first one starts. ``python -m train tune --config <study>`` runs the same trials, into the same
+folders, on Ray Tune: on this machine, or on a cluster with ``--address``
+(:mod:`train.tune`).
 """
 
 from __future__ import annotations
@@ -36,7 +39,8 @@ from train.tune import set_dotted
 #: Keys a study file may have.
 #: Where study files are found by name.
 STUDY_DIR = Path(__file__).resolve().parent / "studies"
-STUDY_KEYS = {"name", "configs", "seeds", "total_timesteps", "runs_dir", "grid"}
+STUDY_KEYS = {"name", "configs", "seeds", "total_timesteps", "runs_dir", "grid",
+              "cpus_per_trial"}
 _NAME = re.compile(r"[A-Za-z0-9_.-]+")
 
 
@@ -57,6 +61,15 @@ def _integer_list(path: Path, key: str, value: Any) -> list[int]:
     return value
 
 
+def find_study(path: str | Path) -> Path:
+    """``path`` itself, or, where no such file exists, the study of that name in
+    ``train/studies`` (``wbc_vs_joint`` -> ``train/studies/wbc_vs_joint.yaml``)."""
+    path = Path(path)
+    if not path.exists() and (STUDY_DIR / f"{path}.yaml").exists():
+        return STUDY_DIR / f"{path}.yaml"
+    return path
+
+
 def load_study(path: str | Path) -> tuple[str, list[Trial]]:
     """Read a study file: ``(study name, trials)``, every trial's config validated.
 
@@ -68,9 +81,7 @@ def load_study(path: str | Path) -> tuple[str, list[Trial]]:
     FileNotFoundError
         If the file, or a config it names, does not exist.
     """
-    path = Path(path)
-    if not path.exists() and (STUDY_DIR / f"{path}.yaml").exists():
-        path = STUDY_DIR / f"{path}.yaml"
+    path = find_study(path)
     data = yaml.safe_load(path.read_text())
     if not isinstance(data, dict):
         raise ValueError(f"{path}: expected a mapping of study keys")

@@ -22,6 +22,11 @@ checkpoint; a finished trial is not trained again. Ray's own experiment state
 are rescheduled. On a cluster, ``runs_dir`` must be a path every node sees (a shared file
 system): the trials write their run folders there.
 
+A study file (:mod:`train.study`: ``configs`` in place of ``base``, found by name in
+``train/studies``) is a grid too: ``python -m train tune --config wbc_vs_joint`` runs that
+study's trials on Ray, into the same folders that ``python -m train study`` writes, so either
+command continues a study the other started. Its ``cpus_per_trial`` defaults to 2 as here.
+
 Ray is an optional extra: ``pip install -e ".[tune]"``.
 """
 
@@ -62,7 +67,7 @@ def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
 
 
 def load_grid(path: str | Path) -> tuple[str, list[Trial], float]:
-    """Read a grid file: ``(study name, trials, cpus per trial)``.
+    """Read a grid file, or a study file: ``(study name, trials, cpus per trial)``.
 
     Every trial's config is built and validated here, so a typo in the grid fails before
     anything starts.
@@ -73,10 +78,21 @@ def load_grid(path: str | Path) -> tuple[str, list[Trial], float]:
         If the file has unknown keys, no seeds, or a grid entry that is not a list of values,
         or if a trial's config is invalid (the message names the trial).
     """
-    path = Path(path)
+    from train.study import find_study, load_study
+
+    path = find_study(path)
     data = yaml.safe_load(path.read_text())
     if not isinstance(data, dict):
         raise ValueError(f"{path}: expected a mapping")
+    cpus = data.get("cpus_per_trial", 2)
+    if isinstance(cpus, bool) or not isinstance(cpus, (int, float)) or cpus <= 0:
+        raise ValueError(f"{path}: cpus_per_trial: expected a positive number, got {cpus!r}")
+    if "configs" in data:  # a study file: its trials and folders, as `train study` runs them
+        if "base" in data:
+            raise ValueError(f"{path}: a grid has one base, a study a list of configs: not both")
+        name, study_trials = load_study(path)
+        return name, [Trial(t.name, t.folder.resolve(), t.config) for t in study_trials], \
+            float(cpus)
     unknown = set(data) - GRID_KEYS
     if unknown:
         raise ValueError(f"{path}: unknown keys {sorted(unknown)}; known: {sorted(GRID_KEYS)}")
@@ -91,9 +107,6 @@ def load_grid(path: str | Path) -> tuple[str, list[Trial], float]:
     grid = data.get("grid", {}) or {}
     if not isinstance(grid, dict) or not all(isinstance(v, list) and v for v in grid.values()):
         raise ValueError(f"{path}: grid: expected a mapping of dotted keys to non-empty lists")
-    cpus = data.get("cpus_per_trial", 2)
-    if isinstance(cpus, bool) or not isinstance(cpus, (int, float)) or cpus <= 0:
-        raise ValueError(f"{path}: cpus_per_trial: expected a positive number, got {cpus!r}")
     runs_dir = Path(data.get("runs_dir", "runs/tune")).resolve() / name
     keys = list(grid)
     trials = []

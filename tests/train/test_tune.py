@@ -44,6 +44,57 @@ def test_bad_grids_are_refused(tmp_path: Path, fields: dict, message: str) -> No
         load_grid(_grid(tmp_path, **fields))
 
 
+def test_a_study_file_is_a_grid_of_the_same_trials_and_folders(tmp_path: Path,
+                                                                 monkeypatch: pytest.MonkeyPatch
+                                                                 ) -> None:
+    """`train tune --config wbc_vs_joint` runs the shipped study's trials on Ray: the same
+    configs and the same folders as `train study` (absolute, for Ray's workers)."""
+    from train.study import load_study
+
+    monkeypatch.chdir(tmp_path)
+    name, trials, cpus = load_grid("wbc_vs_joint")
+    study_name, study_trials = load_study("wbc_vs_joint")
+    assert (name, cpus) == (study_name, 2.0) and len(trials) == len(study_trials) == 6
+    for trial, study_trial in zip(trials, study_trials, strict=True):
+        assert trial.name == study_trial.name
+        assert trial.folder == tmp_path / study_trial.folder and trial.folder.is_absolute()
+        assert trial.config == study_trial.config
+    assert {t.config.env.id for t in trials} == {"BonnieWalk-v2", "BonnieJointWalk-v2"}
+
+
+@pytest.mark.parametrize(("fields", "message"), [
+    ({"base": "smoke_ppo"}, "not both"),
+    ({"cpus_per_trial": 0}, "cpus_per_trial"),
+    ({"colour": 1}, "unknown keys"),
+])
+def test_bad_study_files_are_refused_as_grids(tmp_path: Path, fields: dict,
+                                              message: str) -> None:
+    path = tmp_path / "study.yaml"
+    path.write_text(yaml.safe_dump({"configs": ["smoke_ppo"], "seeds": [0], **fields}))
+    with pytest.raises(ValueError, match=message):
+        load_grid(path)
+
+
+def test_a_study_trial_run_as_ray_runs_it_is_finished_for_train_study(tmp_path: Path) -> None:
+    """One folder, two commands: a study trial trained through `run_trial` (what Ray calls)
+    is done for `train study`, which then skips it."""
+    from train.study import finished, load_study, run_study
+
+    path = tmp_path / "study.yaml"
+    path.write_text(yaml.safe_dump({"name": "tiny", "configs": ["smoke_ppo"], "seeds": [3],
+                                    "total_timesteps": 128,
+                                    "runs_dir": str(tmp_path / "runs")}))
+    _, trials, _ = load_grid(path)
+    assert run_trial(trials[0].config, trials[0].folder)["timesteps"] == 128
+    _, study_trials = load_study(path)
+    assert study_trials[0].folder.resolve() == trials[0].folder
+    assert finished(study_trials[0])
+    stamp = (trials[0].folder / run_folder.MODEL).stat().st_mtime_ns
+    run_study(path)  # skips the finished trial: nothing trained again
+    assert (trials[0].folder / run_folder.MODEL).stat().st_mtime_ns == stamp
+    assert "resumes" not in run_folder.read_meta(trials[0].folder)
+
+
 def test_a_trial_resumes_its_run_folder(tmp_path: Path) -> None:
     _, trials, _ = load_grid(_grid(tmp_path, total_timesteps=256, seeds=[0],
                                    grid={"eval_every": [64]}))
