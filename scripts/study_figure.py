@@ -17,6 +17,12 @@ written beside the figure as ``.md``): the steps at which a config's seed-mean c
 reach <= 5 % falls, <= 0.1 m/s forward error, and both (or "not within budget"), and the
 final figures, per seed and pooled. Missing or malformed data raises: a study figure must not
 quietly drop a seed.
+
+The selection's figures are optimistic: the same 100 episodes chose the model among several.
+Where every trial also holds ``finish/task_100.json``, an independent evaluation of its
+``best/`` on other seeds (``python -m train eval --protocol task --episodes 100 --policy
+<trial> --out <trial>/finish/task_100.json``), a second table gives those figures, with the
+yaw-rate error beside the forward error.
 """
 
 from __future__ import annotations
@@ -42,6 +48,10 @@ FALL_TARGET = 0.05
 FORWARD_TARGET_MPS = 0.1
 _TRIAL = re.compile(r"(?P<config>.+)_seed=(?P<seed>-?\d+)$")
 _REQUIRED = ("timesteps", "results", "falls", "forward_error_mps", "elapsed_s")
+
+
+#: A trial's independent evaluation on the training task (module docstring).
+TASK_JSON = Path("finish") / "task_100.json"
 
 
 class StudyDataError(ValueError):
@@ -128,6 +138,84 @@ def read_final(folder: Path) -> Final:
                      float(row["mean_return"]), int(row["timesteps"]))
     except (KeyError, StopIteration, TypeError, ValueError) as error:
         raise StudyDataError(f"{path}: no figures of the chosen model ({error!r})") from None
+
+
+@dataclass(frozen=True)
+class Independent:
+    """One trial's independent evaluation (``--protocol task``): falls and tracking errors,
+    the mean absolute error over the episodes and the absolute error of each episode's mean,
+    averaged over the episodes (m/s, rad/s)."""
+
+    episodes: int
+    falls: int
+    forward_error_mps: float
+    yaw_rate_error_radps: float
+    forward_mean_error_mps: float
+    yaw_rate_mean_error_radps: float
+
+
+def read_independent(folder: Path) -> Independent | None:
+    """``folder``'s :data:`TASK_JSON`, None where it has none.
+
+    Raises
+    ------
+    StudyDataError
+        If the file is not one ``task`` row of ``train eval --protocol task --out``.
+    """
+    path = folder / TASK_JSON
+    if not path.is_file():
+        return None
+    try:
+        rows = json.loads(path.read_text())["rows"]
+        if [r["group"] for r in rows] != ["task"]:
+            raise ValueError(f"groups {[r['group'] for r in rows]}, expected ['task']")
+        row = rows[0]
+        return Independent(int(row["episodes"]), int(row["falls"]), float(row["vx_error_mps"]),
+                           float(row["wz_error_radps"]), float(row["vx_mean_error_mps"]),
+                           float(row["wz_mean_error_radps"]))
+    except (KeyError, TypeError, ValueError) as error:
+        raise StudyDataError(f"{path}: not a --protocol task table ({error!r})") from None
+
+
+def independent_table(study: Path, by_config: dict[str, list[tuple[Curve, Final]]]
+                      ) -> str | None:
+    """The second table (module docstring); None where no trial holds :data:`TASK_JSON`.
+
+    Raises
+    ------
+    StudyDataError
+        If some trials hold it and others do not: the table must not drop a seed.
+    """
+    found = {(config, c.seed): read_independent(study / f"{config}_seed={c.seed}")
+             for config, runs in by_config.items() for c, _ in runs}
+    missing = sorted(f"{config}_seed={seed}" for (config, seed), v in found.items() if v is None)
+    if len(missing) == len(found):
+        return None
+    if missing:
+        raise StudyDataError(f"{study}: {TASK_JSON} missing in {missing}, present in others")
+    lines = ["| config | seeds | falls, per seed | pooled (95 % CI) | forward error (m/s) "
+             "| yaw-rate error (rad/s) | of the episode mean: forward / yaw rate |",
+             "|---|---|---|---|---|---|---|"]
+    for config, runs in by_config.items():
+        rows = [found[(config, c.seed)] for c, _ in runs]
+        assert all(r is not None for r in rows)
+        falls = sum(r.falls for r in rows)
+        episodes = sum(r.episodes for r in rows)
+        low, high = wilson_interval(falls, episodes)
+        per_seed = ", ".join(f"{r.falls}/{r.episodes}" for r in rows)
+
+        def spread(values: list[float]) -> str:
+            return f"{np.mean(values):.3f} +- {np.std(values):.3f}"
+
+        lines.append(
+            f"| {config} | {len(rows)} | {per_seed} "
+            f"| {falls}/{episodes} = {100 * falls / episodes:.1f} % "
+            f"[{100 * low:.1f}, {100 * high:.1f}] "
+            f"| {spread([r.forward_error_mps for r in rows])} "
+            f"| {spread([r.yaw_rate_error_radps for r in rows])} "
+            f"| {np.mean([r.forward_mean_error_mps for r in rows]):.3f} / "
+            f"{np.mean([r.yaw_rate_mean_error_radps for r in rows]):.3f} |")
+    return "\n".join(lines) + "\n"
 
 
 def read_study(study: Path) -> dict[str, list[tuple[Curve, Final]]]:
@@ -275,9 +363,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="docs/study.png", help="figure (default %(default)s)")
     args = parser.parse_args(argv)
     by_config = read_study(Path(args.study))
+    independent = independent_table(Path(args.study), by_config)  # checked before drawing
     out = Path(args.out)
     figure(by_config, out)
     text = table(by_config)
+    if independent is not None:
+        text += ("\nThe selected models on 100 other seeded episodes of the training task "
+                 f"({TASK_JSON}):\n\n" + independent)
     out.with_suffix(".md").write_text(text)
     print(text, end="")
     print(f"wrote {out} and {out.with_suffix('.md')}")

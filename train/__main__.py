@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--video", help="save the first episode as an mp4 (e.g. runs/eval.mp4)")
     p.add_argument("--plots", help="save plots of the first episode to this folder")
     p.add_argument("--trust-pickle", action="store_true", help=_TRUST)
-    p.add_argument("--protocol", choices=["envelope"],
+    p.add_argument("--protocol", choices=["envelope", "task"],
                    help="run every group of an evaluation protocol (train/protocol.py) and "
                         "print one table; --episodes is per group")
     p.add_argument("--workers", type=int, default=2,

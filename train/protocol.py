@@ -22,6 +22,12 @@ step from standing to, say, 1.2 m/s that neither the robot nor training ever see
 Foot friction is drawn from 0.7..1.2 (v1's range) in every group but ``friction``, and the
 id's own random pushes are off; mass and motor randomization are the id's.
 
+``python -m train eval --protocol task`` has one group, ``task``: the id's own episodes at full
+difficulty, as training draws them at the end of its curriculum and the end-of-training
+selection evaluates them (its commands drawn and resampled, its pushes, friction range and
+terrain mixture), on seeds ``seed, seed + 1, ...`` where the selection's start at 1,000,000: an
+independent measurement of the model the selection chose on its own episodes.
+
 Episode ``k`` of a group uses seed ``seed + k`` and draws its command from a generator seeded
 with ``(seed + k, group index)``, so every policy meets the same episodes. The fall rate comes
 with its Wilson 95 % interval: with 100 episodes 0 falls is [0, 3.7 %] and 5 falls [2.2, 11 %].
@@ -55,7 +61,8 @@ class Group:
     name
         Row label.
     commands
-        Uniform ranges the held command is drawn from.
+        Uniform ranges the held command is drawn from; None: the id's own commands (drawn and
+        resampled as in training).
     env_kwargs
         Keyword arguments of the environment for this group (on top of the id's).
     push_ns
@@ -65,7 +72,7 @@ class Group:
     """
 
     name: str
-    commands: CommandRanges
+    commands: CommandRanges | None
     env_kwargs: dict[str, Any]
     push_ns: float = 0.0
     push_at_s: float = 5.0
@@ -89,6 +96,7 @@ PROTOCOLS: dict[str, tuple[Group, ...]] = {
         Group("slope", _TERRAIN, {**_QUIET, "terrain": "slope"}),
         Group("steps", _TERRAIN, {**_QUIET, "terrain": "steps"}),
     ),
+    "task": (Group("task", None, {}),),
 }
 
 
@@ -194,14 +202,17 @@ def run_group_episode(policy: Any, env_id: str, group: Group, group_index: int, 
         if envs is not None:
             envs[key] = env
     episode_seed = seed + episode
-    command = episode_command(group_index, episode_seed, group.commands)
-    if ramp:
-        # Held from the reset, approached at the rate limit from zero (the first observation
-        # already reads the zero command the ramp starts from).
+    if group.commands is None:  # the id's own episode, commands and all
         observation, _ = env.reset(seed=episode_seed)
-        env.unwrapped.set_command(command, ramp=True)
     else:
-        observation, _ = env.reset(seed=episode_seed, options={"command": command})
+        command = episode_command(group_index, episode_seed, group.commands)
+        if ramp:
+            # Held from the reset, approached at the rate limit from zero (the first
+            # observation already reads the zero command the ramp starts from).
+            observation, _ = env.reset(seed=episode_seed)
+            env.unwrapped.set_command(command, ramp=True)
+        else:
+            observation, _ = env.reset(seed=episode_seed, options={"command": command})
     raw = env.unwrapped
     angle = 2.0 * math.pi * episode / episodes
     pushed = group.push_ns <= 0.0

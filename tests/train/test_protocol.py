@@ -116,6 +116,25 @@ def test_a_held_command_is_approached_at_the_rate_limit_unless_switched_on(ramp:
     np.testing.assert_allclose(env.commands.current, expected, atol=1e-12)
 
 
+def test_the_task_group_meets_the_ids_own_episodes() -> None:
+    """``--protocol task`` is the training task itself: the episode seeded 3 draws the command,
+    friction and pushes that a plain ``reset(seed=3)`` of the id draws, at full difficulty."""
+    import gymnasium as gym
+
+    (group,) = protocol.PROTOCOLS["task"]
+    envs: dict = {}
+    protocol.run_group_episode(_Still(), "BonnieJointWalk-v2", group, 0, 3, 1, 0, 0.1, envs)
+    env = envs["BonnieJointWalk-v2/task"].unwrapped
+    reference = gym.make("BonnieJointWalk-v2").unwrapped
+    reference.reset(seed=3)
+    np.testing.assert_array_equal(env.commands.target, reference.commands.target)
+    np.testing.assert_array_equal(env.model.geom_friction, reference.model.geom_friction)
+    assert env.push_interval_s == reference.push_interval_s is not None
+    assert env.difficulty == reference.difficulty == 1.0
+    assert np.any(env.commands.target != 0.0)
+    reference.close()
+
+
 def test_the_command_line_runs_every_group_and_writes_json(tmp_path) -> None:
     out = tmp_path / "envelope.json"
     done = subprocess.run(

@@ -107,6 +107,42 @@ def test_the_figure_script_draws_and_tabulates_fabricated_runs(tmp_path: Path) -
     assert "30/100 = 30.0 %" in rows["slow"]
 
 
+def _task(folder: Path, falls: int, yaw_error: float) -> None:
+    """The ``--protocol task --out`` JSON of an independent 100-episode evaluation."""
+    (folder / "finish").mkdir(parents=True, exist_ok=True)
+    (folder / "finish" / "task_100.json").write_text(json.dumps({"title": "t", "rows": [
+        {"group": "task", "episodes": 100, "falls": falls, "vx_error_mps": 0.2,
+         "wz_error_radps": yaw_error, "vx_mean_error_mps": 0.05,
+         "wz_mean_error_radps": yaw_error / 2}]}))
+
+
+def test_the_independent_evaluation_is_a_second_table_of_every_seed(tmp_path: Path) -> None:
+    study = tmp_path / "study"
+    _fabricate(study / "fast_seed=0", [0.5, 0.2, 0.0, 0.0], [0.3, 0.2, 0.09, 0.05], 2)
+    _fabricate(study / "fast_seed=1", [0.6, 0.1, 0.1, 0.0], [0.3, 0.1, 0.08, 0.05], 3)
+    _fabricate(study / "slow_seed=0", [0.9, 0.8, 0.5, 0.3], [0.5, 0.4, 0.3, 0.09], 30)
+    _task(study / "fast_seed=0", 4, 0.1)
+    out = tmp_path / "study.png"
+    command = [sys.executable, str(SCRIPT), "--study", str(study), "--out", str(out)]
+    done = subprocess.run(command, capture_output=True, text=True)
+    # One seed evaluated and two not: refused, naming the two, before anything is drawn.
+    assert done.returncode != 0 and not out.exists()
+    assert "fast_seed=1" in done.stderr and "slow_seed=0" in done.stderr
+    _task(study / "fast_seed=1", 6, 0.3)
+    _task(study / "slow_seed=0", 40, 0.5)
+    done = subprocess.run(command, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    text = out.with_suffix(".md").read_text()
+    first, second = text.split("other seeded episodes")
+    assert "4/100" not in first
+    rows = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]]
+            for line in second.splitlines() if line.startswith("| fast") or
+            line.startswith("| slow")}
+    assert rows["fast"][:3] == ["2", "4/100, 6/100", "10/200 = 5.0 % [2.7, 9.0]"]
+    assert rows["fast"][4] == "0.200 +- 0.100" and rows["fast"][5] == "0.050 / 0.100"
+    assert rows["slow"][1:3] == ["40/100", "40/100 = 40.0 % [30.9, 49.8]"]
+
+
 @pytest.mark.parametrize("damage", ["no_eval", "no_metrics", "no_selection", "ragged"])
 def test_the_figure_script_fails_loudly_on_missing_data(tmp_path: Path, damage: str) -> None:
     study = tmp_path / "study"
