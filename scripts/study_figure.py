@@ -20,9 +20,10 @@ quietly drop a seed.
 
 The selection's figures are optimistic: the same 100 episodes chose the model among several.
 Where every trial also holds ``finish/task_100.json``, an independent evaluation of its
-``best/`` on other seeds (``python -m train eval --protocol task --episodes 100 --policy
-<trial> --out <trial>/finish/task_100.json``), a second table gives those figures, with the
-yaw-rate error beside the forward error.
+selected model on other seeds (``python -m train eval --protocol task --episodes 100 --policy
+<trial>/best/best_model.zip --out <trial>/finish/task_100.json``), a second table gives those
+figures, with the yaw-rate error beside the forward error; ``finish/protocol_20.json``
+(``--protocol envelope --episodes 20``) gives a third, per envelope group.
 """
 
 from __future__ import annotations
@@ -50,8 +51,14 @@ _TRIAL = re.compile(r"(?P<config>.+)_seed=(?P<seed>-?\d+)$")
 _REQUIRED = ("timesteps", "results", "falls", "forward_error_mps", "elapsed_s")
 
 
-#: A trial's independent evaluation on the training task (module docstring).
-TASK_JSON = Path("finish") / "task_100.json"
+#: Each trial's protocol tables that become tables of their own where every trial has one
+#: (module docstring): the title, and the file in the trial folder.
+PROTOCOL_TABLES = (
+    ("The selected models on 100 other seeded episodes of the training task "
+     "(`train eval --protocol task`)", Path("finish") / "task_100.json"),
+    ("The selected models on the walking envelope, 20 episodes a group "
+     "(`train eval --protocol envelope`)", Path("finish") / "protocol_20.json"),
+)
 
 
 class StudyDataError(ValueError):
@@ -141,11 +148,12 @@ def read_final(folder: Path) -> Final:
 
 
 @dataclass(frozen=True)
-class Independent:
-    """One trial's independent evaluation (``--protocol task``): falls and tracking errors,
-    the mean absolute error over the episodes and the absolute error of each episode's mean,
-    averaged over the episodes (m/s, rad/s)."""
+class ProtocolRow:
+    """One group of a trial's ``train eval --protocol ... --out`` table: falls and tracking
+    errors, the mean absolute error over the episodes and the absolute error of each
+    episode's mean, averaged over the episodes (m/s, rad/s)."""
 
+    group: str
     episodes: int
     falls: int
     forward_error_mps: float
@@ -154,67 +162,72 @@ class Independent:
     yaw_rate_mean_error_radps: float
 
 
-def read_independent(folder: Path) -> Independent | None:
-    """``folder``'s :data:`TASK_JSON`, None where it has none.
+def read_protocol(path: Path) -> list[ProtocolRow] | None:
+    """The rows of the protocol table at ``path``, None where there is no such file.
 
     Raises
     ------
     StudyDataError
-        If the file is not one ``task`` row of ``train eval --protocol task --out``.
+        If the file is not a ``train eval --protocol ... --out`` table.
     """
-    path = folder / TASK_JSON
     if not path.is_file():
         return None
     try:
-        rows = json.loads(path.read_text())["rows"]
-        if [r["group"] for r in rows] != ["task"]:
-            raise ValueError(f"groups {[r['group'] for r in rows]}, expected ['task']")
-        row = rows[0]
-        return Independent(int(row["episodes"]), int(row["falls"]), float(row["vx_error_mps"]),
-                           float(row["wz_error_radps"]), float(row["vx_mean_error_mps"]),
-                           float(row["wz_mean_error_radps"]))
+        rows = [ProtocolRow(str(r["group"]), int(r["episodes"]), int(r["falls"]),
+                            float(r["vx_error_mps"]), float(r["wz_error_radps"]),
+                            float(r["vx_mean_error_mps"]), float(r["wz_mean_error_radps"]))
+                for r in json.loads(path.read_text())["rows"]]
+        if not rows:
+            raise ValueError("no rows")
+        return rows
     except (KeyError, TypeError, ValueError) as error:
-        raise StudyDataError(f"{path}: not a --protocol task table ({error!r})") from None
+        raise StudyDataError(f"{path}: not a protocol table ({error!r})") from None
 
 
-def independent_table(study: Path, by_config: dict[str, list[tuple[Curve, Final]]]
-                      ) -> str | None:
-    """The second table (module docstring); None where no trial holds :data:`TASK_JSON`.
+def protocol_table(study: Path, by_config: dict[str, list[tuple[Curve, Final]]],
+                   name: Path) -> str | None:
+    """A table of every trial's protocol results in ``<trial>/<name>`` (module docstring):
+    per config and group, each seed's falls, the falls pooled with their Wilson interval,
+    and the tracking errors (mean +- spread over seeds); None where no trial has the file.
 
     Raises
     ------
     StudyDataError
-        If some trials hold it and others do not: the table must not drop a seed.
+        If some trials hold it and others do not (the table must not drop a seed), or their
+        groups differ.
     """
-    found = {(config, c.seed): read_independent(study / f"{config}_seed={c.seed}")
+    found = {(config, c.seed): read_protocol(study / f"{config}_seed={c.seed}" / name)
              for config, runs in by_config.items() for c, _ in runs}
     missing = sorted(f"{config}_seed={seed}" for (config, seed), v in found.items() if v is None)
     if len(missing) == len(found):
         return None
     if missing:
-        raise StudyDataError(f"{study}: {TASK_JSON} missing in {missing}, present in others")
-    lines = ["| config | seeds | falls, per seed | pooled (95 % CI) | forward error (m/s) "
+        raise StudyDataError(f"{study}: {name} missing in {missing}, present in others")
+    tables = {key: rows for key, rows in found.items() if rows is not None}
+    groups = {tuple(r.group for r in rows) for rows in tables.values()}
+    if len(groups) != 1:
+        raise StudyDataError(f"{study}: the trials' {name} hold different groups: {groups}")
+
+    def spread(values: list[float]) -> str:
+        return f"{np.mean(values):.3f} +- {np.std(values):.3f}"
+
+    lines = ["| config | group | falls, per seed | pooled (95 % CI) | forward error (m/s) "
              "| yaw-rate error (rad/s) | of the episode mean: forward / yaw rate |",
              "|---|---|---|---|---|---|---|"]
     for config, runs in by_config.items():
-        rows = [found[(config, c.seed)] for c, _ in runs]
-        assert all(r is not None for r in rows)
-        falls = sum(r.falls for r in rows)
-        episodes = sum(r.episodes for r in rows)
-        low, high = wilson_interval(falls, episodes)
-        per_seed = ", ".join(f"{r.falls}/{r.episodes}" for r in rows)
-
-        def spread(values: list[float]) -> str:
-            return f"{np.mean(values):.3f} +- {np.std(values):.3f}"
-
-        lines.append(
-            f"| {config} | {len(rows)} | {per_seed} "
-            f"| {falls}/{episodes} = {100 * falls / episodes:.1f} % "
-            f"[{100 * low:.1f}, {100 * high:.1f}] "
-            f"| {spread([r.forward_error_mps for r in rows])} "
-            f"| {spread([r.yaw_rate_error_radps for r in rows])} "
-            f"| {np.mean([r.forward_mean_error_mps for r in rows]):.3f} / "
-            f"{np.mean([r.yaw_rate_mean_error_radps for r in rows]):.3f} |")
+        for index, group in enumerate(next(iter(groups))):
+            rows = [tables[(config, c.seed)][index] for c, _ in runs]
+            falls = sum(r.falls for r in rows)
+            episodes = sum(r.episodes for r in rows)
+            low, high = wilson_interval(falls, episodes)
+            lines.append(
+                f"| {config} | {group} | {', '.join(f'{r.falls}/{r.episodes}' for r in rows)} "
+                f"| {falls}/{episodes} = {100 * falls / episodes:.1f} % "
+                f"[{100 * low:.1f}, {100 * high:.1f}] "
+                f"| {spread([r.forward_error_mps for r in rows])} "
+                f"| {spread([r.yaw_rate_error_radps for r in rows])} "
+                f"| {np.mean([r.forward_mean_error_mps for r in rows]):.3f} / "
+                f"{np.mean([r.yaw_rate_mean_error_radps for r in rows]):.3f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -363,13 +376,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="docs/study.png", help="figure (default %(default)s)")
     args = parser.parse_args(argv)
     by_config = read_study(Path(args.study))
-    independent = independent_table(Path(args.study), by_config)  # checked before drawing
+    # Checked before anything is drawn.
+    extra = [(title, protocol_table(Path(args.study), by_config, name))
+             for title, name in PROTOCOL_TABLES]
     out = Path(args.out)
     figure(by_config, out)
     text = table(by_config)
-    if independent is not None:
-        text += ("\nThe selected models on 100 other seeded episodes of the training task "
-                 f"({TASK_JSON}):\n\n" + independent)
+    for title, found in extra:
+        if found is not None:
+            text += f"\n{title}:\n\n{found}"
     out.with_suffix(".md").write_text(text)
     print(text, end="")
     print(f"wrote {out} and {out.with_suffix('.md')}")

@@ -138,9 +138,24 @@ def test_the_independent_evaluation_is_a_second_table_of_every_seed(tmp_path: Pa
     rows = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]]
             for line in second.splitlines() if line.startswith("| fast") or
             line.startswith("| slow")}
-    assert rows["fast"][:3] == ["2", "4/100, 6/100", "10/200 = 5.0 % [2.7, 9.0]"]
+    assert rows["fast"][:3] == ["task", "4/100, 6/100", "10/200 = 5.0 % [2.7, 9.0]"]
     assert rows["fast"][4] == "0.200 +- 0.100" and rows["fast"][5] == "0.050 / 0.100"
     assert rows["slow"][1:3] == ["40/100", "40/100 = 40.0 % [30.9, 49.8]"]
+    assert "walking envelope" not in text  # no trial has that table
+
+
+def test_protocol_tables_of_different_groups_are_refused(tmp_path: Path) -> None:
+    study = tmp_path / "study"
+    for seed in (0, 1):
+        _fabricate(study / f"joint_ppo_seed={seed}", [0.5, 0.2, 0.0, 0.0],
+                   [0.3, 0.2, 0.09, 0.05], 2)
+        _task(study / f"joint_ppo_seed={seed}", 4, 0.1)
+    path = study / "joint_ppo_seed=1" / "finish" / "task_100.json"
+    path.write_text(path.read_text().replace('"task"', '"rough"'))
+    done = subprocess.run([sys.executable, str(SCRIPT), "--study", str(study), "--out",
+                           str(tmp_path / "x.png")], capture_output=True, text=True)
+    assert done.returncode != 0 and "different groups" in done.stderr
+    assert not (tmp_path / "x.png").exists()
 
 
 @pytest.mark.parametrize("damage", ["no_eval", "no_metrics", "no_selection", "ragged"])
