@@ -275,10 +275,11 @@ def protocol_command(args: argparse.Namespace) -> int:
     results = protocol.run_protocol(spec, args.env, groups, args.episodes, args.seed,
                                     args.seconds, args.workers, ramp=not args.no_ramp)
     rows = protocol.summary(results)
+    held = any(group.commands is not None for group in groups)
     title = (f"{spec.kind} {spec.path} on {args.env}, protocol {args.protocol}: "
-             f"{args.episodes} seeded episodes of {args.seconds:.0f} s per group, commands "
-             + ("switched on at the first step" if args.no_ramp else
-                "approached at the rate limit"))
+             f"{args.episodes} seeded episodes of {args.seconds:.0f} s per group, "
+             + ("the id's own commands" if not held else "commands switched on at the first "
+                "step" if args.no_ramp else "commands approached at the rate limit"))
     print(protocol.format_summary(title, rows))
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
