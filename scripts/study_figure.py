@@ -76,6 +76,9 @@ class Curve:
     fall_rate: np.ndarray  # (n,) fraction of evaluation episodes that fell
     forward_error_mps: np.ndarray  # (n,) mean over episodes of the mean |vx_cmd - vx| (m/s)
     mean_return: np.ndarray  # (n,)
+    #: (n,) the same over the episodes that did not fall, NaN where all fell: a falling
+    #: policy's short episodes (mostly the command's ramp from standstill) track "well".
+    standing_forward_error_mps: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -120,10 +123,14 @@ def read_curve(folder: Path) -> Curve:
         if arrays[name].ndim != 2 or not np.isfinite(arrays[name]).any(axis=1).all():
             raise StudyDataError(f"{path}: {name}: expected (evaluations, episodes) with a "
                                  f"finite value in every evaluation")
+    up = np.where(arrays["falls"] > 0.5, np.nan, arrays["forward_error_mps"])
+    counts = np.sum(np.isfinite(up), axis=1)
+    standing = np.full(n, np.nan)
+    standing[counts > 0] = np.nansum(up[counts > 0], axis=1) / counts[counts > 0]
     return Curve(match["config"], int(match["seed"]), arrays["timesteps"], arrays["elapsed_s"],
                  np.nanmean(arrays["falls"], axis=1),
                  np.nanmean(arrays["forward_error_mps"], axis=1),
-                 np.nanmean(arrays["results"], axis=1))
+                 np.nanmean(arrays["results"], axis=1), standing)
 
 
 def read_final(folder: Path) -> Final:
@@ -188,7 +195,8 @@ def protocol_table(study: Path, by_config: dict[str, list[tuple[Curve, Final]]],
                    name: Path) -> str | None:
     """A table of every trial's protocol results in ``<trial>/<name>`` (module docstring):
     per config and group, each seed's falls, the falls pooled with their Wilson interval,
-    and the tracking errors (mean +- spread over seeds); None where no trial has the file.
+    and the tracking errors (mean +- spread over seeds) of the episodes that stayed up, whose
+    number is beside them (:func:`train.protocol.summary`); None where no trial has the file.
 
     Raises
     ------
@@ -211,9 +219,10 @@ def protocol_table(study: Path, by_config: dict[str, list[tuple[Curve, Final]]],
     def spread(values: list[float]) -> str:
         return f"{np.mean(values):.3f} +- {np.std(values):.3f}"
 
-    lines = ["| config | group | falls, per seed | pooled (95 % CI) | forward error (m/s) "
-             "| yaw-rate error (rad/s) | of the episode mean: forward / yaw rate |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| config | group | falls, per seed | pooled (95 % CI) | errors over (episodes up) "
+             "| forward error (m/s) | yaw-rate error (rad/s) "
+             "| of the episode mean: forward / yaw rate |",
+             "|---|---|---|---|---|---|---|---|"]
     for config, runs in by_config.items():
         for index, group in enumerate(next(iter(groups))):
             rows = [tables[(config, c.seed)][index] for c, _ in runs]
@@ -224,6 +233,7 @@ def protocol_table(study: Path, by_config: dict[str, list[tuple[Curve, Final]]],
                 f"| {config} | {group} | {', '.join(f'{r.falls}/{r.episodes}' for r in rows)} "
                 f"| {falls}/{episodes} = {100 * falls / episodes:.1f} % "
                 f"[{100 * low:.1f}, {100 * high:.1f}] "
+                f"| {episodes - falls} "
                 f"| {spread([r.forward_error_mps for r in rows])} "
                 f"| {spread([r.yaw_rate_error_radps for r in rows])} "
                 f"| {np.mean([r.forward_mean_error_mps for r in rows]):.3f} / "
@@ -286,15 +296,17 @@ def mean_curve(curves: Sequence[Curve], field: str) -> tuple[np.ndarray, np.ndar
 def steps_to_target(curves: Sequence[Curve], falls: bool = True,
                     forward: bool = True) -> float | None:
     """The first evaluation step at which the seed-mean curves meet the targets asked for:
-    the fall rate <= 5 % (``falls``) and the forward error <= 0.1 m/s (``forward``); None if
-    never within the runs' budget."""
+    the fall rate <= 5 % (``falls``) and the forward error of the episodes that did not fall
+    <= 0.1 m/s (``forward``); None if never within the runs' budget."""
     steps, fall_rate = mean_curve(curves, "fall_rate")
-    _, error = mean_curve(curves, "forward_error_mps")
+    # The forward error of the episodes that stood (NaN, never met, where a seed's all fell):
+    # over every episode, a policy that falls within a second meets the target.
+    _, error = mean_curve(curves, "standing_forward_error_mps")
     met = np.ones(len(steps), dtype=bool)
     if falls:
         met &= fall_rate <= FALL_TARGET
     if forward:
-        met &= error <= FORWARD_TARGET_MPS
+        met &= np.nan_to_num(error, nan=np.inf) <= FORWARD_TARGET_MPS
     reached = np.flatnonzero(met)
     return float(steps[reached[0]]) if len(reached) else None
 
@@ -314,7 +326,7 @@ def table(by_config: dict[str, list[tuple[Curve, Final]]]) -> str:
              "|---|---|---|---|---|---|---|---|---|"]
     for config, runs in by_config.items():
         curves = [c for c, _ in runs]
-        budget = max(c.steps[-1] for c in curves)
+        budget = min(c.steps[-1] for c in curves)  # where the seed mean ends
         reach = []
         for falls, forward in ((True, False), (False, True), (True, True)):
             reached = steps_to_target(curves, falls=falls, forward=forward)

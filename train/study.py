@@ -65,7 +65,7 @@ def find_study(path: str | Path) -> Path:
     """``path`` itself, or, where no such file exists, the study of that name in
     ``train/studies`` (``wbc_vs_joint`` -> ``train/studies/wbc_vs_joint.yaml``)."""
     path = Path(path)
-    if not path.exists() and (STUDY_DIR / f"{path}.yaml").exists():
+    if not path.is_file() and (STUDY_DIR / f"{path}.yaml").is_file():
         return STUDY_DIR / f"{path}.yaml"
     return path
 

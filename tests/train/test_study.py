@@ -89,6 +89,8 @@ def test_the_figure_script_draws_and_tabulates_fabricated_runs(tmp_path: Path) -
     _fabricate(study / "fast_seed=0", [0.5, 0.2, 0.0, 0.0], [0.3, 0.2, 0.09, 0.05], 2)
     _fabricate(study / "fast_seed=1", [0.6, 0.1, 0.1, 0.0], [0.3, 0.1, 0.08, 0.05], 3)
     _fabricate(study / "slow_seed=0", [0.9, 0.8, 0.5, 0.3], [0.5, 0.4, 0.3, 0.09], 30)
+    # Falls in every episode, tracking "well" until it falls: no forward target.
+    _fabricate(study / "down_seed=0", [1.0, 1.0, 1.0, 1.0], [0.05, 0.05, 0.05, 0.05], 100)
     out = tmp_path / "docs" / "study.png"
     done = subprocess.run([sys.executable, str(SCRIPT), "--study", str(study), "--out",
                            str(out)], capture_output=True, text=True, cwd=tmp_path)
@@ -102,6 +104,7 @@ def test_the_figure_script_draws_and_tabulates_fabricated_runs(tmp_path: Path) -
     assert cells["slow"][:3] == ["not within budget (0.40 M)", "0.40 M",
                                  "not within budget (0.40 M)"]
     assert cells["fast"][3] == "2, 3" and cells["slow"][3] == "30"
+    assert cells["down"][:3] == ["not within budget (0.40 M)"] * 3
     # Final falls pooled over the seeds, with the Wilson interval of 5 in 200.
     assert "5/200 = 2.5 %" in rows["fast"] and "[1.1, 5.7]" in rows["fast"]
     assert "30/100 = 30.0 %" in rows["slow"]
@@ -139,7 +142,8 @@ def test_the_independent_evaluation_is_a_second_table_of_every_seed(tmp_path: Pa
             for line in second.splitlines() if line.startswith("| fast") or
             line.startswith("| slow")}
     assert rows["fast"][:3] == ["task", "4/100, 6/100", "10/200 = 5.0 % [2.7, 9.0]"]
-    assert rows["fast"][4] == "0.200 +- 0.100" and rows["fast"][5] == "0.050 / 0.100"
+    assert rows["fast"][3] == "190"  # the errors are the standing episodes'
+    assert rows["fast"][5] == "0.200 +- 0.100" and rows["fast"][6] == "0.050 / 0.100"
     assert rows["slow"][1:3] == ["40/100", "40/100 = 40.0 % [30.9, 49.8]"]
     assert "walking envelope" not in text  # no trial has that table
 
