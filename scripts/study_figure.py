@@ -191,6 +191,13 @@ def read_protocol(path: Path) -> list[ProtocolRow] | None:
         raise StudyDataError(f"{path}: not a protocol table ({error!r})") from None
 
 
+def protocol_settings(path: Path) -> str:
+    """What the protocol run at ``path`` held fixed, from its title without the policy: the
+    env id, the protocol, episodes per group, their length and how commands came."""
+    title = str(json.loads(path.read_text()).get("title", ""))
+    return title.split(" on ", 1)[-1]
+
+
 def protocol_table(study: Path, by_config: dict[str, list[tuple[Curve, Final]]],
                    name: Path) -> str | None:
     """A table of every trial's protocol results in ``<trial>/<name>`` (module docstring):
@@ -215,6 +222,11 @@ def protocol_table(study: Path, by_config: dict[str, list[tuple[Curve, Final]]],
     groups = {tuple(r.group for r in rows) for rows in tables.values()}
     if len(groups) != 1:
         raise StudyDataError(f"{study}: the trials' {name} hold different groups: {groups}")
+    for config, runs in by_config.items():  # one config's seeds pool only like with like
+        settings = {protocol_settings(study / f"{config}_seed={c.seed}" / name) for c, _ in runs}
+        if len(settings) != 1:
+            raise StudyDataError(f"{study}: {config}'s {name} ran with different settings: "
+                                 f"{sorted(settings)}")
 
     def spread(values: list[float]) -> str:
         return f"{np.mean(values):.3f} +- {np.std(values):.3f}"

@@ -272,14 +272,21 @@ def protocol_command(args: argparse.Namespace) -> int:
     else:
         spec = protocol.PolicySpec("policy", args.policy, args.trust_pickle)
     groups = protocol.PROTOCOLS[args.protocol]
+    held = any(group.commands is not None for group in groups)
+    if args.no_ramp and not held:
+        raise SystemExit(f"--no-ramp: protocol {args.protocol} holds no command (its episodes "
+                         f"draw their own)")
     results = protocol.run_protocol(spec, args.env, groups, args.episodes, args.seed,
                                     args.seconds, args.workers, ramp=not args.no_ramp)
     rows = protocol.summary(results)
-    held = any(group.commands is not None for group in groups)
+    if not held:
+        commands = "the id's own commands"
+    elif args.no_ramp:
+        commands = "commands switched on at the first step"
+    else:
+        commands = "commands approached at the rate limit"
     title = (f"{spec.kind} {spec.path} on {args.env}, protocol {args.protocol}: "
-             f"{args.episodes} seeded episodes of {args.seconds:.0f} s per group, "
-             + ("the id's own commands" if not held else "commands switched on at the first "
-                "step" if args.no_ramp else "commands approached at the rate limit"))
+             f"{args.episodes} seeded episodes of {args.seconds:.0f} s per group, {commands}")
     print(protocol.format_summary(title, rows))
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)

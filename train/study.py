@@ -36,9 +36,9 @@ import yaml
 from train.config import TrainConfig, from_dict, load_config
 from train.tune import set_dotted
 
-#: Keys a study file may have.
 #: Where study files are found by name.
 STUDY_DIR = Path(__file__).resolve().parent / "studies"
+#: Keys a study file may have.
 STUDY_KEYS = {"name", "configs", "seeds", "total_timesteps", "runs_dir", "grid",
               "cpus_per_trial"}
 _NAME = re.compile(r"[A-Za-z0-9_.-]+")

@@ -135,6 +135,15 @@ def test_the_task_group_meets_the_ids_own_episodes() -> None:
     reference.close()
 
 
+def test_no_ramp_is_refused_for_the_task_which_holds_no_command(tmp_path) -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "train", "eval", "--protocol", "task", "--scripted", "walk",
+         "--env", "BonnieWalk-v2", "--episodes", "1", "--no-ramp", "--out",
+         str(tmp_path / "t.json")], capture_output=True, text=True, timeout=300)
+    assert done.returncode != 0 and "holds no command" in done.stderr
+    assert not (tmp_path / "t.json").exists()
+
+
 def test_the_command_line_runs_every_group_and_writes_json(tmp_path) -> None:
     out = tmp_path / "envelope.json"
     done = subprocess.run(

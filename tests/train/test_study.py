@@ -155,10 +155,16 @@ def test_protocol_tables_of_different_groups_are_refused(tmp_path: Path) -> None
                    [0.3, 0.2, 0.09, 0.05], 2)
         _task(study / f"joint_ppo_seed={seed}", 4, 0.1)
     path = study / "joint_ppo_seed=1" / "finish" / "task_100.json"
-    path.write_text(path.read_text().replace('"task"', '"rough"'))
-    done = subprocess.run([sys.executable, str(SCRIPT), "--study", str(study), "--out",
-                           str(tmp_path / "x.png")], capture_output=True, text=True)
+    original = path.read_text()
+    path.write_text(original.replace('"task"', '"rough"'))
+    command = [sys.executable, str(SCRIPT), "--study", str(study), "--out",
+               str(tmp_path / "x.png")]
+    done = subprocess.run(command, capture_output=True, text=True)
     assert done.returncode != 0 and "different groups" in done.stderr
+    # The same groups, but one seed's episodes ran 10 s: not pooled with the 20 s ones.
+    path.write_text(original.replace('"title": "t"', '"title": "policy p on E, 10 s"'))
+    done = subprocess.run(command, capture_output=True, text=True)
+    assert done.returncode != 0 and "different settings" in done.stderr
     assert not (tmp_path / "x.png").exists()
 
 
