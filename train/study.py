@@ -9,7 +9,8 @@ The study file names the configs to compare, the seeds and the budget::
     configs: [walk_v2_ppo_study, joint_ppo]   # names in train/configs, or paths
     seeds: [0, 1, 2]
     total_timesteps: 3000000         # optional: overrides each config's budget
-    runs_dir: runs/study             # optional (default runs/study)
+    runs_dir: runs/study             # optional (default runs/study; relative to the
+                                     # working directory, for `train tune` as for this)
     cpus_per_trial: 2                # optional: Ray's cores per trial, for `train tune`
     grid:                            # optional: dotted config keys -> values, every
       algo_kwargs.learning_rate: [0.0003, 0.0001]   # combination for every config
