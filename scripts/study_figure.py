@@ -198,6 +198,18 @@ def protocol_settings(path: Path) -> str:
     return title.split(" on ", 1)[-1]
 
 
+def pooled(falls: int, episodes: int) -> str:
+    """``falls/episodes = rate % [Wilson 95 % interval]``, the seeds' episodes pooled."""
+    low, high = wilson_interval(falls, episodes)
+    return (f"{falls}/{episodes} = {100 * falls / episodes:.1f} % "
+            f"[{100 * low:.1f}, {100 * high:.1f}]")
+
+
+def spread(values: Sequence[float], digits: int = 3) -> str:
+    """The seeds' mean +- standard deviation."""
+    return f"{np.mean(values):.{digits}f} +- {np.std(values):.{digits}f}"
+
+
 def protocol_table(study: Path, by_config: dict[str, list[tuple[Curve, Final]]],
                    name: Path) -> str | None:
     """A table of every trial's protocol results in ``<trial>/<name>`` (module docstring):
@@ -228,9 +240,6 @@ def protocol_table(study: Path, by_config: dict[str, list[tuple[Curve, Final]]],
             raise StudyDataError(f"{study}: {config}'s {name} ran with different settings: "
                                  f"{sorted(settings)}")
 
-    def spread(values: list[float]) -> str:
-        return f"{np.mean(values):.3f} +- {np.std(values):.3f}"
-
     lines = ["| config | group | falls, per seed | pooled (95 % CI) | errors over (episodes up) "
              "| forward error (m/s) | yaw-rate error (rad/s) "
              "| of the episode mean: forward / yaw rate |",
@@ -240,12 +249,9 @@ def protocol_table(study: Path, by_config: dict[str, list[tuple[Curve, Final]]],
             rows = [tables[(config, c.seed)][index] for c, _ in runs]
             falls = sum(r.falls for r in rows)
             episodes = sum(r.episodes for r in rows)
-            low, high = wilson_interval(falls, episodes)
             lines.append(
                 f"| {config} | {group} | {', '.join(f'{r.falls}/{r.episodes}' for r in rows)} "
-                f"| {falls}/{episodes} = {100 * falls / episodes:.1f} % "
-                f"[{100 * low:.1f}, {100 * high:.1f}] "
-                f"| {episodes - falls} "
+                f"| {pooled(falls, episodes)} | {episodes - falls} "
                 f"| {spread([r.forward_error_mps for r in rows])} "
                 f"| {spread([r.yaw_rate_error_radps for r in rows])} "
                 f"| {np.mean([r.forward_mean_error_mps for r in rows]):.3f} / "
@@ -346,17 +352,13 @@ def table(by_config: dict[str, list[tuple[Curve, Final]]]) -> str:
                          else f"{reached / 1e6:.2f} M")
         episodes = sum(f.episodes for _, f in runs)
         falls = sum(f.falls for _, f in runs)
-        low, high = wilson_interval(falls, episodes)
         per_seed = ", ".join(str(f.falls) if f.episodes == 100 else f"{f.falls}/{f.episodes}"
                              for _, f in runs)
         errors = [f.forward_error_mps for _, f in runs]
         returns = [f.mean_return for _, f in runs]
         lines.append(
             f"| {config} | {len(runs)} | {' | '.join(reach)} | {per_seed} "
-            f"| {falls}/{episodes} = {100 * falls / episodes:.1f} % "
-            f"[{100 * low:.1f}, {100 * high:.1f}] "
-            f"| {np.mean(errors):.3f} +- {np.std(errors):.3f} "
-            f"| {np.mean(returns):.0f} +- {np.std(returns):.0f} |")
+            f"| {pooled(falls, episodes)} | {spread(errors)} | {spread(returns, 0)} |")
     return "\n".join(lines) + "\n"
 
 
