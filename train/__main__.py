@@ -214,12 +214,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"converted {convert(args.policy)}")
         return 0
     if args.verb == "export":
+        from train.evaluate import chosen_model
         from train.export import export_onnx
 
         out = Path(args.out) if args.out else default_onnx_path(args.policy)
         out.parent.mkdir(parents=True, exist_ok=True)
-        worst = export_onnx(args.policy, out, trust_pickle=args.trust_pickle)
-        print(f"wrote {out}; largest difference to SB3 predict: {worst:.2e}")
+        model = chosen_model(args.policy, args.trust_pickle)
+        worst = export_onnx(model, out, trust_pickle=args.trust_pickle)
+        print(f"wrote {out} from {model}; largest difference to SB3 predict: {worst:.2e}")
         return 0
     if args.verb == "deploy":
         from train.deploy import deploy

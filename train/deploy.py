@@ -78,11 +78,15 @@ def start_simulator(randomize: bool = True, extra: tuple[str, ...] = ()) -> tupl
 
 def trained_action_layer(path: Path) -> str | None:
     """The action layer (:data:`wbc.locomotion.ACTION_LAYERS`) that the policy at ``path`` (a
-    shipped policy or run folder with its ``config.yaml``, or a file in one) was trained with:
+    shipped policy or run folder with its ``config.yaml``, or a file in one, such as its
+    ``best/best_model.zip`` or a checkpoint) was trained with:
     the one its env id registers (:func:`bonnie_env.registered_action_layer`: v1 for the v1 ids,
     v3 for the v3 ids); None without a config to tell (an ONNX file exported elsewhere) or for
     an env without a layer."""
-    config_file = (path if path.is_dir() else path.parent) / "config.yaml"
+    from train import run_folder
+
+    # A file's folder: for a best model or a checkpoint, the run folder above it.
+    config_file = (path if path.is_dir() else run_folder.manifest_folder(path)) / "config.yaml"
     if not config_file.is_file():
         return None
     from bonnie_env import registered_action_layer

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -222,6 +223,22 @@ def trained_env_id(args: argparse.Namespace) -> str:
     return trained_on(config.parent)
 
 
+def chosen_model(policy: str, trust_pickle: bool) -> str:
+    """The model file ``--policy`` loads, so that the table names it; a run folder's choice
+    is said on stderr (:func:`train.run_folder.folder_choice_note`). A path that does not
+    resolve is returned as given: loading it raises the error that says why."""
+    from train import run_folder
+
+    try:
+        model, _ = run_folder.policy_files(Path(policy), trust_pickle=trust_pickle)
+    except (FileNotFoundError, ValueError):  # train.manifest.ManifestError is a ValueError
+        return policy
+    note = run_folder.folder_choice_note(Path(policy), model)
+    if note:
+        print(f"note: {note}", file=sys.stderr)
+    return str(model)
+
+
 def evaluate_command(args: argparse.Namespace) -> int:
     """``python -m train eval``: load what was asked for and print the table."""
     from train.config import check_env_id
@@ -244,6 +261,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
     else:
         from train.policy import load_policy
 
+        args.policy = chosen_model(args.policy, args.trust_pickle)
         probe = gym.make(args.env)
         policy = load_policy(args.policy, probe, trust_pickle=args.trust_pickle)
         probe.close()
@@ -270,7 +288,8 @@ def protocol_command(args: argparse.Namespace) -> int:
     elif args.onnx:
         spec = protocol.PolicySpec("onnx", args.onnx)
     else:
-        spec = protocol.PolicySpec("policy", args.policy, args.trust_pickle)
+        spec = protocol.PolicySpec("policy", chosen_model(args.policy, args.trust_pickle),
+                                   args.trust_pickle)
     groups = protocol.PROTOCOLS[args.protocol]
     held = any(group.commands is not None for group in groups)
     if args.no_ramp and not held:

@@ -232,3 +232,18 @@ def policy_files(path: Path, trust_pickle: bool = False) -> tuple[Path, Path]:
         raise manifest.ManifestError(f"{model}, {stats}: incomplete or saved at different "
                                      f"steps")
     raise FileNotFoundError(f"{path}: no model.zip + vecnormalize.npz, best/ or checkpoint")
+
+
+def folder_choice_note(path: Path, model: Path) -> str | None:
+    """What a user pointing at a run folder should know about the model it gave, or ``None``.
+
+    A folder gives its final model (:func:`policy_files`), the one resuming continues from;
+    the model a training run recommends is ``best/`` (the selection's winner). Evaluating the
+    folder therefore measures the final model, which is easy to mistake for the selected one
+    (session 14's envelope table did), so the commands say which they loaded.
+    """
+    path, best = Path(path), Path(path) / BEST_MODEL
+    if not path.is_dir() or model == best or not best.exists():
+        return None
+    return (f"{path} gives its {'final' if model == path / MODEL else 'latest'} model "
+            f"({model.relative_to(path)}); the selected one is {best}: pass that file to use it")

@@ -214,9 +214,50 @@ def test_eval_command_prints_the_table(smoke_run: SmokeRun) -> None:
     assert result.returncode == 0, result.stderr
     assert "fall rate" in result.stdout
     assert "forward speed error" in result.stdout
-    assert f"policy {folder} on {STAND}, 1 seeded episodes" in result.stdout
+    # The table names the file the folder gave (its final model), and stderr says where the
+    # selected one is: evaluating a folder is easily mistaken for evaluating its best/.
+    assert f"policy {folder / run_folder.MODEL} on {STAND}, 1 seeded episodes" in result.stdout
+    assert (f"note: {folder} gives its final model (model.zip); the selected one is "
+            f"{folder / run_folder.BEST_MODEL}") in result.stderr
     episode_length = re.search(r"episode length \(s\)\s+(\S+)", result.stdout)
     assert episode_length is not None and 0.0 < float(episode_length.group(1)) <= 1.0
+
+
+def test_a_folder_says_which_model_it_gave(smoke_run: SmokeRun, tmp_path: Path) -> None:
+    """The note names the final model, else the latest checkpoint, and is silent where the
+    folder gives its selected model (no final model) or has no best/ to point to."""
+    from train.evaluate import chosen_model
+
+    folder, _ = smoke_run
+    assert run_folder.folder_choice_note(folder, folder / run_folder.BEST_MODEL) is None
+    bare = tmp_path / "bare"
+    shutil.copytree(folder, bare)
+    shutil.rmtree(bare / "best")
+    assert run_folder.folder_choice_note(bare, bare / run_folder.MODEL) is None
+    (bare / run_folder.MODEL).unlink()
+    latest, _, steps = run_folder.latest_checkpoint(bare)
+    assert chosen_model(str(bare), False) == str(latest)
+    shutil.copytree(folder / "best", bare / "best")
+    assert run_folder.folder_choice_note(bare, latest) == (
+        f"{bare} gives its latest model (checkpoints/model_{steps}_steps.zip); the selected one "
+        f"is {bare / run_folder.BEST_MODEL}: pass that file to use it")
+    # A file is its own choice; a path that resolves to nothing is left for loading to refuse.
+    best = str(folder / run_folder.BEST_MODEL)
+    assert chosen_model(best, False) == best
+    assert chosen_model(str(tmp_path / "missing"), False) == str(tmp_path / "missing")
+
+
+def test_exporting_a_best_model_or_checkpoint_names_the_runs_action_layer(
+        smoke_run: SmokeRun, tmp_path: Path) -> None:
+    """The run's config.yaml is the folder above best/ and checkpoints/: an export of either
+    file names the layer the run trained on (it named none before, and the runner then
+    assumed v2 for this v1 policy)."""
+    folder, _ = smoke_run
+    latest, _, _ = run_folder.latest_checkpoint(folder)
+    for model in (folder / run_folder.BEST_MODEL, latest):
+        out = tmp_path / f"{model.stem}.onnx"
+        export_onnx(model, out)
+        assert OnnxPolicy(out).action_layer == "v1", model
 
 
 # -- 2. resuming ---------------------------------------------------------------------------------
