@@ -7,6 +7,13 @@ for the first policy on its own env) and for 60 s of scripted stepping in place,
 estimated CoM's velocity and height errors against the simulator's truth (RMSE) and the falls;
 for the policy also over the episodes that did not fall.
 
+Two height errors: in the world (the estimated CoM's z against the true one), and above the
+ground the robot stands on (the estimate above the filter's ground, ``ground_height_m``,
+against the truth above the terrain under the standing feet, the last such ground while both
+are in the air). They are one on flat ground. On unknown terrain the first is not observable
+without a map or an external reference (the filter's ground is one number), and the second is
+what the controller and the policy use: the CoM's height over the feet that carry it.
+
     python benchmarks/estimation.py [--episodes 30] [--flat] [--no-pushes] [--policy walk_v1]
 """
 
@@ -19,24 +26,48 @@ import numpy as np
 
 import bonnie_env  # noqa: F401  (registers the environments)
 from bonnie_env.demo import trained_on
+from bonnie_env.rewards import CONTACT_THRESHOLD_N
 from bonnie_env.robot import model_dir
 from bonnie_env.scripted import ScriptedController
 from wbc.locomotion.onnx_policy import OnnxPolicy
 
 
-def errors_of(info: dict) -> np.ndarray:
-    """Velocity (3,) and position (3,) errors of the estimated CoM."""
+class SupportGround:
+    """The true terrain height (m, world z) under the feet that stand: the mean of the terrain
+    under each sole whose touch sensor reads more than the contact threshold, held while both
+    feet are in the air."""
+
+    def __init__(self, env: gym.Env) -> None:
+        self.task = env.unwrapped
+        self.height_m = self.task.terrain.height_at(0.0, 0.0)
+
+    def __call__(self) -> float:
+        robot = self.task.robot
+        standing = robot.foot_contact_forces() > CONTACT_THRESHOLD_N
+        if standing.any():
+            soles = robot.data.site_xpos[robot.foot_site[standing]]
+            self.height_m = float(np.mean([self.task.terrain.height_at(x, y)
+                                           for x, y, _ in soles]))
+        return self.height_m
+
+
+def errors_of(info: dict, env: gym.Env, support: SupportGround) -> np.ndarray:
+    """Velocity (3,) and position (3,) errors of the estimated CoM, and its height error above
+    the standing feet's ground (1,)."""
     e = info["estimate"]
+    over_ground = ((e["p_com_world_m"][2] - env.unwrapped.estimator.config.ground_height_m)
+                   - (e["p_com_true_world_m"][2] - support()))
     return np.concatenate([e["v_com_world_mps"] - e["v_com_true_world_mps"],
-                           e["p_com_world_m"] - e["p_com_true_world_m"]])
+                           e["p_com_world_m"] - e["p_com_true_world_m"], [over_ground]])
 
 
 def report(name: str, errors: list[np.ndarray], falls: int, runs: int) -> None:
     e = np.array(errors)
     rmse = np.sqrt((e ** 2).mean(axis=0))
     print(f"{name:40s} CoM velocity RMSE {rmse[0]:.3f} {rmse[1]:.3f} {rmse[2]:.3f} m/s, "
-          f"height RMSE {1e3 * rmse[5]:.1f} mm (max {1e2 * np.abs(e[:, 5]).max():.1f} cm), "
-          f"falls {falls} of {runs}")
+          f"height RMSE {1e3 * rmse[5]:.1f} mm (max {1e2 * np.abs(e[:, 5]).max():.1f} cm) in "
+          f"the world, {1e3 * rmse[6]:.1f} mm (max {1e2 * np.abs(e[:, 6]).max():.1f} cm) above "
+          f"the standing feet's ground, falls {falls} of {runs}")
 
 
 def main() -> None:
@@ -55,10 +86,10 @@ def main() -> None:
     for seed in range(args.episodes):
         env = gym.make(env_id, state_source="estimated", **ground)
         obs, _ = env.reset(seed=seed)
-        episode = []
+        episode, support = [], SupportGround(env)
         while True:
             obs, _, terminated, truncated, info = env.step(policy.predict(obs)[0])
-            episode.append(errors_of(info))
+            episode.append(errors_of(info, env, support))
             if terminated or truncated:
                 break
         falls += bool(terminated)
@@ -73,10 +104,10 @@ def main() -> None:
         report(f"{name}, the episodes that stayed up", standing, 0, args.episodes - falls)
     env = gym.make("BonnieStand-v1", state_source="estimated", max_episode_steps=3000)
     obs, _ = env.reset(seed=0)
-    stepping, errors = ScriptedController("step"), []
+    stepping, errors, support = ScriptedController("step"), [], SupportGround(env)
     while True:
         obs, _, terminated, truncated, info = env.step(stepping.predict(obs)[0])
-        errors.append(errors_of(info))
+        errors.append(errors_of(info, env, support))
         if terminated or truncated:
             break
     report("scripted stepping in place, 60 s", errors, int(terminated), 1)
