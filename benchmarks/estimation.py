@@ -5,7 +5,8 @@ episodes, that env's defaults: on ``BonnieWalk-v2`` its terrain mixture, pushes 
 randomization; ``--flat`` for flat ground, ``--no-pushes`` without its pushes, ``--policy walk_v1``
 for the first policy on its own env) and for 60 s of scripted stepping in place, the
 estimated CoM's velocity and height errors against the simulator's truth (RMSE) and the falls;
-for the policy also over the episodes that did not fall.
+for the policy also while it walked (every episode but a fall's last second) and over the
+episodes that did not fall.
 
 Two height errors: in the world (the estimated CoM's z against the true one), and above the
 ground the robot stands on (the estimate above the filter's ground, ``ground_height_m``,
@@ -15,11 +16,13 @@ without a map or an external reference (the filter's ground is one number), and 
 what the controller and the policy use: the CoM's height over the feet that carry it.
 
     python benchmarks/estimation.py [--episodes 30] [--flat] [--no-pushes] [--policy walk_v1]
+    python benchmarks/estimation.py --policy runs/walk_v3_ppo/finish/candidate
 """
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -50,6 +53,9 @@ class SupportGround:
                                            for x, y, _ in soles]))
         return self.height_m
 
+#: Policy steps (50 Hz) of a fall's end left out of the walking figures: 1 s.
+FALL_STEPS = 50
+
 
 def errors_of(info: dict, env: gym.Env, support: SupportGround) -> np.ndarray:
     """Velocity (3,) and position (3,) errors of the estimated CoM, and its height error above
@@ -75,14 +81,18 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=30)
     parser.add_argument("--flat", action="store_true", help="flat ground for the policy")
     parser.add_argument("--no-pushes", action="store_true", help="no random pushes")
-    parser.add_argument("--policy", default="walk", help="a folder of models/policies")
+    parser.add_argument("--policy", default="walk",
+                        help="a folder of models/policies, or the path of a policy folder "
+                             "(policy.onnx and config.yaml: a shipped one or a candidate)")
     args = parser.parse_args()
-    folder = model_dir() / "policies" / args.policy
+    folder = Path(args.policy)
+    if not folder.is_dir():
+        folder = model_dir() / "policies" / args.policy
     policy, env_id = OnnxPolicy(folder / "policy.onnx"), trained_on(folder)
     ground = {"terrain": "flat"} if args.flat else {}
     if args.no_pushes:
         ground["push_interval_s"] = None
-    errors, standing, falls = [], [], 0
+    errors, standing, walking, falls = [], [], [], 0
     for seed in range(args.episodes):
         env = gym.make(env_id, state_source="estimated", **ground)
         obs, _ = env.reset(seed=seed)
@@ -94,12 +104,16 @@ def main() -> None:
                 break
         falls += bool(terminated)
         errors += episode
-        if not terminated:  # a fall's last second is an estimator meeting the ground
+        # A fall's last second is an estimator meeting the ground, not one of a walk.
+        walking += episode[:-FALL_STEPS] if terminated else episode
+        if not terminated:
             standing += episode
         env.close()
     name = (f"{args.policy} policy on {env_id}{', flat' if args.flat else ''}"
             f"{', no pushes' if args.no_pushes else ''}")
     report(f"{name}, {args.episodes} x 20 s", errors, falls, args.episodes)
+    if walking:
+        report(f"{name}, all but each fall's last second", walking, falls, args.episodes)
     if standing:
         report(f"{name}, the episodes that stayed up", standing, 0, args.episodes - falls)
     env = gym.make("BonnieStand-v1", state_source="estimated", max_episode_steps=3000)

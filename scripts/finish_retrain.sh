@@ -8,7 +8,8 @@
 #   bash scripts/finish_retrain.sh runs/walk_v3_ppo [ENV_ID]
 #
 # ENV_ID (the protocol's environment) defaults to the one the run trained on (its config.yaml).
-# EPISODES (100), DEPLOY_EPISODES (20) and DEPLOY_SECONDS (20) shrink it for a smoke run.
+# EPISODES (100), DEPLOY_EPISODES (20), DEPLOY_SECONDS (20) and ESTIMATION_EPISODES (30)
+# shrink it for a smoke run.
 #
 # 1. select: best/ among the newest checkpoints, 100 seeded episodes each (train/selection.py);
 #    a finished training run has done this already (RUN/select/selection.json), so it is kept
@@ -17,11 +18,14 @@
 # 4. 20 seeded 20 s episodes through the process boundary, in lockstep and in real time
 #    (SCHED_FIFO 80 where permitted: wbc/deploy/realtime.py), figures in deploy_*.json
 # 5. the terrain filmstrip with the candidate (docs/terrain.png is redrawn from it by hand)
+# 6. the estimator's accuracy while the candidate walks (benchmarks/estimation.py), on the
+#    env's defaults (its terrain mixture and pushes) and on flat ground, in estimation*.txt
 set -euo pipefail
 RUN=$(realpath "${1:?usage: finish_retrain.sh RUN_DIR [ENV_ID]}")
 EPISODES=${EPISODES:-100}
 DEPLOY_EPISODES=${DEPLOY_EPISODES:-20}
 DEPLOY_SECONDS=${DEPLOY_SECONDS:-20}
+ESTIMATION_EPISODES=${ESTIMATION_EPISODES:-30}
 cd "$(dirname "$0")/.."
 PYTHON=${PYTHON:-.venv/bin/python}
 ENV_ID=${2:-$("$PYTHON" -c 'import sys
@@ -49,6 +53,13 @@ boundary() {  # boundary JSON [ARGS...]: exit 1 (an episode ended in damping) is
     if [[ $rc -gt 1 || ! -e "$json.part" ]]; then return "$((rc > 1 ? rc : 2))"; fi
     mv "$json.part" "$json"
 }
+estimation() {  # estimation TXT [ARGS...]: the benchmark's table, kept only when complete
+    local txt=$1
+    shift
+    "$PYTHON" benchmarks/estimation.py --policy "$OUT/candidate" --episodes "$ESTIMATION_EPISODES" \
+        "$@" > "$txt.part"
+    mv "$txt.part" "$txt"
+}
 
 step select "$RUN/select/selection.json" \
     "$PYTHON" -m train select --run "$RUN" --last 4 --episodes "$EPISODES" --workers 2
@@ -66,4 +77,6 @@ step deploy_realtime "$OUT/deploy_realtime.json" boundary "$OUT/deploy_realtime.
 step filmstrip "$OUT/terrain.png" \
     "$PYTHON" scripts/terrain_filmstrip.py --onnx "$OUT/candidate/policy.onnx" \
     --out "$OUT/terrain.png"
+step estimation "$OUT/estimation.txt" estimation "$OUT/estimation.txt"
+step estimation_flat "$OUT/estimation_flat.txt" estimation "$OUT/estimation_flat.txt" --flat
 log "all done: tables in $OUT/protocol_*.json, boundary runs in $OUT/deploy_*.json"
