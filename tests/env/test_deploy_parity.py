@@ -50,17 +50,29 @@ class _ObservationDriven:
         return np.clip(moved, -1.0, 1.0).astype(np.float32), None
 
 
+def _shipped_policy(layer: str):
+    """The shipped policy (``models/policies/*/policy.onnx``) trained on ``layer``, the newest
+    current one first (``walk`` sorts before the older ``walk_v*``), or None where none was."""
+    from wbc.locomotion.onnx_policy import OnnxPolicy
+
+    for onnx in sorted((model_dir() / "policies").glob("*/policy.onnx")):
+        policy = OnnxPolicy(onnx)
+        if policy.action_layer == layer:
+            return policy
+    return None
+
+
 @pytest.mark.parametrize(("ramp", "layer"), [(False, "v2"), (True, "v2"), (True, "v3")])
 def test_the_runner_sends_the_envs_torques_and_sees_its_observations(monkeypatch, ramp: bool,
                                                                      layer: str) -> None:
-    """Also for the v3 action layer (another action space), which
-    both sides build from its name; no policy was trained on it, so the scripted walker's
-    action moved by the observation drives it."""
+    """For each action layer a shipped policy was trained on (v3 is another action space,
+    which both sides build from its name); where none was, the scripted walker's action moved
+    by the observation drives it."""
     pytest.importorskip("onnxruntime")
-    from wbc.locomotion.onnx_policy import OnnxPolicy
 
-    policy = (OnnxPolicy(model_dir() / "policies" / "walk" / "policy.onnx") if layer != "v3"
-              else _ObservationDriven(ScriptedController("walk", layer).action))
+    policy = _shipped_policy(layer) or _ObservationDriven(ScriptedController("walk", layer).action)
+    if layer == "v2":
+        assert policy.__class__.__name__ == "OnnxPolicy"  # a v2 policy is shipped
     env, ticks, estimate_state = _recording_env(friction_range=(0.7, 1.2),
                                                 mass_scale_range=(0.9, 1.1),
                                                 action_layer=layer)
