@@ -309,5 +309,8 @@ def protocol_command(args: argparse.Namespace) -> int:
     print(protocol.format_summary(title, rows))
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        write_text(Path(args.out), json.dumps({"title": title, "rows": rows}, indent=2))
+        # Each episode beside the table: scripts/envelope_failures.py reads where they fell.
+        write_text(Path(args.out), json.dumps(
+            {"title": title, "rows": rows, "episodes": protocol.episode_records(results)},
+            indent=1))
     return 0

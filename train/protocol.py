@@ -129,6 +129,13 @@ class EpisodeResult:
     length_s: float
     vx_mean_error_mps: float = math.nan
     wz_mean_error_radps: float = math.nan
+    #: What the episode met, so a table's falls can be traced to their conditions: its seed,
+    #: the held command (forward m/s, lateral m/s, yaw rad/s; None for the id's own episodes)
+    #: and the push's direction (rad from the heading, counter-clockwise: 0 from behind,
+    #: pushing forward, pi/2 pushing to the left; None without a push).
+    seed: int = -1
+    command: tuple[float, float, float] | None = None
+    push_angle_rad: float | None = None
 
 
 def wilson_interval(successes: int, trials: int,
@@ -233,7 +240,10 @@ def run_group_episode(policy: Any, env_id: str, group: Group, group_index: int, 
     mean, of_mean = tracking_errors(errors)
     return EpisodeResult(bool(info["fall"] or info["unstable"]), float(mean[0]),
                          float(mean[1]), float(mean[2]), float(info["time_s"]),
-                         float(of_mean[0]), float(of_mean[2]))
+                         float(of_mean[0]), float(of_mean[2]), episode_seed,
+                         None if group.commands is None else
+                         tuple(float(c) for c in command),  # type: ignore[arg-type]
+                         angle if group.push_ns > 0.0 else None)
 
 
 def tracking_errors(errors: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -297,6 +307,18 @@ def summary(results: dict[str, list[EpisodeResult]]) -> list[dict[str, Any]]:
             "length_s": float(np.mean([e.length_s for e in episodes])),
         })
     return rows
+
+
+def episode_records(results: dict[str, list[EpisodeResult]]) -> dict[str, list[dict[str, Any]]]:
+    """Every episode of every group as plain data (JSON: NaN errors, of an episode that fell
+    in its first second, become None)."""
+    def plain(value: Any) -> Any:
+        if isinstance(value, float) and not math.isfinite(value):
+            return None
+        return list(value) if isinstance(value, tuple) else value
+
+    return {name: [{k: plain(v) for k, v in dataclasses.asdict(e).items()} for e in episodes]
+            for name, episodes in results.items()}
 
 
 def _finite_mean(values: list[float]) -> float:

@@ -155,6 +155,20 @@ def test_the_command_line_runs_every_group_and_writes_json(tmp_path) -> None:
     assert [r["group"] for r in rows] == [g.name for g in protocol.PROTOCOLS["envelope"]]
     assert all(r["episodes"] == 1 and not math.isnan(r["length_s"]) for r in rows)
     assert "| steps | 1 |" in done.stdout
+    # Each episode beside the table, with what it met: its seed, command and push.
+    episodes = json.loads(out.read_text())["episodes"]
+    groups = {g.name: g for g in protocol.PROTOCOLS["envelope"]}
+    assert list(episodes) == list(groups)
+    for name, [episode] in episodes.items():
+        group = groups[name]
+        assert episode["seed"] == 0 and isinstance(episode["fell"], bool)
+        assert episode["length_s"] == pytest.approx(0.5, abs=0.03) or episode["fell"]
+        for value, (low, high) in zip(episode["command"], group.commands, strict=True):
+            assert low <= value <= high
+        g = list(groups).index(name)
+        np.testing.assert_array_equal(
+            episode["command"], protocol.episode_command(g, 0, group.commands))
+        assert episode["push_angle_rad"] == (0.0 if group.push_ns > 0 else None)
 
 
 def test_eval_runs_an_exported_policy_checked_against_its_manifest(tmp_path) -> None:
