@@ -3,12 +3,13 @@
 ``python scripts/envelope_failures.py runs/envelope.json [more.json ...]``
 
 Reads the JSON that ``python -m train eval --protocol envelope --out FILE`` writes (its
-``episodes``: each episode's seed, held command, push direction, whether it fell and when)
-and prints, per group, the falls in bins of what the episode met:
+``episodes``: each episode's seed, held command, push direction, whether it fell and when;
+its ``groups``: each group's command ranges and push) and prints, per group, the falls in
+bins of what the episode met:
 
 - groups with a held command: the forward command (m/s) in bins of 0.4 m/s, the lateral
-  and yaw commands' magnitudes (m/s, rad/s) below and above half their group's largest, and
-  the corner of the box (forward above 0.8 m/s with lateral or yaw above half their largest);
+  and yaw commands' magnitudes (m/s, rad/s) within and beyond half their range's largest,
+  and the corner of the box (forward above 0.8 m/s with lateral or yaw beyond half);
 - push groups: the push's direction in four sectors of the heading, and how many fell before
   the push came (those say nothing about the push);
 - every group: when the falls came (in the first 2 s, the ramp's, or later).
@@ -27,7 +28,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-#: When the pushes come in the protocol's push groups (s; train.protocol.Group.push_at_s).
+#: When the pushes come where a file does not say (s; train.protocol.Group.push_at_s).
 PUSH_AT_S = 5.0
 #: A fall in the first seconds meets the start and the command's ramp, not the walk.
 EARLY_S = 2.0
@@ -40,14 +41,15 @@ SECTORS = (("from behind", -math.pi / 4), ("from the right", math.pi / 4),
 Episode = dict[str, Any]
 
 
-def load(path: Path) -> tuple[str, dict[str, list[Episode]]]:
-    """The table's title and its episodes per group, or ValueError naming what is missing."""
+def load(path: Path) -> tuple[str, dict[str, list[Episode]], dict[str, dict[str, Any]]]:
+    """The table's title, its episodes per group and the groups' definitions (empty where the
+    file has none), or ValueError naming what is missing."""
     data = json.loads(Path(path).read_text())
     episodes = data.get("episodes")
     if not isinstance(episodes, dict) or not episodes:
         raise ValueError(f"{path}: no episode records (written before train eval --out kept "
                          f"them: run the protocol again)")
-    return str(data.get("title", path)), episodes
+    return str(data.get("title", path)), episodes, data.get("groups") or {}
 
 
 def cell(episodes: Sequence[Episode]) -> str:
@@ -76,29 +78,34 @@ def forward_bin(vx_mps: float) -> str:
     return f"forward {low:+.1f}..{low + 0.4:+.1f}"
 
 
-def command_rows(episodes: Sequence[Episode]) -> list[tuple[str, str]]:
-    """Falls by the held command: forward bins, lateral and yaw halves, the box's corner."""
+def command_rows(episodes: Sequence[Episode],
+                 ranges: Sequence[Sequence[float]] | None = None) -> list[tuple[str, str]]:
+    """Falls by the held command: forward bins, lateral and yaw halves (of the ``ranges``'
+    largest magnitudes, else the episodes'), the box's corner."""
     commands = [e["command"] for e in episodes]
-    vy_half = max(abs(c[1]) for c in commands) / 2
-    wz_half = max(abs(c[2]) for c in commands) / 2
+    largest = ([max(abs(low), abs(high)) for low, high in ranges] if ranges else
+               [max(abs(c[axis]) for c in commands) for axis in range(3)])
+    vy_half, wz_half = largest[1] / 2, largest[2] / 2
     edges = sorted({forward_bin(c[0]) for c in commands},
                    key=lambda name: float(name.split()[1].split("..")[0]))
     rows = binned(episodes, lambda e: forward_bin(e["command"][0]), edges)
-    for axis, name, half in ((1, "|lateral|", vy_half), (2, "|yaw|", wz_half)):
-        below, above = f"{name} < {half:.2f}", f"{name} >= {half:.2f}"
+    # No "|x|" in a label: a pipe would split the Markdown table's cell.
+    for axis, name, half in ((1, "lateral", vy_half), (2, "yaw", wz_half)):
+        below, above = f"{name} within +-{half:.2f}", f"{name} beyond +-{half:.2f}"
         rows += binned(episodes, lambda e, axis=axis, half=half, below=below, above=above:
                        below if abs(e["command"][axis]) < half else above, (below, above))
     corner = [e for e in episodes if e["command"][0] > 0.8
               and (abs(e["command"][1]) >= vy_half or abs(e["command"][2]) >= wz_half)]
     if corner:
-        rows.append(("forward > 0.8 with lateral or yaw in its upper half", cell(corner)))
+        rows.append(("forward > 0.8 with lateral or yaw beyond half", cell(corner)))
     return rows
 
 
-def push_rows(episodes: Sequence[Episode]) -> list[tuple[str, str]]:
+def push_rows(episodes: Sequence[Episode], push_at_s: float = PUSH_AT_S,
+              ) -> list[tuple[str, str]]:
     """Falls by the push's direction, among the episodes still up when it came."""
-    before = [e for e in episodes if e["fell"] and e["length_s"] < PUSH_AT_S]
-    met = [e for e in episodes if not (e["fell"] and e["length_s"] < PUSH_AT_S)]
+    before = [e for e in episodes if e["fell"] and e["length_s"] < push_at_s]
+    met = [e for e in episodes if not (e["fell"] and e["length_s"] < push_at_s)]
     rows = [("fell before the push", f"{len(before)} of {len(episodes)}")]
     rows += binned(met, lambda e: sector(e["push_angle_rad"]), [name for name, _ in SECTORS])
     return rows
@@ -111,25 +118,29 @@ def timing_rows(episodes: Sequence[Episode]) -> list[tuple[str, str]]:
     return [(f"falls in the first {EARLY_S:.0f} s / later", f"{early} / {len(falls) - early}")]
 
 
-def group_rows(episodes: Sequence[Episode]) -> list[tuple[str, str]]:
-    """Every row this script has for one group's episodes."""
+def group_rows(episodes: Sequence[Episode], group: dict[str, Any] | None = None,
+               ) -> list[tuple[str, str]]:
+    """Every row this script has for one group's episodes (``group``: its definition, as
+    :func:`train.protocol.group_records` writes it, where the file has one)."""
+    group = group or {}
     rows = [("all", cell(episodes))]
     if any(e.get("push_angle_rad") is not None for e in episodes):
-        rows += push_rows(episodes)
+        rows += push_rows(episodes, float(group.get("push_at_s", PUSH_AT_S)))
     elif all(e.get("command") is not None for e in episodes):
-        rows += command_rows(episodes)
+        rows += command_rows(episodes, group.get("commands"))
     return rows + timing_rows(episodes)
 
 
 def report(path: Path) -> str:
     """The Markdown tables of one protocol file."""
-    title, groups = load(path)
+    title, groups, definitions = load(path)
     lines = [f"{title} ({path})", ""]
     for name, episodes in groups.items():
         if not episodes:
             continue
         lines += [f"| {name} | falls |", "|---|---|"]
-        lines += [f"| {label} | {value} |" for label, value in group_rows(episodes)]
+        lines += [f"| {label} | {value} |"
+                  for label, value in group_rows(episodes, definitions.get(name))]
         lines.append("")
     return "\n".join(lines)
 

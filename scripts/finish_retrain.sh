@@ -14,7 +14,8 @@
 # 1. select: best/ among the newest checkpoints, 100 seeded episodes each (train/selection.py);
 #    a finished training run has done this already (RUN/select/selection.json), so it is kept
 # 2. ship into RUN/finish/candidate (policy.zip, VecNormalize statistics, policy.onnx)
-# 3. the envelope protocol, 100 episodes per group, for the candidate and the scripted walker
+# 3. the envelope protocol, 100 episodes per group, for the candidate and the scripted walker,
+#    and where each fell (scripts/envelope_failures.py, failures.md)
 # 4. 20 seeded 20 s episodes through the process boundary, in lockstep and in real time
 #    (SCHED_FIFO 80 where permitted: wbc/deploy/realtime.py), figures in deploy_*.json
 # 5. the terrain filmstrip with the candidate (docs/terrain.png is redrawn from it by hand)
@@ -71,6 +72,9 @@ step protocol_policy "$OUT/protocol_policy.json" \
 step protocol_scripted "$OUT/protocol_scripted.json" \
     "$PYTHON" -m train eval --scripted walk --env "$ENV_ID" \
     --protocol envelope --episodes "$EPISODES" --workers 2 --out "$OUT/protocol_scripted.json"
+step failures "$OUT/failures.md" bash -c '"$1" scripts/envelope_failures.py "$2" "$3" > "$4.part"
+    mv "$4.part" "$4"' _ "$PYTHON" "$OUT/protocol_policy.json" "$OUT/protocol_scripted.json" \
+    "$OUT/failures.md"
 step deploy_lockstep "$OUT/deploy_lockstep.json" boundary "$OUT/deploy_lockstep.json" --lockstep
 step deploy_realtime "$OUT/deploy_realtime.json" boundary "$OUT/deploy_realtime.json" \
     --rt-priority 80

@@ -311,6 +311,7 @@ def protocol_command(args: argparse.Namespace) -> int:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         # Each episode beside the table: scripts/envelope_failures.py reads where they fell.
         write_text(Path(args.out), json.dumps(
-            {"title": title, "rows": rows, "episodes": protocol.episode_records(results)},
+            {"title": title, "rows": rows, "groups": protocol.group_records(groups),
+             "episodes": protocol.episode_records(results)},
             indent=1))
     return 0

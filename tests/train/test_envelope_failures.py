@@ -40,6 +40,11 @@ def test_push_directions_fall_in_their_sectors(failures) -> None:
 
 
 def test_push_rows_leave_out_the_falls_before_the_push(failures) -> None:
+    """Also at the push time a file's group gives."""
+    late = [episode(True, 6.0, angle=0.0), episode(False, angle=0.0)]
+    assert dict(failures.group_rows(late, {"push_at_s": 7.0}))["fell before the push"] == \
+        "1 of 2"
+    assert dict(failures.group_rows(late))["fell before the push"] == "0 of 2"
     episodes = [episode(True, 3.0, angle=0.0),           # fell before the push at 5 s
                 episode(True, 6.0, angle=math.pi / 2),   # from the right, fell
                 episode(False, angle=math.pi / 2),
@@ -66,10 +71,16 @@ def test_command_rows_bin_forward_lateral_yaw_and_the_corner(failures) -> None:
     assert rows["forward +0.8..+1.2"] == "2 of 3"
     assert rows["forward -0.8..-0.4"] == "0 of 1"
     assert rows["forward +0.0..+0.4"] == "0 of 1"
-    assert rows["|lateral| < 0.20"] == "1 of 3" and rows["|lateral| >= 0.20"] == "1 of 2"
-    assert rows["|yaw| < 0.60"] == "1 of 3" and rows["|yaw| >= 0.60"] == "1 of 2"
-    assert rows["forward > 0.8 with lateral or yaw in its upper half"] == "2 of 2"
+    assert rows["lateral within +-0.20"] == "1 of 3" and rows["lateral beyond +-0.20"] == "1 of 2"
+    assert rows["yaw within +-0.60"] == "1 of 3" and rows["yaw beyond +-0.60"] == "1 of 2"
+    assert rows["forward > 0.8 with lateral or yaw beyond half"] == "2 of 2"
     assert rows["falls in the first 2 s / later"] == "1 / 1"
+    # The group's ranges, where the file has them, set the halves (not the episodes' largest).
+    ranged = dict(failures.group_rows(episodes, {"commands": [[-0.5, 1.2], [-1.0, 1.0],
+                                                              [-2.0, 2.0]]}))
+    assert ranged["lateral within +-0.50"] == "2 of 5" and ranged["yaw within +-1.00"] == "1 of 3"
+    assert "lateral beyond +-0.50" not in ranged
+    assert ranged["forward > 0.8 with lateral or yaw beyond half"] == "1 of 1"
 
 
 def test_the_command_line_reads_files_and_refuses_a_table_without_episodes(tmp_path) -> None:

@@ -155,10 +155,18 @@ def test_the_command_line_runs_every_group_and_writes_json(tmp_path) -> None:
     assert [r["group"] for r in rows] == [g.name for g in protocol.PROTOCOLS["envelope"]]
     assert all(r["episodes"] == 1 and not math.isnan(r["length_s"]) for r in rows)
     assert "| steps | 1 |" in done.stdout
-    # Each episode beside the table, with what it met: its seed, command and push.
-    episodes = json.loads(out.read_text())["episodes"]
+    # Each episode beside the table, with what it met: its seed, command and push; and each
+    # group's definition.
+    written = json.loads(out.read_text())
+    episodes = written["episodes"]
     groups = {g.name: g for g in protocol.PROTOCOLS["envelope"]}
-    assert list(episodes) == list(groups)
+    assert list(episodes) == list(groups) == list(written["groups"])
+    for name, group in groups.items():
+        definition = written["groups"][name]
+        assert definition["commands"] == [list(r) for r in group.commands]
+        assert (definition["push_ns"], definition["push_at_s"]) == (group.push_ns,
+                                                                    group.push_at_s)
+        assert definition["env_kwargs"]["terrain"] == group.env_kwargs["terrain"]
     for name, [episode] in episodes.items():
         group = groups[name]
         assert episode["seed"] == 0 and isinstance(episode["fell"], bool)
