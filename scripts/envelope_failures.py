@@ -59,7 +59,9 @@ def cell(episodes: Sequence[Episode]) -> str:
 
 def sector(angle_rad: float) -> str:
     """The name of the sector a push's direction lies in."""
-    turned = (angle_rad - SECTORS[0][1]) % (2 * math.pi)
+    # The protocol's evenly spaced angles land on the edges for some episode counts: a
+    # nudge keeps an edge in the sector it opens, whatever the rounding of 2 pi k / n.
+    turned = (angle_rad - SECTORS[0][1] + 1e-9) % (2 * math.pi)
     return SECTORS[int(turned // (math.pi / 2)) % 4][0]
 
 
@@ -103,10 +105,15 @@ def command_rows(episodes: Sequence[Episode],
 
 def push_rows(episodes: Sequence[Episode], push_at_s: float = PUSH_AT_S,
               ) -> list[tuple[str, str]]:
-    """Falls by the push's direction, among the episodes still up when it came."""
-    before = [e for e in episodes if e["fell"] and e["length_s"] < push_at_s]
-    met = [e for e in episodes if not (e["fell"] and e["length_s"] < push_at_s)]
-    rows = [("fell before the push", f"{len(before)} of {len(episodes)}")]
+    """Falls by the push's direction, among the episodes that lasted past it (the push comes
+    at the first step at or after ``push_at_s``, so one that ended by then never met it)."""
+    before = [e for e in episodes if e["length_s"] <= push_at_s]
+    met = [e for e in episodes if e["length_s"] > push_at_s]
+    rows = [("fell before the push", f"{sum(bool(e['fell']) for e in before)} of "
+                                     f"{len(episodes)}")]
+    if not all(e["fell"] for e in before):
+        rows.append(("ended before the push (shorter episodes)",
+                     f"{sum(not e['fell'] for e in before)} of {len(episodes)}"))
     rows += binned(met, lambda e: sector(e["push_angle_rad"]), [name for name, _ in SECTORS])
     return rows
 

@@ -54,6 +54,12 @@ boundary() {  # boundary JSON [ARGS...]: exit 1 (an episode ended in damping) is
     if [[ $rc -gt 1 || ! -e "$json.part" ]]; then return "$((rc > 1 ? rc : 2))"; fi
     mv "$json.part" "$json"
 }
+failures() {  # failures MD JSON...: where each protocol table's falls came, kept when complete
+    local md=$1
+    shift
+    "$PYTHON" scripts/envelope_failures.py "$@" > "$md.part"
+    mv "$md.part" "$md"
+}
 estimation() {  # estimation TXT [ARGS...]: the benchmark's table, kept only when complete
     local txt=$1
     shift
@@ -72,9 +78,8 @@ step protocol_policy "$OUT/protocol_policy.json" \
 step protocol_scripted "$OUT/protocol_scripted.json" \
     "$PYTHON" -m train eval --scripted walk --env "$ENV_ID" \
     --protocol envelope --episodes "$EPISODES" --workers 2 --out "$OUT/protocol_scripted.json"
-step failures "$OUT/failures.md" bash -c '"$1" scripts/envelope_failures.py "$2" "$3" > "$4.part"
-    mv "$4.part" "$4"' _ "$PYTHON" "$OUT/protocol_policy.json" "$OUT/protocol_scripted.json" \
-    "$OUT/failures.md"
+step failures "$OUT/failures.md" failures "$OUT/failures.md" \
+    "$OUT/protocol_policy.json" "$OUT/protocol_scripted.json"
 step deploy_lockstep "$OUT/deploy_lockstep.json" boundary "$OUT/deploy_lockstep.json" --lockstep
 step deploy_realtime "$OUT/deploy_realtime.json" boundary "$OUT/deploy_realtime.json" \
     --rt-priority 80

@@ -37,6 +37,9 @@ def test_push_directions_fall_in_their_sectors(failures) -> None:
     assert names == ["from behind", "from the right", "from the right", "from the front",
                      "from the front", "from the left", "from the left", "from behind"]
     assert failures.sector(-0.1) == failures.sector(2 * math.pi - 0.1) == "from behind"
+    for n in (8, 16, 20, 40, 100, 200, 400):  # evenly spaced pushes: evenly shared sectors
+        names = [failures.sector(2 * math.pi * k / n) for k in range(n)]
+        assert {names.count(name) for name, _ in failures.SECTORS} == {n // 4}, n
 
 
 def test_push_rows_leave_out_the_falls_before_the_push(failures) -> None:
@@ -45,6 +48,10 @@ def test_push_rows_leave_out_the_falls_before_the_push(failures) -> None:
     assert dict(failures.group_rows(late, {"push_at_s": 7.0}))["fell before the push"] == \
         "1 of 2"
     assert dict(failures.group_rows(late))["fell before the push"] == "0 of 2"
+    # Episodes shorter than the push time (a smoke run's) never met it: no sector holds them.
+    short = dict(failures.group_rows([episode(False, 0.5, angle=0.0)]))
+    assert short["ended before the push (shorter episodes)"] == "1 of 1"
+    assert "from behind" not in short
     episodes = [episode(True, 3.0, angle=0.0),           # fell before the push at 5 s
                 episode(True, 6.0, angle=math.pi / 2),   # from the right, fell
                 episode(False, angle=math.pi / 2),
