@@ -54,18 +54,11 @@ boundary() {  # boundary JSON [ARGS...]: exit 1 (an episode ended in damping) is
     if [[ $rc -gt 1 || ! -e "$json.part" ]]; then return "$((rc > 1 ? rc : 2))"; fi
     mv "$json.part" "$json"
 }
-failures() {  # failures MD JSON...: where each protocol table's falls came, kept when complete
-    local md=$1
+into() {  # into FILE COMMAND...: COMMAND's output kept in FILE only when it succeeds
+    local file=$1
     shift
-    "$PYTHON" scripts/envelope_failures.py "$@" > "$md.part"
-    mv "$md.part" "$md"
-}
-estimation() {  # estimation TXT [ARGS...]: the benchmark's table, kept only when complete
-    local txt=$1
-    shift
-    "$PYTHON" benchmarks/estimation.py --policy "$OUT/candidate" --episodes "$ESTIMATION_EPISODES" \
-        "$@" > "$txt.part"
-    mv "$txt.part" "$txt"
+    "$@" > "$file.part"
+    mv "$file.part" "$file"
 }
 
 step select "$RUN/select/selection.json" \
@@ -78,14 +71,17 @@ step protocol_policy "$OUT/protocol_policy.json" \
 step protocol_scripted "$OUT/protocol_scripted.json" \
     "$PYTHON" -m train eval --scripted walk --env "$ENV_ID" \
     --protocol envelope --episodes "$EPISODES" --workers 2 --out "$OUT/protocol_scripted.json"
-step failures "$OUT/failures.md" failures "$OUT/failures.md" \
-    "$OUT/protocol_policy.json" "$OUT/protocol_scripted.json"
+step failures "$OUT/failures.md" into "$OUT/failures.md" \
+    "$PYTHON" scripts/envelope_failures.py "$OUT/protocol_policy.json" "$OUT/protocol_scripted.json"
 step deploy_lockstep "$OUT/deploy_lockstep.json" boundary "$OUT/deploy_lockstep.json" --lockstep
 step deploy_realtime "$OUT/deploy_realtime.json" boundary "$OUT/deploy_realtime.json" \
     --rt-priority 80
 step filmstrip "$OUT/terrain.png" \
     "$PYTHON" scripts/terrain_filmstrip.py --onnx "$OUT/candidate/policy.onnx" \
     --out "$OUT/terrain.png"
-step estimation "$OUT/estimation.txt" estimation "$OUT/estimation.txt"
-step estimation_flat "$OUT/estimation_flat.txt" estimation "$OUT/estimation_flat.txt" --flat
+estimation=("$PYTHON" benchmarks/estimation.py --policy "$OUT/candidate" \
+    --episodes "$ESTIMATION_EPISODES")
+step estimation "$OUT/estimation.txt" into "$OUT/estimation.txt" "${estimation[@]}"
+step estimation_flat "$OUT/estimation_flat.txt" into "$OUT/estimation_flat.txt" \
+    "${estimation[@]}" --flat
 log "all done: tables in $OUT/protocol_*.json, boundary runs in $OUT/deploy_*.json"

@@ -214,8 +214,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"converted {convert(args.policy)}")
         return 0
     if args.verb == "export":
-        from train.evaluate import chosen_model
         from train.export import export_onnx
+        from train.run_folder import chosen_model
 
         out = Path(args.out) if args.out else default_onnx_path(args.policy)
         out.parent.mkdir(parents=True, exist_ok=True)

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import sys
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -27,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 import bonnie_env  # noqa: F401  (registers the environments)
+from train.run_folder import chosen_model
 
 
 class Policy(Protocol):
@@ -221,22 +221,6 @@ def trained_env_id(args: argparse.Namespace) -> str:
     # Only env.id: an old or edited config that no longer validates must not stop an eval
     # of a policy that loads.
     return trained_on(config.parent)
-
-
-def chosen_model(policy: str, trust_pickle: bool) -> str:
-    """The model file ``--policy`` loads, so that the table names it; a run folder's choice
-    is said on stderr (:func:`train.run_folder.folder_choice_note`). A path that does not
-    resolve is returned as given: loading it raises the error that says why."""
-    from train import run_folder
-
-    try:
-        model, _ = run_folder.policy_files(Path(policy), trust_pickle=trust_pickle)
-    except (FileNotFoundError, ValueError):  # train.manifest.ManifestError is a ValueError
-        return policy
-    note = run_folder.folder_choice_note(Path(policy), model)
-    if note:
-        print(f"note: {note}", file=sys.stderr)
-    return str(model)
 
 
 def evaluate_command(args: argparse.Namespace) -> int:

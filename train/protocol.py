@@ -310,25 +310,16 @@ def summary(results: dict[str, list[EpisodeResult]]) -> list[dict[str, Any]]:
 
 
 def group_records(groups: Sequence[Group]) -> dict[str, dict[str, Any]]:
-    """Every group's definition as plain data: its command ranges (None: the id's own), its
-    push (N s, at s) and its environment's keyword arguments."""
-    return {g.name: {"commands": None if g.commands is None else [list(r) for r in g.commands],
-                     "push_ns": g.push_ns, "push_at_s": g.push_at_s,
-                     "env_kwargs": {k: list(v) if isinstance(v, tuple) else v
-                                    for k, v in g.env_kwargs.items()}}
+    """Every group's definition as plain data (JSON's): its command ranges (None: the id's
+    own), its push (N s, at s) and its environment's keyword arguments."""
+    return {g.name: {k: v for k, v in dataclasses.asdict(g).items() if k != "name"}
             for g in groups}
 
 
 def episode_records(results: dict[str, list[EpisodeResult]]) -> dict[str, list[dict[str, Any]]]:
-    """Every episode of every group as plain data (JSON: NaN errors, of an episode that fell
-    in its first second, become None)."""
-    def plain(value: Any) -> Any:
-        if isinstance(value, float) and not math.isfinite(value):
-            return None
-        return list(value) if isinstance(value, tuple) else value
-
-    return {name: [{k: plain(v) for k, v in dataclasses.asdict(e).items()} for e in episodes]
-            for name, episodes in results.items()}
+    """Every episode of every group as plain data (JSON's; an error of an episode that fell
+    in its first second is NaN, as in :func:`summary`'s rows)."""
+    return {name: [dataclasses.asdict(e) for e in episodes] for name, episodes in results.items()}
 
 
 def _finite_mean(values: list[float]) -> float:

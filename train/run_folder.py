@@ -28,6 +28,7 @@ import json
 import platform
 import re
 import subprocess
+import sys
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -247,3 +248,17 @@ def folder_choice_note(path: Path, model: Path) -> str | None:
         return None
     return (f"{path} gives its {'final' if model == path / MODEL else 'latest'} model "
             f"({model.relative_to(path)}); the selected one is {best}: pass that file to use it")
+
+
+def chosen_model(policy: str, trust_pickle: bool) -> str:
+    """The model file ``--policy`` loads, so that a table names it; a run folder's choice is
+    said on stderr (:func:`folder_choice_note`). A path that does not resolve is returned as
+    given: loading it raises the error that says why."""
+    try:
+        model, _ = policy_files(Path(policy), trust_pickle=trust_pickle)
+    except (FileNotFoundError, ValueError):  # train.manifest.ManifestError is a ValueError
+        return policy
+    note = folder_choice_note(Path(policy), model)
+    if note:
+        print(f"note: {note}", file=sys.stderr)
+    return str(model)
