@@ -134,7 +134,13 @@ class BonnieEnv(BonnieTask):
 
     **Version history**:
 
-    - v3 (``BonnieWalk-v3``, ``BonnieStand-v3``; no policy trained on it yet): the action
+    - Within v2 and v3, on estimated state: the estimator's ground-height measurement, beyond
+      its gate on a step or a slope, is taken at a bounded weight instead of dropped
+      (:mod:`wbc.estimation.kalman`; the dropped one let the height drift tens of cm on
+      steps). On flat ground it seldom acts (a foot sunk in at an impact); on uneven ground often.
+      The shipped policy, trained before it, fell far less with it on every terrain
+      (README, "State estimation").
+    - v3 (``BonnieWalk-v3``, ``BonnieStand-v3``; the shipped policy's, ``walk_v3_ppo``): the action
       layer ``"v3"`` (:mod:`wbc.locomotion.layers`): the action ranges that the v2 policy held
       at a bound in a fifth to two thirds of its steps widened (vertical CoM feed-forward
       down to -5 m/s^2, roll and pitch +-0.3 rad, period from 0.25 s, lateral footholds

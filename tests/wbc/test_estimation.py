@@ -9,6 +9,7 @@ import pytest
 import wbc
 from wbc.estimation import (
     ENCODER_REJECTED,
+    GROUND_MISMATCH,
     IMU_HELD,
     SPIKE_REJECTED,
     TOUCHDOWN,
@@ -160,6 +161,33 @@ def test_a_spike_in_an_encoder_is_rejected(robot) -> None:
     estimate = estimator.step(spiked, (True, True), 0.002)
     assert "spike_rejected" in estimator.flags and int(estimate.flags[0]) & SPIKE_REJECTED
     assert np.abs(estimate.p_base_world_m - before).max() < 1e-3
+
+
+@pytest.mark.parametrize("step_m", [0.05, -0.05, 0.3])
+def test_ground_off_the_model_is_taken_at_a_bounded_weight_not_locked_out(robot,
+                                                                         step_m: float) -> None:
+    """Standing on ground ``step_m`` above the filter's ``ground_height_m`` (a step up or
+    down, started there or walked onto): the ground measurement fails the gate (5 cm against a
+    standard deviation of about 6 mm). Dropped, as a spike is, it would stay dropped for as
+    long as the robot stood there and the height would hold the error; bounded, the base
+    settles at its height above the ground it stands on, at a rate no faster than a
+    measurement on the gate would move it."""
+    rng = np.random.default_rng(4)
+    estimator = StateEstimator(robot)
+    height = _base_height(robot)
+    # feet anchored step_m above the model, the height known to 2 mm (as after standing)
+    estimator.reset([0.0, 0.0, height + step_m], position_std_m=0.002)
+    first = estimator.step(_standing_reading(rng), (True, True), 0.002)
+    assert int(first.flags[0]) & GROUND_MISMATCH and "ground_mismatch" in estimator.flags
+    assert not int(first.flags[0]) & SPIKE_REJECTED  # the kinematics agree with themselves
+    moved = abs(first.p_base_world_m[2] - (height + step_m))
+    assert 0.0 < moved < 6.0 * 0.0062  # on the gate at most: gate x its standard deviation
+    for _ in range(1500):  # 3 s
+        estimate = estimator.step(_standing_reading(rng), (True, True), 0.002)
+    np.testing.assert_allclose(estimate.p_base_world_m[2], height, atol=2e-3)
+    np.testing.assert_allclose(estimate.p_foot_world_m[:, 2], 0.0, atol=2e-3)
+    assert estimator.flags == []  # inside the gate again
+    assert np.all(np.isfinite(estimate.std))
 
 
 def test_non_finite_encoders_drop_that_leg_and_the_output_stays_finite(robot) -> None:

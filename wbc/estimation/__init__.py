@@ -9,6 +9,7 @@ encoders) and the feet's contact each tick, and fills the action layer's
 from wbc.estimation.estimator import StateEstimator, check_config, check_reading
 from wbc.estimation.records import (
     ENCODER_REJECTED,
+    GROUND_MISMATCH,
     IMU_HELD,
     SPIKE_REJECTED,
     TOUCHDOWN,
@@ -20,6 +21,7 @@ from wbc.estimation.records import (
 
 __all__ = [
     "ENCODER_REJECTED",
+    "GROUND_MISMATCH",
     "IMU_HELD",
     "SPIKE_REJECTED",
     "TOUCHDOWN",

@@ -24,8 +24,10 @@ linear (Flayols et al. 2017; the MIT Cheetah 3 and HECTOR estimators).
   with its correlations cleared, so a swing never drags the base estimate.
 - **Bad data**: a non-finite, dropped or frozen IMU sample is replaced by the last good one and
   flagged; too many in a row is a failure. A non-finite encoder reading drops that leg's
-  measurements. A measurement whose innovation exceeds ``gate_sigma`` standard deviations is
-  rejected as a spike. The output is never NaN.
+  measurements. A kinematic measurement whose innovation exceeds ``gate_sigma`` standard
+  deviations is rejected as a spike; the ground-height one, a model of flat ground and not a
+  sensor, is then taken at a bounded weight (uneven ground: the foot stands elsewhere).
+  The output is never NaN.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from numpy.typing import NDArray
 
 from wbc.estimation.records import (
     ENCODER_REJECTED,
+    GROUND_MISMATCH,
     IMU_HELD,
     SPIKE_REJECTED,
     STATE_SIZE,
@@ -87,8 +90,15 @@ def _check_imu(config: EstimatorConfig, memory: EstimatorMemory,
 @njit
 def _scalar_update(x: NDArray[np.float64], covariance: NDArray[np.float64],
                    indices: NDArray[np.int64], signs: NDArray[np.float64], count: int,
-                   measurement: float, variance: float, gate_sigma: float) -> bool:
-    """Update with ``z = sum_k signs[k] x[indices[k]] + noise``; False if gated out."""
+                   measurement: float, variance: float, gate_sigma: float,
+                   bounded: bool = False) -> bool:
+    """Update with ``z = sum_k signs[k] x[indices[k]] + noise``; False if it failed the gate.
+
+    A failed measurement is dropped, or, with ``bounded``, taken with its variance inflated
+    until its innovation sits on the gate (Huber's weight): a persistent mismatch is then
+    corrected over some ticks instead of locking the measurement out for good, and one wild
+    sample still moves the state by no more than a sample on the gate would. NaN is dropped
+    either way."""
     n = x.shape[0]
     predicted = 0.0
     for k in range(count):
@@ -101,14 +111,17 @@ def _scalar_update(x: NDArray[np.float64], covariance: NDArray[np.float64],
     for k in range(count):
         s += signs[k] * ph[indices[k]]
     innovation = measurement - predicted
-    if not innovation * innovation <= gate_sigma * gate_sigma * s:  # NaN fails too
-        return False
+    passed = innovation * innovation <= gate_sigma * gate_sigma * s  # NaN fails too
+    if not passed:
+        if not (bounded and np.isfinite(innovation)):
+            return False
+        s = innovation * innovation / (gate_sigma * gate_sigma)  # > s: the variance inflated
     for i in range(n):
         gain = ph[i] / s
         x[i] += gain * innovation
         for j in range(n):
             covariance[i, j] -= gain * ph[j]
-    return True
+    return passed
 
 
 @njit
@@ -246,10 +259,15 @@ def estimator_step(config: EstimatorConfig, robot: RobotRecord, memory: Estimato
             if not _scalar_update(x, P, indices, signs, 1, -velocity[i],
                                   config.kinematic_velocity_mps ** 2, gate):
                 flags |= SPIKE_REJECTED
+        # The ground's height is the model's, not a sensor's: a foot on a step or a slope
+        # stands elsewhere, which a hard gate would lock out for as long as it stands there
+        # and the height would then drift with nothing to hold it (41 cm in 6 s down steps,
+        # the shipped policy on BonnieWalk-v3). Bounded, a mismatch pulls the foot to the
+        # ground over some ticks, so the estimate is the height above the ground stood on.
         indices[0], signs[0] = foot + 2, 1.0
         if not _scalar_update(x, P, indices, signs, 1, config.ground_height_m - still[2],
-                              config.foot_height_m ** 2, gate):
-            flags |= SPIKE_REJECTED
+                              config.foot_height_m ** 2, gate, True):
+            flags |= GROUND_MISMATCH
     memory.counters[2] = standing
     for i in range(n):  # keep P symmetric against round-off
         for j in range(i + 1, n):

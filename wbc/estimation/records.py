@@ -12,9 +12,13 @@ IMU_HELD = 1  # the IMU sample was bad (non-finite, dropped or frozen): the last
 ENCODER_REJECTED = 2  # a leg's encoders were not finite: its kinematics were not used
 SPIKE_REJECTED = 4  # a kinematic measurement failed the innovation gate
 TOUCHDOWN = 8  # a foot touched down: its position was re-anchored on the ground
+#: a standing foot's height was beyond the gate from ``ground_height_m`` (a step, a slope, a
+#: foot sunk in at an impact): taken at a bounded weight, not rejected
+GROUND_MISMATCH = 16
 #: Names of the flag bits, for messages.
 FLAG_NAMES = {IMU_HELD: "imu_held", ENCODER_REJECTED: "encoder_rejected",
-              SPIKE_REJECTED: "spike_rejected", TOUCHDOWN: "touchdown"}
+              SPIKE_REJECTED: "spike_rejected", TOUCHDOWN: "touchdown",
+              GROUND_MISMATCH: "ground_mismatch"}
 
 #: Length of the filter's state: base position and velocity, then each foot's position (world).
 STATE_SIZE = 12

@@ -1,9 +1,9 @@
-name: walk_v2_ppo
+name: walk_v3_ppo
 algo: ppo
 total_timesteps: 10000000
 seed: 0
 env:
-  id: BonnieWalk-v2
+  id: BonnieWalk-v3
   kwargs: {}
   n_envs: 16
   vec_env: batched
