@@ -12,22 +12,26 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
 import bonnie_env  # noqa: F401  (registers the environments)
+from bonnie_env.demo import trained_on
 from train.protocol import PROTOCOLS, PolicySpec, run_protocol, summary
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--onnx", default="models/policies/walk/policy.onnx")
-    parser.add_argument("--env", default="BonnieWalk-v2")
+    parser.add_argument("--env", help="default: the env in the policy folder's config.yaml")
     parser.add_argument("--episodes", type=int, default=20, help="per group")
     parser.add_argument("--kwd-z", type=float, nargs="+", default=[30.0, 80.0, 150.0])
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
+    # a policy meets the env (and action layer) it was trained on unless told otherwise
+    args.env = args.env or trained_on(Path(args.onnx).parent)
     env = gym.make(args.env)
     base = env.unwrapped.controller.config
     env.close()

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import math
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -178,8 +179,12 @@ def run(video: str | None, viewer: bool, seconds_per_part: float,
     total = len(SCRIPTED_PARTS) * seconds_per_part
     print(f"scripted controller on BonnieStand-v1 (no randomization), {seconds_per_part:.0f} s "
           f"per part:")
-    env = gym.make("BonnieStand-v1", render_mode=render_mode,
-                   max_episode_steps=round(total * 50) + 10, **size)
+    with warnings.catch_warnings():
+        # v1 on purpose (simulator state, no randomization: the controller alone), which
+        # gymnasium calls out of date beside v3; a newcomer's first run should not say so
+        warnings.filterwarnings("ignore", message=".*out of date", category=DeprecationWarning)
+        env = gym.make("BonnieStand-v1", render_mode=render_mode,
+                       max_episode_steps=round(total * 50) + 10, **size)
     recorder = Recorder(env, bool(video), "step" if picture else None)
     observation, _ = env.reset(seed=0)
     for part in SCRIPTED_PARTS:

@@ -19,12 +19,14 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from bonnie_env import registered_action_layer
+from bonnie_env.demo import trained_on
 from train.deploy import load_onnx
 from train.protocol import PROTOCOLS, run_group_episode
 from wbc.locomotion import ACTION_TABLE, action_layer
@@ -62,12 +64,14 @@ def bound_shares(actions: NDArray[np.float64], table: tuple = ACTION_TABLE,
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--onnx", default="models/policies/walk/policy.onnx")
-    parser.add_argument("--env", default="BonnieWalk-v2")
+    parser.add_argument("--env", help="default: the env in the policy folder's config.yaml")
     parser.add_argument("--protocol", default="envelope", choices=sorted(PROTOCOLS))
     parser.add_argument("--episodes", type=int, default=20, help="per group")
     parser.add_argument("--groups", nargs="+", help="group names (default: all)")
     parser.add_argument("--json", help="write the tables here")
     args = parser.parse_args()
+    # a policy meets the env (and action layer) it was trained on unless told otherwise
+    args.env = args.env or trained_on(Path(args.onnx).parent)
     groups = PROTOCOLS[args.protocol]
     names = [g.name for g in groups]
     for name in args.groups or []:

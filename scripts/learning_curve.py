@@ -18,6 +18,7 @@ import matplotlib
 matplotlib.use("Agg")  # files only, no display
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 
 def running_mean(values: np.ndarray, width: int = 5) -> np.ndarray:
@@ -64,6 +65,10 @@ def main() -> None:
                 "top", functions=(lambda m: np.interp(m, clock[0], clock[1]),
                                   lambda h: np.interp(h, clock[1], clock[0])))
             top.set_xlabel("training clock (h)")
+            # np.interp clamps outside the recorded clock, so a tick beyond it would be drawn
+            # on the last evaluation, over its neighbour: only ticks inside it
+            hours = MaxNLocator(8).tick_values(clock[1][0], clock[1][-1])
+            top.set_xticks(hours[(hours >= clock[1][0]) & (hours <= clock[1][-1])])
     axes[0].legend(loc="lower right", fontsize=8)
     fig.suptitle(f"{args.run.name}: in-training evaluations", fontsize=10)
     fig.tight_layout()

@@ -22,6 +22,7 @@ import json
 import sys
 from pathlib import Path
 
+from train.protocol import PROTOCOLS
 from wbc.deploy.realtime import add_priority_argument
 
 #: The docstring's examples, for ``--help``.
@@ -87,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--video", help="save the first episode as an mp4 (e.g. runs/eval.mp4)")
     p.add_argument("--plots", help="save plots of the first episode to this folder")
     p.add_argument("--trust-pickle", action="store_true", help=_TRUST)
-    p.add_argument("--protocol", choices=["envelope", "task"],
+    p.add_argument("--protocol", choices=sorted(PROTOCOLS),
                    help="run every group of an evaluation protocol (train/protocol.py) and "
                         "print one table; --episodes is per group")
     p.add_argument("--workers", type=int, default=2,

@@ -28,6 +28,10 @@ selection evaluates them (its commands drawn and resampled, its pushes, friction
 terrain mixture), on seeds ``seed, seed + 1, ...`` where the selection's start at 1,000,000: an
 independent measurement of the model the selection chose on its own episodes.
 
+``--protocol deploy`` has one group, ``walk 0.5 m/s``: the episodes of ``python -m train
+deploy`` (0.5 m/s held, flat ground, no pushes, friction 0.7..1.2) in one process, the
+in-process column beside the process-boundary runs.
+
 Episode ``k`` of a group uses seed ``seed + k`` and draws its command from a generator seeded
 with ``(seed + k, group index)``, so every policy meets the same episodes. The fall rate comes
 with its Wilson 95 % interval: with 100 episodes 0 falls is [0, 3.7 %] and 5 falls [2.2, 11 %].
@@ -97,6 +101,9 @@ PROTOCOLS: dict[str, tuple[Group, ...]] = {
         Group("steps", _TERRAIN, {**_QUIET, "terrain": "steps"}),
     ),
     "task": (Group("task", None, {}),),
+    # The process-boundary runs' episodes (python -m train deploy: 0.5 m/s held, flat, no
+    # pushes, the simulator's friction range) in one process, the column beside them.
+    "deploy": (Group("walk 0.5 m/s", _WALK_05, {**_QUIET, "terrain": "flat"}),),
 }
 
 

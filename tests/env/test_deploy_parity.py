@@ -71,8 +71,8 @@ def test_the_runner_sends_the_envs_torques_and_sees_its_observations(monkeypatch
     pytest.importorskip("onnxruntime")
 
     policy = _shipped_policy(layer) or _ObservationDriven(ScriptedController("walk", layer).action)
-    if layer == "v2":
-        assert policy.__class__.__name__ == "OnnxPolicy"  # a v2 policy is shipped
+    if layer in ("v2", "v3"):  # shipped: walk_v2 and walk
+        assert policy.__class__.__name__ == "OnnxPolicy"
     env, ticks, estimate_state = _recording_env(friction_range=(0.7, 1.2),
                                                 mass_scale_range=(0.9, 1.1),
                                                 action_layer=layer)

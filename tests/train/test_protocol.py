@@ -204,3 +204,18 @@ def test_the_scripted_baseline_is_written_in_the_envs_action_layer() -> None:
     for env_id, layer in (("BonnieWalk-v1", "v1"), ("BonnieWalk-v2", "v2"),
                           ("BonnieWalk-v3", "v3")):
         assert _load(PolicySpec("scripted", "walk"), env_id).layer.name == layer
+
+
+def test_the_deploy_protocol_is_the_boundary_runs_episodes() -> None:
+    """``--protocol deploy`` is the in-process column beside ``python -m train deploy``: its
+    default command, held, on flat ground, the simulator's friction range, no pushes."""
+    from bonnie_env.sim_server import WALK_RANDOMIZATION
+
+    (group,) = protocol.PROTOCOLS["deploy"]
+    help_text = subprocess.run([sys.executable, "-m", "train", "deploy", "--help"],
+                               capture_output=True, text=True, timeout=120).stdout
+    assert "default 0.5 0 0" in " ".join(help_text.split())
+    assert group.commands == ((0.5, 0.5), (0.0, 0.0), (0.0, 0.0))
+    assert group.env_kwargs["terrain"] == "flat" and group.env_kwargs["push_interval_s"] is None
+    assert group.env_kwargs["friction_range"] == WALK_RANDOMIZATION["friction_range"]
+    assert group.push_ns == 0.0

@@ -244,7 +244,8 @@ def test_convert_keeps_the_evaluation_metrics_floating_point(smoke_run: SmokeRun
 
 
 def test_the_committed_policies_load_without_pickle() -> None:
-    for folder in (REPO / "models" / "policies" / "walk", REPO / "models" / "policies" / "walk_v1",
+    policies = REPO / "models" / "policies"
+    for folder in (policies / "walk", policies / "walk_v2", policies / "walk_v1",
                    REPO / "examples" / "runs" / "walk_ppo"):
         assert not list(folder.rglob("*.pkl")), folder
         entries = manifest.read(folder)
