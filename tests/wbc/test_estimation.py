@@ -160,6 +160,8 @@ def test_a_spike_in_an_encoder_is_rejected(robot) -> None:
     spiked.q_rad[3] += 0.5  # right knee
     estimate = estimator.step(spiked, (True, True), 0.002)
     assert "spike_rejected" in estimator.flags and int(estimate.flags[0]) & SPIKE_REJECTED
+    # nor does the spiked leg's sole, posed by the same reading, say where the ground is
+    assert not int(estimate.flags[0]) & GROUND_MISMATCH
     assert np.abs(estimate.p_base_world_m - before).max() < 1e-3
 
 
@@ -168,8 +170,9 @@ def test_ground_off_the_model_is_taken_at_a_bounded_weight_not_locked_out(robot,
                                                                          step_m: float) -> None:
     """Standing on ground ``step_m`` above the filter's ``ground_height_m`` (a step up or
     down, started there or walked onto): the ground measurement fails the gate (5 cm against a
-    standard deviation of about 6 mm). Dropped, as a spike is, it would stay dropped for as
-    long as the robot stood there and the height would hold the error; bounded, the base
+    standard deviation of about 6 mm). Dropped, as a spike is, it would stay dropped for
+    seconds (until the feet's drift widened the gate) and the height would hold the error;
+    bounded, the base
     settles at its height above the ground it stands on, at a rate no faster than a
     measurement on the gate would move it."""
     rng = np.random.default_rng(4)
@@ -181,7 +184,8 @@ def test_ground_off_the_model_is_taken_at_a_bounded_weight_not_locked_out(robot,
     assert int(first.flags[0]) & GROUND_MISMATCH and "ground_mismatch" in estimator.flags
     assert not int(first.flags[0]) & SPIKE_REJECTED  # the kinematics agree with themselves
     moved = abs(first.p_base_world_m[2] - (height + step_m))
-    assert 0.0 < moved < 6.0 * 0.0062  # on the gate at most: gate x its standard deviation
+    # Less than a measurement on the gate: gate sigmas of the base's 2 mm, from each foot.
+    assert 0.0 < moved < 2 * 6.0 * 0.002
     for _ in range(1500):  # 3 s
         estimate = estimator.step(_standing_reading(rng), (True, True), 0.002)
     np.testing.assert_allclose(estimate.p_base_world_m[2], height, atol=2e-3)

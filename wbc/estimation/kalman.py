@@ -94,11 +94,14 @@ def _scalar_update(x: NDArray[np.float64], covariance: NDArray[np.float64],
                    bounded: bool = False) -> bool:
     """Update with ``z = sum_k signs[k] x[indices[k]] + noise``; False if it failed the gate.
 
-    A failed measurement is dropped, or, with ``bounded``, taken with its variance inflated
-    until its innovation sits on the gate (Huber's weight): a persistent mismatch is then
-    corrected over some ticks instead of locking the measurement out for good, and one wild
-    sample still moves the state by no more than a sample on the gate would. NaN is dropped
-    either way."""
+    A failed measurement is dropped, or, with ``bounded``, taken with its innovation variance
+    inflated to ``innovation^2 / gate^2``, so that it sits on the gate (a redescending weight,
+    ``(gate sigma / innovation)^2``, not Huber's ``gate sigma / |innovation|``: the further
+    off, the smaller the step): a persistent mismatch is then corrected over some ticks
+    instead of being locked out, and one wild sample moves the state less than a sample on
+    the gate would. The inflated variance exceeds the measurement's own, so this is the
+    standard update for a noisier measurement and keeps the covariance positive
+    semidefinite. A non-finite innovation or variance is dropped either way."""
     n = x.shape[0]
     predicted = 0.0
     for k in range(count):
@@ -113,7 +116,7 @@ def _scalar_update(x: NDArray[np.float64], covariance: NDArray[np.float64],
     innovation = measurement - predicted
     passed = innovation * innovation <= gate_sigma * gate_sigma * s  # NaN fails too
     if not passed:
-        if not (bounded and np.isfinite(innovation)):
+        if not (bounded and np.isfinite(innovation) and np.isfinite(s)):
             return False
         s = innovation * innovation / (gate_sigma * gate_sigma)  # > s: the variance inflated
     for i in range(n):
@@ -201,6 +204,7 @@ def estimator_step(config: EstimatorConfig, robot: RobotRecord, memory: Estimato
     previous_contact = int(memory.counters[2])
     standing = 0
     for side in range(2):
+        spiked = False  # this leg's position relative to the base failed the gate this tick
         q_leg = reading.q_rad[5 * side:5 * side + 5]
         qd_leg = reading.qd_radps[5 * side:5 * side + 5]
         foot = 6 + 3 * side
@@ -254,16 +258,21 @@ def estimator_step(config: EstimatorConfig, robot: RobotRecord, memory: Estimato
             if not _scalar_update(x, P, indices, signs, 2, relative[i],
                                   config.kinematic_position_m ** 2, gate):
                 flags |= SPIKE_REJECTED
+                spiked = True
         for i in range(3):
             indices[0], signs[0] = 3 + i, 1.0
             if not _scalar_update(x, P, indices, signs, 1, -velocity[i],
                                   config.kinematic_velocity_mps ** 2, gate):
-                flags |= SPIKE_REJECTED
+                flags |= SPIKE_REJECTED  # a slipping foot, as likely as a bad encoder rate
         # The ground's height is the model's, not a sensor's: a foot on a step or a slope
-        # stands elsewhere, which a hard gate would lock out for as long as it stands there
-        # and the height would then drift with nothing to hold it (41 cm in 6 s down steps,
-        # the shipped policy on BonnieWalk-v3). Bounded, a mismatch pulls the foot to the
-        # ground over some ticks, so the estimate is the height above the ground stood on.
+        # stands elsewhere, which a hard gate would lock out (until the foot's drift reopened
+        # it, seconds later) while the height drifted with nothing to hold it (over 40 cm in
+        # 6 s down steps, the shipped policy on BonnieWalk-v3). Bounded, a mismatch pulls the
+        # foot to the ground over some ticks: the estimate is the height above the ground
+        # stood on. Not from a leg whose kinematic position just failed the gate (an encoder
+        # spike): its sole's pose, and so ``still``, comes from the same suspect reading.
+        if spiked or not np.isfinite(still[2]):
+            continue
         indices[0], signs[0] = foot + 2, 1.0
         if not _scalar_update(x, P, indices, signs, 1, config.ground_height_m - still[2],
                               config.foot_height_m ** 2, gate, True):

@@ -52,7 +52,8 @@ class EstimatorConfig(NamedTuple):
         without the test); with the policy walking, 1.0 did better than 0.5 and 2.0.
     gate_sigma
         A measurement whose innovation exceeds this many of its standard deviations is
-        rejected as a spike.
+        rejected as a spike (the kinematic ones); the ground-height one, a model and not a
+        sensor, is then taken at a bounded weight (:data:`GROUND_MISMATCH`).
     frozen_ticks
         An IMU whose gyro and accelerometer repeat bit for bit this many times is frozen
         (a real MEMS sensor's noise never repeats).
