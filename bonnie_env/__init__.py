@@ -4,17 +4,18 @@
 
 - ``BonnieWalk-v3``/``BonnieStand-v3``: the v2 tasks through the v3 action layer
   (:mod:`wbc.locomotion.layers`: the action ranges the v2 policy pressed against widened, the
-  swing foot held at the heading, everything else v2's). No policy is trained on them yet: the
-  shipped policy is v2's (gymnasium calls v2 out of date; it is the version to run it on);
-- ``BonnieWalk-v2``: on estimated state (the MJCF's IMU and encoders with hardware noise and
-  latency, through :mod:`wbc.estimation`), track a velocity command (forward -0.5..1.2 m/s,
+  swing foot held at the heading, everything else v2's): the shipped policy's
+  (``models/policies/walk``, the ``walk_v3_ppo`` retrain);
+- ``BonnieWalk-v2``: the previous policy's (``models/policies/walk_v2``); on estimated state
+  (the MJCF's IMU and encoders with hardware noise and latency, through
+  :mod:`wbc.estimation`), track a velocity command (forward -0.5..1.2 m/s,
   lateral +-0.4 m/s, yaw +-1.2 rad/s, redrawn every 10 s) on flat, rough, sloped or stepped
   ground (drawn per episode), under pushes up to 10 N s, foot friction 0.4..1.2 and mass and
   motor randomization;
 - ``BonnieStand-v2``: stand (zero command) on estimated state, flat ground, no randomization;
 - ``BonnieWalk-v1``/``BonnieStand-v1``: the first versions (privileged simulator state, flat
   ground, forward -0.3..0.8 m/s, lateral +-0.3 m/s, yaw +-0.8 rad/s, pushes up to 2 N s), kept
-  for the shipped policy that was trained on them.
+  for the first policy (``models/policies/walk_v1``), trained on them.
 
 - ``BonnieJointWalk-v2``/``BonnieJointWalk-v1``: the same walking tasks with joint position
   targets as the action, tracked by a joint PD (:class:`bonnie_env.joint_env.BonnieJointEnv`),
@@ -49,7 +50,7 @@ WALK_V2_KWARGS = {
     "terrain": {"flat": 0.4, "rough": 0.2, "slope": 0.2, "steps": 0.2},
 }
 # The third version: v2's tasks through the v3 action layer (wbc.locomotion.layers: the wider
-# action space, the swing foot on the heading), for the next retrain.
+# action space, the swing foot on the heading): the shipped policy's.
 register(
     id="BonnieWalk-v3",
     entry_point="bonnie_env.env:BonnieEnv",
@@ -74,8 +75,8 @@ register(
     max_episode_steps=1000,
     kwargs={"stand_only": True},
 )
-# The first version: privileged state, flat ground, the narrower envelope; the shipped policy
-# was trained on it.
+# The first version: privileged state, flat ground, the narrower envelope; the first policy
+# (walk_v1) was trained on it.
 _WALK_V1_KWARGS = {
     "push_interval_s": (4.0, 8.0),
     "push_impulse_ns": 2.0,

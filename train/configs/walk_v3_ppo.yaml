@@ -2,8 +2,8 @@
 # commands forward -0.5..1.2 m/s, lateral +-0.4 m/s, yaw +-1.2 rad/s, pushes up to 10 N s,
 # friction 0.4..1.2, flat/rough/slope/steps ground) through the v3 action layer
 # (wbc.locomotion.layers: the action ranges the v2 policy pressed against widened, the swing
-# foot held at the heading, the nominal gait, other gains and WBC v2's). The next retrain for
-# the walking-envelope issue; every setting but the env id is walk_v2_ppo's, so the two runs
+# foot held at the heading, the nominal gait, other gains and WBC v2's). The retrain the
+# shipped policy came from (models/policies/walk); every setting but the env id is walk_v2_ppo's, so the two runs
 # compare action layers.
 name: walk_v3_ppo
 algo: ppo

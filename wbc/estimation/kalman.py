@@ -271,7 +271,7 @@ def estimator_step(config: EstimatorConfig, robot: RobotRecord, memory: Estimato
         # foot to the ground over some ticks: the estimate is the height above the ground
         # stood on. Not from a leg whose kinematic position just failed the gate (an encoder
         # spike): its sole's pose, and so ``still``, comes from the same suspect reading.
-        if spiked or not np.isfinite(still[2]):
+        if spiked:
             continue
         indices[0], signs[0] = foot + 2, 1.0
         if not _scalar_update(x, P, indices, signs, 1, config.ground_height_m - still[2],
