@@ -2,6 +2,10 @@
 
 ``import bonnie_env`` registers (version history in :class:`bonnie_env.env.BonnieEnv`):
 
+- ``BonnieWalk-v4``/``BonnieStand-v4``: the v3 tasks through the v4 action layer (v3's with
+  the WBC's yaw damping doubled), the walking task's pushes up to 12 N s (from 10: the 8 N s
+  the envelope asks to survive from any side, and the 12 N s of its stretch, inside the range
+  trained on); the ``walk_v4_ppo`` retrain's;
 - ``BonnieWalk-v3``/``BonnieStand-v3``: the v2 tasks through the v3 action layer
   (:mod:`wbc.locomotion.layers`: the action ranges the v2 policy pressed against widened, the
   swing foot held at the heading, everything else v2's): the shipped policy's
@@ -49,6 +53,19 @@ WALK_V2_KWARGS = {
     "observation_noise": 1.0,
     "terrain": {"flat": 0.4, "rough": 0.2, "slope": 0.2, "steps": 0.2},
 }
+# The fourth version: the v4 action layer (yaw damping 60), pushes up to 12 N s.
+register(
+    id="BonnieWalk-v4",
+    entry_point="bonnie_env.env:BonnieEnv",
+    max_episode_steps=1000,
+    kwargs={**WALK_V2_KWARGS, "push_impulse_ns": 12.0, "action_layer": "v4"},
+)
+register(
+    id="BonnieStand-v4",
+    entry_point="bonnie_env.env:BonnieEnv",
+    max_episode_steps=1000,
+    kwargs={"stand_only": True, "action_layer": "v4"},
+)
 # The third version: v2's tasks through the v3 action layer (wbc.locomotion.layers: the wider
 # action space, the swing foot on the heading): the shipped policy's.
 register(

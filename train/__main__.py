@@ -119,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
     p.add_argument("--no-randomize", action="store_true",
                    help="no friction, mass or motor randomization")
-    p.add_argument("--action-layer", choices=["auto", "v1", "v2", "v3"], default="auto",
+    p.add_argument("--action-layer", choices=["auto", "v1", "v2", "v3", "v4"], default="auto",
                    help="the action layer the policy was trained with (wbc.locomotion.layers: "
                         "v1, ground features off; v2; v3, wider actions); auto reads the "
                         "policy folder's config.yaml (default)")

@@ -111,6 +111,10 @@ class TrainConfig:
         ``{"start": s, "full_at_steps": n}``: the training environments' difficulty (pushes
         and terrain) rises from ``s`` to 1 over ``n`` steps (:mod:`train.curriculum`); empty:
         full difficulty throughout.
+    adaptive_lr
+        ``{"target_kl": t, "min_lr": a, "max_lr": b}`` (and ``factor``, 1.5): PPO's learning
+        rate follows the KL divergence of its updates (:mod:`train.adaptive_lr`), starting at
+        ``algo_kwargs.learning_rate``; empty: that rate throughout.
     """
 
     name: str
@@ -128,6 +132,7 @@ class TrainConfig:
     select_episodes: int = 100
     torch_threads: int | None = None
     curriculum: dict[str, Any] = dataclasses.field(default_factory=dict)
+    adaptive_lr: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.algo not in ALGORITHMS:
@@ -151,6 +156,11 @@ class TrainConfig:
         from train.curriculum import check_curriculum
 
         object.__setattr__(self, "curriculum", check_curriculum(dict(self.curriculum or {})))
+        from train.adaptive_lr import check_adaptive_lr
+
+        object.__setattr__(self, "adaptive_lr", check_adaptive_lr(dict(self.adaptive_lr or {})))
+        if self.adaptive_lr and self.algo != "ppo":
+            raise ValueError(f"adaptive_lr: follows PPO's KL divergence; {self.algo} has none")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data for ``config.yaml``; :func:`from_dict` reads it back."""

@@ -27,6 +27,7 @@ from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize
 
 from train import atomic, manifest, normalization, replay_buffer, run_folder, safe_load
+from train.adaptive_lr import AdaptiveLearningRate
 from train.batched_vec_env import BatchedSubprocVecEnv
 from train.config import TrainConfig, load_config, save_config
 from train.curriculum import Curriculum, difficulty
@@ -416,6 +417,8 @@ def _build(config: TrainConfig, folder: Path, latest: tuple[Path, Path, int] | N
     ]
     if config.curriculum:
         callbacks.insert(0, Curriculum(**config.curriculum))
+    if config.adaptive_lr:
+        callbacks.insert(0, AdaptiveLearningRate(**config.adaptive_lr))
     return model, env, callbacks
 
 

@@ -39,6 +39,7 @@ def _policy_folder(tmp_path: Path, env_id: str | None) -> Path:
 @pytest.mark.parametrize(("env_id", "layer"), [
     ("BonnieWalk-v1", "v1"), ("BonnieStand-v1", "v1"), ("BonnieWalk-v2", "v2"),
     ("BonnieStand-v2", "v2"), ("BonnieWalk-v3", "v3"), ("BonnieStand-v3", "v3"),
+    ("BonnieWalk-v4", "v4"), ("BonnieStand-v4", "v4"),
     ("BonnieJointWalk-v2", None),  # no action layer: left to the controller
 ])
 def test_deploy_picks_the_action_layer_the_policy_was_trained_with(tmp_path, env_id: str,
@@ -56,10 +57,10 @@ def test_without_a_config_the_controller_decides_and_asking_wins(tmp_path, capsy
     bare = _policy_folder(tmp_path, None)
     assert choose_action_layer(bare, "auto") is None
     assert "the ONNX file names" in capsys.readouterr().err  # says it could not tell
-    for name in ("v1", "v2", "v3"):
+    for name in ("v1", "v2", "v3", "v4"):
         assert choose_action_layer(bare, name) == name
     with pytest.raises(ValueError, match="action_layer"):
-        choose_action_layer(bare, "v4")
+        choose_action_layer(bare, "v5")
 
 
 def test_a_config_may_not_set_the_action_layer_beside_its_id() -> None:

@@ -66,6 +66,19 @@ def test_v3_changes_v2s_action_ranges_and_the_swing_yaw_alone(robot) -> None:
         zero))
 
 
+def test_v4_is_v3_with_the_yaw_damping_doubled(robot) -> None:
+    v3, v4 = action_layer("v3"), action_layer("v4")
+    assert v4.actions == v3.actions and v4.gains == v3.gains
+    assert v3.yaw_damping is None and v4.yaw_damping == 60.0
+    config, default = v4.wbc_config(robot), default_wbc_config(robot)
+    assert config.k_wd[2, 2] == 60.0 == 2.0 * default.k_wd[2, 2]
+    k_wd = np.array(default.k_wd)
+    k_wd[2, 2] = 60.0
+    assert _same_config(config, dataclasses.replace(default, k_wd=k_wd))
+    assert _same_config(v4.wbc_config(robot, "daqp"),
+                        dataclasses.replace(default_wbc_config(robot, "daqp"), k_wd=k_wd))
+
+
 def test_a_layers_yaw_damping_replaces_the_defaults_and_nothing_else(robot) -> None:
     from wbc.locomotion import ActionLayer
 
@@ -144,7 +157,7 @@ def test_a_malformed_table_is_refused(table, message: str) -> None:
 
 def test_an_unknown_layer_is_refused_naming_the_known_ones() -> None:
     for bad in ("v9", None, 3):
-        with pytest.raises(ValueError, match=r"\['v1', 'v2', 'v3'\]"):
+        with pytest.raises(ValueError, match=r"\['v1', 'v2', 'v3', 'v4'\]"):
             action_layer(bad)
     layer = ACTION_LAYERS["v3"]
     assert action_layer(layer) is layer

@@ -4,7 +4,7 @@ damping, by name, so that the robot runs the layer its policy was trained with.
 A policy is trained against one action layer; on any other it meets a controller it never saw
 (the shipped v2 policy with only the yaw damping raised from 30 to 150 fell in 8 of 20 command
 episodes instead of 3; README, "The walking envelope"). A layer's yaw damping (``K_wd,z``)
-may differ from :func:`wbc.locomotion.default_wbc_config`'s; none does yet. The environment
+may differ from :func:`wbc.locomotion.default_wbc_config`'s (v4's does). The environment
 (``action_layer=``) and the robot-side runner (:class:`wbc.deploy.PolicyRunner`) both build
 theirs from this table.
 
@@ -25,6 +25,14 @@ theirs from this table.
   ``benchmarks/yaw_damping.py``): scripted stepping in place for 10 s fell in 5 and 9 of 10
   seeded episodes, against 0 of 10 at v2's values (0.48 m and 50: 0 of 10 each, together 7
   of 10; session 13). The policy reaches a lower CoM through the wider vertical feed-forward.
+- ``v4``: v3 with the WBC's yaw damping ``K_wd,z`` at 60 (from 30). The v3 policy, not
+  retrained, at 60 tracked the yaw rate within 0.16-0.28 rad/s (instantaneous, over the
+  envelope's groups; 0.23-0.41 at 30) and fell as often (push 8 N s: 2 of 20 at both;
+  ``benchmarks/yaw_damping.py``, session 17); at 80 and 150 its side pushes fell more (5, 11
+  of 20). The scripted stepping gait (the zero action) is marginal there: in place for 10 s on
+  estimated state with the default sensor noise it fell in 6 of 10 seeds (0 at 30; 0 with
+  exact sensors at 80, where any one noise source alone removed still left 4-8 of 10 falling;
+  session 18), so a v4 policy starts from a prior that must learn to keep its feet.
 """
 
 from __future__ import annotations
@@ -81,6 +89,7 @@ ACTION_LAYERS: dict[str, ActionLayer] = {
     "v1": ActionLayer("v1", DEFAULT_ACTIONS, FLAT_GROUND_GAINS),
     "v2": ActionLayer("v2", DEFAULT_ACTIONS, LocomotionGains()),
     "v3": ActionLayer("v3", V3_ACTIONS, LocomotionGains(swing_yaw_world=1.0)),
+    "v4": ActionLayer("v4", V3_ACTIONS, LocomotionGains(swing_yaw_world=1.0), yaw_damping=60.0),
 }
 
 
