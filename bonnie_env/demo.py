@@ -181,7 +181,7 @@ def run(video: str | None, viewer: bool, seconds_per_part: float,
           f"per part:")
     with warnings.catch_warnings():
         # v1 on purpose (simulator state, no randomization: the controller alone), which
-        # gymnasium calls out of date beside v3; a newcomer's first run should not say so
+        # gymnasium calls out of date beside the newer ids; a newcomer's first run should not say so
         warnings.filterwarnings("ignore", message=".*out of date", category=DeprecationWarning)
         env = gym.make("BonnieStand-v1", render_mode=render_mode,
                        max_episode_steps=round(total * 50) + 10, **size)
@@ -248,9 +248,13 @@ def run_policy(path: Path, render_mode: str | None, seconds_per_part: float, rec
     env_id = trained_on(path.parent)
     print(f"shipped policy ({path.parent.name}) on {env_id} (flat ground; randomized "
           f"friction, mass, motors, sensor noise):")
-    env = gym.make(env_id, render_mode=render_mode, push_interval_s=None,
-                   max_episode_steps=round(len(POLICY_PARTS) * seconds_per_part * 50) + 10,
-                   terrain="flat", **(size or {}))
+    with warnings.catch_warnings():
+        # the policy's own env, which gymnasium calls out of date once a newer version is
+        # registered (v4, for a retrain) before its policy ships
+        warnings.filterwarnings("ignore", message=".*out of date", category=DeprecationWarning)
+        env = gym.make(env_id, render_mode=render_mode, push_interval_s=None,
+                       max_episode_steps=round(len(POLICY_PARTS) * seconds_per_part * 50) + 10,
+                       terrain="flat", **(size or {}))
     recorder = Recorder(env, record)
     observation, _ = env.reset(seed=0)
     for part in POLICY_PARTS:

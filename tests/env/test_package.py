@@ -98,8 +98,8 @@ def test_missing_extra_is_a_module_not_found_error() -> None:
 
 @pytest.mark.parametrize("name", ["BonnieWalk", "BonnieStand"])
 def test_v0_is_gone_and_points_to_the_latest_version(name: str) -> None:
-    with (pytest.raises(gym.error.DeprecatedEnv, match=f"Please use `{name}-v3` instead"),
-          pytest.warns(DeprecationWarning, match="upgrading to version `v3`")):
+    with (pytest.raises(gym.error.DeprecatedEnv, match=f"Please use `{name}-v4` instead"),
+          pytest.warns(DeprecationWarning, match="upgrading to version `v4`")):
         gym.make(f"{name}-v0")
 
 
