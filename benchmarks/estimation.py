@@ -22,6 +22,7 @@ what the controller and the policy use: the CoM's height over the feet that carr
 from __future__ import annotations
 
 import argparse
+import warnings
 from pathlib import Path
 
 import gymnasium as gym
@@ -94,7 +95,10 @@ def main() -> None:
         ground["push_interval_s"] = None
     errors, standing, walking, falls = [], [], [], 0
     for seed in range(args.episodes):
-        env = gym.make(env_id, state_source="estimated", **ground)
+        with warnings.catch_warnings():  # the policy's own env, however old
+            warnings.filterwarnings("ignore", message=".*out of date",
+                                    category=DeprecationWarning)
+            env = gym.make(env_id, state_source="estimated", **ground)
         obs, _ = env.reset(seed=seed)
         episode, support = [], SupportGround(env)
         while True:
@@ -116,7 +120,11 @@ def main() -> None:
         report(f"{name}, all but each fall's last second", walking, falls, args.episodes)
     if standing:
         report(f"{name}, the episodes that stayed up", standing, 0, args.episodes - falls)
-    env = gym.make("BonnieStand-v1", state_source="estimated", max_episode_steps=3000)
+    with warnings.catch_warnings():
+        # v1 on purpose (the scripted stepping gait, no randomization), which gymnasium calls
+        # out of date beside the newer ids
+        warnings.filterwarnings("ignore", message=".*out of date", category=DeprecationWarning)
+        env = gym.make("BonnieStand-v1", state_source="estimated", max_episode_steps=3000)
     obs, _ = env.reset(seed=0)
     stepping, errors, support = ScriptedController("step"), [], SupportGround(env)
     while True:

@@ -28,6 +28,8 @@ from wbc.locomotion import RobotDescription
 pytest.importorskip("onnxruntime")
 REPO = Path(__file__).resolve().parents[2]
 POLICY = model_dir() / "policies" / "walk_v1" / "policy.onnx"
+#: The shipped policy (v3 layer, trained on estimated state with sensor noise and latency).
+SHIPPED = model_dir() / "policies" / "walk" / "policy.onnx"
 DESCRIPTION = model_dir() / "bonnie_description.json"
 
 
@@ -91,22 +93,20 @@ def runner() -> PolicyRunner:
 
 
 def _walk_through_the_boundary(simulator, *simulator_args: str, timeout_ms: float = 200.0,
-                               controller_args: tuple[str, ...] = (),
+                               controller_args: tuple[str, ...] = ("--action-layer", "v1"),
+                               policy: Path = POLICY,
                                ) -> tuple[subprocess.CompletedProcess, dict]:
-    """3 s of the shipped policy walking in the controller's own process (python -m
-    wbc.deploy) against a new simulator process; its exit and its JSON report. The
-    controller's sensor timeout is loose (0.2 s): CI machines are shared, and this is about
-    walking."""
+    """3 s of ``policy`` walking in the controller's own process (python -m wbc.deploy)
+    against a new simulator process; its exit and its JSON report. The controller's sensor
+    timeout is loose (0.2 s): CI machines are shared, and this is about walking."""
     sim = simulator(*simulator_args)
     # Outside the checkout: a failed run must not leave its report in the user's runs/.
     folder = tempfile.TemporaryDirectory(prefix="test_boundary_")
     out_file = Path(folder.name) / "boundary.json"
     result = subprocess.run(
-        [sys.executable, "-m", "wbc.deploy", "--onnx", str(POLICY), "--description",
+        [sys.executable, "-m", "wbc.deploy", "--onnx", str(policy), "--description",
          str(DESCRIPTION), "--port", str(sim.port), "--seconds", "3",
-         "--timeout-ms", str(timeout_ms),
-         "--json", str(out_file), "--action-layer", "v1",  # POLICY is a v1 policy
-         *controller_args],
+         "--timeout-ms", str(timeout_ms), "--json", str(out_file), *controller_args],
         cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)},
         capture_output=True, text=True, timeout=600)  # compiling the kernels comes first
     assert result.returncode == 0, result.stdout + result.stderr
@@ -131,13 +131,14 @@ def _assert_walked(result: subprocess.CompletedProcess, out: dict) -> None:
 def test_the_shipped_policy_walks_through_the_process_boundary(simulator) -> None:
     """The controller's own process for 3 s of walking against a simulator in lockstep, whose
     closed loop does not depend on the machine's load: it stays up, moves forward, answers
-    every sample, and imports no simulator or learning package. Exact sensors: this checks the
-    boundary, not the policy's robustness to noise, which the protocol's tables measure (the
-    shipped v1 policy, trained on true state, falls in 1 of 6 noisy 5 s episodes here)."""
+    every sample, and imports no simulator or learning package. The shipped policy as it
+    would run on a robot: its own layer, read from the ONNX file (v3), on the estimator, with
+    the simulator's sensor noise and latency."""
     # The sensor timeout is a real-time reaction; in lockstep a starved simulator only slows
     # the loop down, so the controller may wait long (2 s).
-    result, out = _walk_through_the_boundary(simulator, "--lockstep", "--no-noise",
-                                             timeout_ms=2000.0)
+    result, out = _walk_through_the_boundary(simulator, "--lockstep", timeout_ms=2000.0,
+                                             controller_args=(), policy=SHIPPED)
+    assert "action layer v3" in result.stdout, result.stdout
     _assert_walked(result, out)
     simulated = out["simulator"]
     assert simulated["lockstep"] and simulated["resyncs"] == 0
@@ -163,8 +164,9 @@ def _kept_real_time(simulated: dict) -> tuple[bool, str]:
     return missed <= OVERLOADED_MISSED_PERCENT and resyncs == 0, figures
 
 
-def test_the_shipped_policy_walks_in_real_time(simulator) -> None:
-    """The same walk with the simulator keeping real time (1 kHz, 0.7 ms for the torques). A
+def test_a_policy_walks_in_real_time(simulator) -> None:
+    """A walk with the simulator keeping real time (1 kHz, 0.7 ms for the torques): the
+    first (v1) policy on exact sensors, so that a fall here is the timing's, not noise's. A
     fall, limp or damping on a machine too loaded to keep real time (:func:`_kept_real_time`)
     gets one more run; a second overloaded one skips, naming the figures: the lockstep test
     above has already checked the boundary, and a loaded machine cannot say anything about
@@ -172,8 +174,9 @@ def test_the_shipped_policy_walks_in_real_time(simulator) -> None:
     # Both loops under SCHED_FIFO where permitted (root or CAP_SYS_NICE), as on a robot: with a
     # training run beside it, 0.1 % of the simulator's deadlines missed instead of 13 %.
     for attempt in range(2):
-        result, out = _walk_through_the_boundary(simulator, "--no-noise", "--rt-priority", "80",
-                                                 controller_args=("--rt-priority", "80"))
+        result, out = _walk_through_the_boundary(
+            simulator, "--no-noise", "--rt-priority", "80",
+            controller_args=("--action-layer", "v1", "--rt-priority", "80"))
         episode, simulated = out["episodes"][0], out["simulator"]
         walked = not (episode["fell"] or episode["damped"] or simulated["falls"]
                       or simulated["limp_events"])
