@@ -4,8 +4,11 @@ Three panels against training steps: the mean evaluation return, the fraction of
 episodes that fell, and the forward-speed error; the top axis gives the training clock (h).
 Each point is one evaluation (``eval_episodes`` episodes at the curriculum's difficulty of
 that moment), so single points are noisy: the line is a running mean over five.
+``--compare`` draws another run's running mean beside it (dashed), on the same step axis: a
+retrain against the run before it.
 
     python scripts/learning_curve.py runs/walk_v2_ppo --out docs/retrain_curve.png
+    python scripts/learning_curve.py runs/walk_v4_ppo --compare runs/walk_v3_ppo --out c.png
 """
 
 from __future__ import annotations
@@ -34,29 +37,47 @@ def running_mean(values: np.ndarray, width: int = 5) -> np.ndarray:
         return np.where(n > 0, (sums[ends] - sums[starts]) / np.maximum(n, 1), np.nan)
 
 
+def _evaluations(run: Path) -> dict[str, np.ndarray]:
+    """``run``'s ``eval/evaluations.npz``, or ``SystemExit`` naming what it lacks."""
+    with np.load(run / "eval" / "evaluations.npz") as data:
+        arrays = {key: data[key] for key in data.files}
+    missing = sorted({"timesteps", "results", "falls", "forward_error_mps"} - set(arrays))
+    if missing:
+        raise SystemExit(f"{run}: eval/evaluations.npz has no {missing} (a run from before "
+                         "these metrics were recorded)")
+    return arrays
+
+
+def _panels(data: dict[str, np.ndarray]) -> tuple[tuple[str, np.ndarray], ...]:
+    """(label, one value per evaluation) of the three panels."""
+    return (("evaluation return", data["results"].mean(axis=1)),
+            ("episodes fallen", np.nanmean(np.asarray(data["falls"], float), axis=1)),
+            ("forward error (m/s)", np.nanmean(data["forward_error_mps"], axis=1)))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run", type=Path, help="a run folder")
     parser.add_argument("--out", type=Path, required=True, help="the PNG to write")
+    parser.add_argument("--compare", type=Path, help="another run folder, drawn dashed")
     args = parser.parse_args()
-    data = np.load(args.run / "eval" / "evaluations.npz")
-    missing = sorted({"timesteps", "results", "falls", "forward_error_mps"} - set(data.files))
-    if missing:
-        raise SystemExit(f"{args.run}: eval/evaluations.npz has no {missing} (a run from "
-                         "before these metrics were recorded)")
+    data = _evaluations(args.run)
     steps_m = data["timesteps"] / 1e6
-    panels = (("evaluation return", data["results"].mean(axis=1)),
-              ("episodes fallen", np.nanmean(np.asarray(data["falls"], float), axis=1)),
-              ("forward error (m/s)", np.nanmean(data["forward_error_mps"], axis=1)))
+    panels = _panels(data)
+    other = None if args.compare is None else _evaluations(args.compare)
     clock = None  # (steps in M, hours) of the evaluations that recorded the clock
-    if "elapsed_s" in data.files:
+    if "elapsed_s" in data:
         known = np.isfinite(data["elapsed_s"])
         if known.sum() >= 2:
             clock = (steps_m[known], data["elapsed_s"][known] / 3600.0)
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
-    for axis, (label, values) in zip(axes, panels, strict=True):
+    for index, (axis, (label, values)) in enumerate(zip(axes, panels, strict=True)):
         axis.plot(steps_m, values, ".", color="0.6", label="one evaluation")
-        axis.plot(steps_m, running_mean(values), "-", color="C0", label="mean of 5")
+        axis.plot(steps_m, running_mean(values), "-", color="C0",
+                  label="mean of 5" if other is None else f"{args.run.name}, mean of 5")
+        if other is not None:
+            axis.plot(other["timesteps"] / 1e6, running_mean(_panels(other)[index][1]), "--",
+                      color="C1", label=f"{args.compare.name}, mean of 5")
         axis.set_xlabel("training steps (M)")
         axis.set_ylabel(label)
         axis.grid(alpha=0.3)
@@ -70,7 +91,10 @@ def main() -> None:
             hours = MaxNLocator(8).tick_values(clock[1][0], clock[1][-1])
             top.set_xticks(hours[(hours >= clock[1][0]) & (hours <= clock[1][-1])])
     axes[0].legend(loc="lower right", fontsize=8)
-    fig.suptitle(f"{args.run.name}: in-training evaluations", fontsize=10)
+    title = f"{args.run.name}: in-training evaluations"
+    if other is not None:
+        title += f" (dashed: {args.compare.name})"
+    fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=90)

@@ -241,6 +241,18 @@ def test_the_learning_curve_script_draws_a_run_and_its_running_mean(tmp_path: Pa
 
     image = imageio.imread(out)
     assert image.shape[0] > 200 and image.shape[1] > 800 and image.std() > 5.0
+    # Beside another run: its dashed mean is drawn in the second colour (C1, orange), which
+    # the single run's figure has nowhere.
+    done = subprocess.run([sys.executable, str(REPO / "scripts" / "learning_curve.py"),
+                           str(run), "--compare", str(run), "--out", str(tmp_path / "b.png")],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+
+    def orange(picture: np.ndarray) -> int:
+        rgb = picture[..., :3].astype(int)
+        return int(((rgb[..., 0] > 230) & (abs(rgb[..., 1] - 127) < 30) & (rgb[..., 2] < 40)).sum())
+
+    assert orange(image) == 0 and orange(imageio.imread(tmp_path / "b.png")) > 100
 
 
 def test_the_figure_script_refuses_seeds_evaluated_on_different_grids(tmp_path: Path) -> None:
