@@ -3,7 +3,7 @@
 ``import bonnie_env`` registers (version history in :class:`bonnie_env.env.BonnieEnv`):
 
 - ``BonnieWalk-v4``/``BonnieStand-v4``: the v3 tasks through the v4 action layer (v3's with
-  the WBC's yaw damping doubled), the walking task's pushes up to 12 N s (from 10: the 8 N s
+  the WBC's yaw damping raised to 80), the walking task's pushes up to 12 N s (from 10: the 8 N s
   the envelope asks to survive from any side, and the 12 N s of its stretch, inside the range
   trained on); the ``walk_v4_ppo`` retrain's;
 - ``BonnieWalk-v3``/``BonnieStand-v3``: the v2 tasks through the v3 action layer
@@ -53,7 +53,7 @@ WALK_V2_KWARGS = {
     "observation_noise": 1.0,
     "terrain": {"flat": 0.4, "rough": 0.2, "slope": 0.2, "steps": 0.2},
 }
-# The fourth version: the v4 action layer (yaw damping 60), pushes up to 12 N s.
+# The fourth version: the v4 action layer (yaw damping 80), pushes up to 12 N s.
 register(
     id="BonnieWalk-v4",
     entry_point="bonnie_env.env:BonnieEnv",

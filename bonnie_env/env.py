@@ -141,7 +141,7 @@ class BonnieEnv(BonnieTask):
       The shipped policy, trained before it, fell far less with it on every terrain
       (README, "State estimation").
     - v4 (``BonnieWalk-v4``, ``BonnieStand-v4``; the ``walk_v4_ppo`` retrain's): the action
-      layer ``"v4"``, v3's with the WBC's yaw-rate damping ``K_wd,z`` at 60 (from 30), and
+      layer ``"v4"``, v3's with the WBC's yaw-rate damping ``K_wd,z`` at 80 (from 30), and
       the walking task's pushes up to 12 N s (from 10); everything else v3's.
     - v3 (``BonnieWalk-v3``, ``BonnieStand-v3``; the shipped policy's, ``walk_v3_ppo``): the action
       layer ``"v3"`` (:mod:`wbc.locomotion.layers`): the action ranges that the v2 policy held

@@ -66,14 +66,14 @@ def test_v3_changes_v2s_action_ranges_and_the_swing_yaw_alone(robot) -> None:
         zero))
 
 
-def test_v4_is_v3_with_the_yaw_damping_doubled(robot) -> None:
+def test_v4_is_v3_with_the_yaw_damping_raised_to_80(robot) -> None:
     v3, v4 = action_layer("v3"), action_layer("v4")
     assert v4.actions == v3.actions and v4.gains == v3.gains
-    assert v3.yaw_damping is None and v4.yaw_damping == 60.0
+    assert v3.yaw_damping is None and v4.yaw_damping == 80.0
     config, default = v4.wbc_config(robot), default_wbc_config(robot)
-    assert config.k_wd[2, 2] == 60.0 == 2.0 * default.k_wd[2, 2]
+    assert config.k_wd[2, 2] == 80.0 and default.k_wd[2, 2] == 30.0
     k_wd = np.array(default.k_wd)
-    k_wd[2, 2] = 60.0
+    k_wd[2, 2] = 80.0
     assert _same_config(config, dataclasses.replace(default, k_wd=k_wd))
     assert _same_config(v4.wbc_config(robot, "daqp"),
                         dataclasses.replace(default_wbc_config(robot, "daqp"), k_wd=k_wd))

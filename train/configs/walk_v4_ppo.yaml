@@ -1,7 +1,7 @@
 # PPO on BonnieWalk-v4 from scratch: the v3 task (estimated state with sensor noise and latency,
 # commands forward -0.5..1.2 m/s, lateral +-0.4 m/s, yaw +-1.2 rad/s, friction 0.4..1.2,
 # flat/rough/slope/steps ground) with pushes up to 12 N s, through the v4 action layer (v3's
-# with the WBC's yaw damping K_wd,z 60). Every PPO setting is walk_v3_ppo's but the learning
+# with the WBC's yaw damping K_wd,z 80). Every PPO setting is walk_v3_ppo's but the learning
 # rate, which follows the updates' KL divergence (train.adaptive_lr): v3's constant 3e-4 let
 # the mean KL per update grow from 0.026 to 0.19 as the policy's action noise shrank, and its
 # evaluations slipped over the last 1.5 M steps.

@@ -25,14 +25,16 @@ theirs from this table.
   ``benchmarks/yaw_damping.py``): scripted stepping in place for 10 s fell in 5 and 9 of 10
   seeded episodes, against 0 of 10 at v2's values (0.48 m and 50: 0 of 10 each, together 7
   of 10; session 13). The policy reaches a lower CoM through the wider vertical feed-forward.
-- ``v4``: v3 with the WBC's yaw damping ``K_wd,z`` at 60 (from 30). The v3 policy, not
-  retrained, at 60 tracked the yaw rate within 0.16-0.28 rad/s (instantaneous, over the
-  envelope's groups; 0.23-0.41 at 30) and fell as often (push 8 N s: 2 of 20 at both;
-  ``benchmarks/yaw_damping.py``, session 17); at 80 and 150 its side pushes fell more (5, 11
-  of 20). The scripted stepping gait (the zero action) is marginal there: in place for 10 s on
-  estimated state with the default sensor noise it fell in 6 of 10 seeds (0 at 30; 0 with
-  exact sensors at 80, where any one noise source alone removed still left 4-8 of 10 falling;
-  session 18), so a v4 policy starts from a prior that must learn to keep its feet.
+- ``v4``: v3 with the WBC's yaw damping ``K_wd,z`` at 80 (from 30). The v3 policy, not
+  retrained, tracked the yaw rate within 0.14-0.24 rad/s at 80 (instantaneous, over the
+  envelope's groups, the commands group the highest; 0.16-0.28 at 60, 0.23-0.41 at 30) and
+  fell a little more from 8 N s pushes (5 of 20, against 2 at 30 and 60;
+  ``benchmarks/yaw_damping.py``, session 17): the issue's 0.2 rad/s on the command box needs
+  the higher end of the 60-80 that measurement suggested. The scripted stepping gait (the zero
+  action) is marginal there: in place for 10 s on estimated state with the default sensor
+  noise it fell in 6 of 10 seeds at 80, and as often at 60 (6) and 70 (3), none at 30 (0 with
+  exact sensors at 80, where any one noise source alone removed still left 4-8 of 10
+  falling; session 18), so a v4 policy starts from a prior that must learn to keep its feet.
 """
 
 from __future__ import annotations
@@ -89,7 +91,7 @@ ACTION_LAYERS: dict[str, ActionLayer] = {
     "v1": ActionLayer("v1", DEFAULT_ACTIONS, FLAT_GROUND_GAINS),
     "v2": ActionLayer("v2", DEFAULT_ACTIONS, LocomotionGains()),
     "v3": ActionLayer("v3", V3_ACTIONS, LocomotionGains(swing_yaw_world=1.0)),
-    "v4": ActionLayer("v4", V3_ACTIONS, LocomotionGains(swing_yaw_world=1.0), yaw_damping=60.0),
+    "v4": ActionLayer("v4", V3_ACTIONS, LocomotionGains(swing_yaw_world=1.0), yaw_damping=80.0),
 }
 
 
