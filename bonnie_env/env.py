@@ -245,8 +245,8 @@ class BonnieEnv(BonnieTask):
             inertia, the layer's yaw damping).
         action_layer
             The action layer of an environment version (:data:`wbc.locomotion.ACTION_LAYERS`:
-            ``"v1"``, ``"v2"``, ``"v3"``): its action space, gains and WBC yaw damping, what
-            the robot-side runner builds from the same name.
+            ``"v1"``, ``"v2"``, ``"v3"``, ``"v4"``): its action space, gains and WBC yaw
+            damping, what the robot-side runner builds from the same name.
         xml_file
             Another MJCF scene of Bonnie's topology (the robot description is read from it);
             default ``models/scene.xml``.

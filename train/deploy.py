@@ -110,7 +110,7 @@ def choose_action_layer(onnx: Path, action_layer: str) -> str | None:
     trained = trained_action_layer(onnx)
     if trained is None:
         print(f"deploy: no config.yaml beside {onnx} naming a WBC env: the controller runs the "
-              f"action layer the ONNX file names, else v2's (--action-layer v1|v2|v3 says it)",
+              f"action layer the ONNX file names, else v2's (--action-layer v1|v2|v3|v4 says it)",
               file=sys.stderr)
     return trained
 

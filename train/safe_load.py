@@ -142,13 +142,13 @@ def _rebuild(key: str, data: dict[str, Any], algo: type[BaseAlgorithm],
     if key == "policy_class":
         return algo.policy_aliases["MlpPolicy"]
     if key == "lr_schedule":
-        return _constant(_number(data, "learning_rate", algo_kwargs, path))
+        return constant_schedule(_number(data, "learning_rate", algo_kwargs, path))
     if key == "learning_rate":
         return _number(data, "learning_rate", algo_kwargs, path)
     if key in ("clip_range", "clip_range_vf"):
         match = _CONSTANT.search(str(entry.get("value_schedule", "")))
         value = float(match.group(1)) if match else algo_kwargs.get(key, _DEFAULTS["clip_range"])
-        return _constant(float(value))
+        return constant_schedule(float(value))
     if key == "train_freq":
         value = algo_kwargs.get("train_freq", _DEFAULTS["train_freq"])
         return tuple(value) if isinstance(value, list) else value
@@ -158,7 +158,7 @@ def _rebuild(key: str, data: dict[str, Any], algo: type[BaseAlgorithm],
         f"(--trust-pickle)")
 
 
-def _constant(value: float) -> Any:
+def constant_schedule(value: float) -> Any:
     """SB3's own constant schedule (what it pickles for a float learning rate or clip range)."""
     return FloatSchedule(ConstantSchedule(value))
 
