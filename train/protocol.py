@@ -43,7 +43,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import multiprocessing
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -204,9 +204,12 @@ def _load(spec: PolicySpec, env_id: str) -> Any:
 
 def run_group_episode(policy: Any, env_id: str, group: Group, group_index: int, episode: int,
                       episodes: int, seed: int, seconds: float,
-                      envs: dict[str, Any] | None = None, ramp: bool = True) -> EpisodeResult:
+                      envs: dict[str, Any] | None = None, ramp: bool = True,
+                      observer: Callable[[Any, dict[str, Any]], None] | None = None,
+                      ) -> EpisodeResult:
     """One episode of ``group`` (see the module docstring for the seeds, the push and
-    ``ramp``)."""
+    ``ramp``); ``observer(env, info)``, when given, sees the environment after every step (a
+    diagnostic replaying an episode: ``scripts/terrain_falls.py``)."""
     import gymnasium as gym
 
     key = f"{env_id}/{group.name}"
@@ -240,6 +243,8 @@ def run_group_episode(policy: Any, env_id: str, group: Group, group_index: int, 
             pushed = True
         action, _ = policy.predict(observation)
         observation, _, terminated, truncated, info = env.step(action)
+        if observer is not None:
+            observer(env, info)
         if info["time_s"] >= 1.0 and not info["unstable"]:  # past the start's transient
             errors.append(info["command"] - info["velocity_heading"])
         if terminated or truncated:
