@@ -1,12 +1,12 @@
 """The state estimator while the robot runs on it: the env with ``state_source="estimated"``.
 
 Prints, for the shipped policy on the env it was trained on (its ``config.yaml``; seeded 20 s
-episodes, that env's defaults: on ``BonnieWalk-v2`` its terrain mixture, pushes and
-randomization; ``--flat`` for flat ground, ``--no-pushes`` without its pushes, ``--policy walk_v1``
-for the first policy on its own env) and for 60 s of scripted stepping in place, the
-estimated CoM's velocity and height errors against the simulator's truth (RMSE) and the falls;
-for the policy also while it walked (every episode but a fall's last second) and over the
-episodes that did not fall.
+episodes, that env's defaults: on the shipped policy's ``BonnieWalk-v3`` its terrain mixture,
+pushes and randomization; ``--flat`` for flat ground, ``--no-pushes`` without its pushes,
+``--policy walk_v1`` for the first policy on its own env) and for 60 s of scripted stepping
+in place, the estimated CoM's velocity and height errors against the simulator's truth
+(RMSE) and the falls; for the policy also while it walked (every episode but a fall's last
+second) and over the episodes that did not fall.
 
 Two height errors: in the world (the estimated CoM's z against the true one), and above the
 ground the robot stands on (the estimate above the filter's ground, ``ground_height_m``,

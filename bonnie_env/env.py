@@ -2,7 +2,8 @@
 
 Registered as ``BonnieWalk-v2`` (velocity tracking on estimated state, uneven ground and
 randomization) and ``BonnieStand-v2`` (zero command, no randomization), their first versions
-``-v1``, and ``-v3`` (v2's tasks through the v3 action layer); see
+``-v1``, ``-v3`` (v2's tasks through the v3 action layer) and ``-v4`` (v3's through the v4 layer,
+yaw damping 80, walking pushes up to 12 N s); see
 ``bonnie_env/__init__.py``. The action layer is :mod:`wbc.locomotion` (the code a robot runs);
 commands, pushes, randomization, rendering and rewards are in their own modules of this package.
 """

@@ -3,8 +3,8 @@
 Each entry's physical value is ``clip(nominal + scale * a, low, high)``: a zero action is the
 scripted stepping gait (a good prior for a policy), and the clip keeps every value physical.
 The robot and the simulator map actions with this same table: :data:`ACTION_TABLE` for the v1
-and v2 environments, :data:`ACTION_TABLE_V3` for v3 (:class:`ActionSpace`, chosen with the rest
-of an environment version's action layer in :mod:`wbc.locomotion.layers`).
+and v2 environments, :data:`ACTION_TABLE_V3` for v3 and v4 (:class:`ActionSpace`, chosen with
+the rest of an environment version's action layer in :mod:`wbc.locomotion.layers`).
 """
 
 from __future__ import annotations

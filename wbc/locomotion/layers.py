@@ -32,7 +32,7 @@ theirs from this table.
   ``benchmarks/yaw_damping.py``, session 17): the issue's 0.2 rad/s on the command box needs
   the higher end of the 60-80 that measurement suggested. The scripted stepping gait (the zero
   action) is marginal there: in place for 10 s on estimated state with the default sensor
-  noise it fell in 6 of 10 seeds at 80, and as often at 60 (6) and 70 (3), none at 30 (0 with
+  noise it fell in 6 of 10 seeds at 80, 6 at 60 and 3 at 70, none at 30 (0 with
   exact sensors at 80, where any one noise source alone removed still left 4-8 of 10
   falling; session 18), so a v4 policy starts from a prior that must learn to keep its feet.
 """

@@ -57,7 +57,7 @@ class LocomotionGains(NamedTuple):
     swing_yaw_world
         In [0, 1]: what a swing leg's hip yaw holds
         (:func:`wbc.locomotion.swing.swing_hip_yaw_target`): 0 the joint at zero, the foot
-        turning with the trunk (v1, v2); 1 the foot at the commanded heading in the world (v3).
+        turning with the trunk (v1, v2); 1 the foot at the commanded heading in the world (v3, v4).
     """
 
     ankle_kp_nm_per_rad: float = 0.0
