@@ -4,8 +4,8 @@ Three panels against training steps: the mean evaluation return, the fraction of
 episodes that fell, and the forward-speed error; the top axis gives the training clock (h).
 Each point is one evaluation (``eval_episodes`` episodes at the curriculum's difficulty of
 that moment), so single points are noisy: the line is a running mean over five.
-``--compare`` draws another run's running mean beside it (dashed), on the same step axis: a
-retrain against the run before it.
+``--compare`` draws another run's running mean beside it (dashed), on the same step axis, and
+no clock axis (the runs' clocks differ): a retrain against the run before it.
 
     python scripts/learning_curve.py runs/walk_v2_ppo --out docs/retrain_curve.png
     python scripts/learning_curve.py runs/walk_v4_ppo --compare runs/walk_v3_ppo --out c.png
@@ -66,7 +66,9 @@ def main() -> None:
     panels = _panels(data)
     other = None if args.compare is None else _evaluations(args.compare)
     clock = None  # (steps in M, hours) of the evaluations that recorded the clock
-    if "elapsed_s" in data:
+    # Beside another run the step axis reaches past this run's clock, where np.interp would
+    # clamp it and the top axis stop being one: the two runs' clocks differ anyway.
+    if "elapsed_s" in data and other is None:
         known = np.isfinite(data["elapsed_s"])
         if known.sum() >= 2:
             clock = (steps_m[known], data["elapsed_s"][known] / 3600.0)
