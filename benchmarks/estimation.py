@@ -22,14 +22,13 @@ what the controller and the policy use: the CoM's height over the feet that carr
 from __future__ import annotations
 
 import argparse
-import warnings
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
 import bonnie_env  # noqa: F401  (registers the environments)
-from bonnie_env.demo import trained_on
+from bonnie_env.demo import older_version_quiet, trained_on
 from bonnie_env.rewards import CONTACT_THRESHOLD_N
 from bonnie_env.robot import model_dir
 from bonnie_env.scripted import ScriptedController
@@ -95,9 +94,7 @@ def main() -> None:
         ground["push_interval_s"] = None
     errors, standing, walking, falls = [], [], [], 0
     for seed in range(args.episodes):
-        with warnings.catch_warnings():  # the policy's own env, however old
-            warnings.filterwarnings("ignore", message=".*out of date",
-                                    category=DeprecationWarning)
+        with older_version_quiet():  # the policy's own env, however old
             env = gym.make(env_id, state_source="estimated", **ground)
         obs, _ = env.reset(seed=seed)
         episode, support = [], SupportGround(env)
@@ -120,10 +117,7 @@ def main() -> None:
         report(f"{name}, all but each fall's last second", walking, falls, args.episodes)
     if standing:
         report(f"{name}, the episodes that stayed up", standing, 0, args.episodes - falls)
-    with warnings.catch_warnings():
-        # v1 on purpose (the scripted stepping gait, no randomization), which gymnasium calls
-        # out of date beside the newer ids
-        warnings.filterwarnings("ignore", message=".*out of date", category=DeprecationWarning)
+    with older_version_quiet():  # v1 on purpose: the scripted stepping gait, no randomization
         env = gym.make("BonnieStand-v1", state_source="estimated", max_episode_steps=3000)
     obs, _ = env.reset(seed=0)
     stepping, errors, support = ScriptedController("step"), [], SupportGround(env)

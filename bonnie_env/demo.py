@@ -13,9 +13,11 @@ README's picture (half-way through stepping in place); ``--viewer`` opens the Mu
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import time
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -179,10 +181,8 @@ def run(video: str | None, viewer: bool, seconds_per_part: float,
     total = len(SCRIPTED_PARTS) * seconds_per_part
     print(f"scripted controller on BonnieStand-v1 (no randomization), {seconds_per_part:.0f} s "
           f"per part:")
-    with warnings.catch_warnings():
-        # v1 on purpose (simulator state, no randomization: the controller alone), which
-        # gymnasium calls out of date beside the newer ids; a newcomer's first run should not say so
-        warnings.filterwarnings("ignore", message=".*out of date", category=DeprecationWarning)
+    # v1 on purpose (simulator state, no randomization: the controller alone)
+    with older_version_quiet():
         env = gym.make("BonnieStand-v1", render_mode=render_mode,
                        max_episode_steps=round(total * 50) + 10, **size)
     recorder = Recorder(env, bool(video), "step" if picture else None)
@@ -221,6 +221,16 @@ def run(video: str | None, viewer: bool, seconds_per_part: float,
         print(f"video: {video} ({len(frames)} frames, {len(frames) / 25:.0f} s)")
 
 
+@contextlib.contextmanager
+def older_version_quiet() -> Iterator[None]:
+    """Within it, gymnasium's "out of date" warning is not shown: for an older id made on
+    purpose (a policy's own env, the controller alone on v1), where a newer one is registered;
+    a newcomer's first run should not say so."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*out of date", category=DeprecationWarning)
+        yield
+
+
 def trained_on(policy_folder: Path) -> str:
     """The Gymnasium id in the policy folder's ``config.yaml`` (``env.id``), or
     ``BonnieWalk-v1`` (the first shipped policy's) when the folder has none."""
@@ -248,10 +258,7 @@ def run_policy(path: Path, render_mode: str | None, seconds_per_part: float, rec
     env_id = trained_on(path.parent)
     print(f"shipped policy ({path.parent.name}) on {env_id} (flat ground; randomized "
           f"friction, mass, motors, sensor noise):")
-    with warnings.catch_warnings():
-        # the policy's own env, which gymnasium calls out of date once a newer version is
-        # registered (v4, for a retrain) before its policy ships
-        warnings.filterwarnings("ignore", message=".*out of date", category=DeprecationWarning)
+    with older_version_quiet():  # the policy's own env, however old
         env = gym.make(env_id, render_mode=render_mode, push_interval_s=None,
                        max_episode_steps=round(len(POLICY_PARTS) * seconds_per_part * 50) + 10,
                        terrain="flat", **(size or {}))

@@ -11,8 +11,9 @@ is reported, not hidden), and, in the ``WINDOW_S`` before each fall (the fall's 
 - the ground under the trunk: whether it rose or dropped by more than ``LEVEL_M`` over the
   window, or stayed level (the simulator's terrain, which the policy and
   the controller never see);
-- late touch-downs: a foot the gait schedules in stance that is not on the ground (its touch
-  sensor reads under ``CONTACT_N``) with its sole more than ``CLEARANCE_M`` above the terrain
+- late touch-downs: a foot the gait schedules in stance that is not on the ground (the
+  contact the action layer senses from the soles' touch sensors, ``State.foot_contact``) with
+  its sole more than ``CLEARANCE_M`` above the terrain
   under it, for ``MIN_STEPS`` policy steps or more: a foot that stepped down and has not
   landed, pressed by the WBC as if it had.
 
@@ -40,9 +41,8 @@ WINDOW_S, TOPPLE_S = 2.0, 0.4
 #: A change of the ground under the trunk within this (m) is level ground.
 LEVEL_M = 0.01
 #: A scheduled-stance sole this far (m) above the terrain, not touching, for this many policy
-#: steps (20 ms each) or more, is a late touch-down; a touch reading under CONTACT_N (N) is
-#: no contact (bonnie_env.rewards.CONTACT_THRESHOLD_N).
-CLEARANCE_M, MIN_STEPS, CONTACT_N = 0.015, 2, 1.0
+#: steps (20 ms each) or more, is a late touch-down.
+CLEARANCE_M, MIN_STEPS = 0.015, 2
 
 
 @dataclass
@@ -56,45 +56,43 @@ class Trace:
     touch: list[tuple[bool, bool]] = field(default_factory=list)
     clearance_m: list[tuple[float, float]] = field(default_factory=list)
     ground_under_trunk_m: list[float] = field(default_factory=list)
+    _sites: tuple[int, ...] = ()
 
     def observe(self, env: Any, info: dict[str, Any]) -> None:
         """``run_group_episode``'s observer: one row after each step."""
         raw = env.unwrapped
         terrain, data = raw.terrain, raw.data
+        if not self._sites:
+            import mujoco
+
+            self._sites = tuple(mujoco.mj_name2id(raw.model, mujoco.mjtObj.mjOBJ_SITE, name)
+                                for name in ("right_foot", "left_foot"))
         clearance = []
-        for site in self.sites(raw):
+        for site in self._sites:
             x, y, z = data.site_xpos[site]
             clearance.append(float(z - terrain.height_at(x, y)))
         self.time_s.append(float(info["time_s"]))
         self.stance.append(raw.controller.contact)
-        touch = raw._touch  # the soles' touch sensors (N), what the estimator reads
-        self.touch.append((bool(touch[0] >= CONTACT_N), bool(touch[1] >= CONTACT_N)))
+        contact = raw.state.foot_contact  # sensed, what the estimator and the layer read
+        self.touch.append((bool(contact[0] > 0.5), bool(contact[1] > 0.5)))
         self.clearance_m.append((clearance[0], clearance[1]))
         self.ground_under_trunk_m.append(terrain.height_at(float(data.qpos[0]),
                                                            float(data.qpos[1])))
-
-    @staticmethod
-    def sites(raw: Any) -> tuple[int, int]:
-        import mujoco
-
-        return tuple(mujoco.mj_name2id(raw.model, mujoco.mjtObj.mjOBJ_SITE, name)
-                     for name in ("right_foot", "left_foot"))  # type: ignore[return-value]
 
     def late_touchdowns(self) -> list[tuple[float, int, float]]:
         """(start time s, foot 0 right 1 left, largest clearance m) of each late touch-down."""
         found = []
         for foot in (0, 1):
             run: list[tuple[float, float]] = []
-            for t, stance, touch, clear in zip(self.time_s, self.stance, self.touch,
-                                               self.clearance_m, strict=True):
+            # a row that is not one ends the run; the sentinel row ends the last
+            rows = zip(self.time_s, self.stance, self.touch, self.clearance_m, strict=True)
+            for t, stance, touch, clear in [*rows, (0.0, (False, False), (True, True), (0, 0))]:
                 if stance[foot] and not touch[foot] and clear[foot] > CLEARANCE_M:
                     run.append((t, clear[foot]))
                     continue
                 if len(run) >= MIN_STEPS:
                     found.append((run[0][0], foot, max(c for _, c in run)))
                 run = []
-            if len(run) >= MIN_STEPS:
-                found.append((run[0][0], foot, max(c for _, c in run)))
         return sorted(found)
 
 

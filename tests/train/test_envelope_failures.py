@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from script_modules import import_script
 
 REPO = Path(__file__).resolve().parents[2]
 SCRIPT = REPO / "scripts" / "envelope_failures.py"
@@ -16,12 +17,7 @@ SCRIPT = REPO / "scripts" / "envelope_failures.py"
 
 @pytest.fixture(scope="module")
 def failures():
-    sys.path.insert(0, str(REPO / "scripts"))
-    try:
-        import envelope_failures
-    finally:
-        sys.path.remove(str(REPO / "scripts"))
-    return envelope_failures
+    return import_script("envelope_failures")
 
 
 def episode(fell: bool, length_s: float = 20.0, command=(0.5, 0.0, 0.0), angle=None) -> dict:

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from script_modules import import_script
 
 from train.eval_metrics import MetricsEval
 from train.study import load_study
@@ -216,11 +217,7 @@ def test_metrics_eval_records_falls_errors_and_the_clock() -> None:
 
 
 def test_the_learning_curve_script_draws_a_run_and_its_running_mean(tmp_path: Path) -> None:
-    sys.path.insert(0, str(REPO / "scripts"))
-    try:
-        from learning_curve import running_mean
-    finally:
-        sys.path.remove(str(REPO / "scripts"))
+    running_mean = import_script("learning_curve").running_mean
     np.testing.assert_allclose(running_mean(np.array([1.0, 2.0, 3.0, 10.0]), 2),
                                [1.0, 1.5, 2.5, 6.5])
     np.testing.assert_allclose(running_mean(np.array([np.nan, 2.0, np.nan, 4.0]), 2),

@@ -4,23 +4,18 @@ replay of a protocol episode (the shipped policy on the steps group)."""
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from script_modules import import_script
 
 REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
 def script():
-    sys.path.insert(0, str(REPO / "scripts"))
-    try:
-        import terrain_falls
-    finally:
-        sys.path.remove(str(REPO / "scripts"))
-    return terrain_falls
+    return import_script("terrain_falls")
 
 
 def _trace(script, seconds: float, ground, clearance=lambda t: (0.0, 0.0),
