@@ -43,9 +43,11 @@ CONFIG = {
 #: The child: ``python -c RUNNER PATTERN NTH ARGV...``; kills itself in the NTH write of a file
 #: whose path matches PATTERN (none: runs normally), or sends itself SIGTERM when the
 #: environments are being built (PATTERN ``startup``), or (PATTERN ``term:REGEX``) sends itself
-#: SIGTERM before every write matching REGEX and once more at exit, or (PATTERN ``select``)
-#: sends itself SIGTERM 0.5 s into the end-of-training selection (its worker pool starting or
-#: running) and once more at exit.
+#: SIGTERM before every write matching REGEX and once more at exit, or (PATTERN
+#: ``select:starting`` / ``select:running``) sends itself SIGTERM in the end-of-training
+#: selection as its worker pool starts (inside ``map``, which submits every chunk) or as it
+#: first waits for a chunk the workers are running, and once more at exit. At those points, not
+#: after a delay: a selection faster than the delay would end before the signal (flaky in CI).
 RUNNER = """
 import atexit, os, re, signal, sys
 from pathlib import Path
@@ -55,24 +57,34 @@ from train.__main__ import main
 pattern, nth = sys.argv[1], int(sys.argv[2])
 original_write, original_envs = atomic.write_bytes, trainer.make_vec_env
 seen = 0
-if pattern.startswith("term:") or pattern == "select":
+if pattern.startswith(("term:", "select:")):
     atexit.register(os.kill, os.getpid(), signal.SIGTERM)
-if pattern == "select":
-    import threading
+if pattern.startswith("select:"):
+    import concurrent.futures
     from train import selection
-    original_select = selection.select_best
+    original_select, original_pool = selection.select_best, concurrent.futures.ProcessPoolExecutor
     def select_best(*args, **kwargs):
         kwargs["workers"] = 2  # a selection this small would otherwise run in process
-        threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGTERM)).start()
         return original_select(*args, **kwargs)
-    selection.select_best = select_best
+    class Pool(original_pool):
+        def map(self, *args, **kwargs):
+            results = super().map(*args, **kwargs)
+            if pattern == "select:starting":
+                os.kill(os.getpid(), signal.SIGTERM)
+                return results
+            def waiting():
+                os.kill(os.getpid(), signal.SIGTERM)
+                yield from results
+            return waiting()
+    selection.select_best, concurrent.futures.ProcessPoolExecutor = select_best, Pool
 def write_bytes(path, data):
     global seen
     path = Path(path)
     if pattern.startswith("term:"):
         if re.search(pattern[5:], path.as_posix()):
             os.kill(os.getpid(), signal.SIGTERM)
-    elif pattern not in ("", "startup", "select") and re.search(pattern, path.as_posix()):
+    elif pattern not in ("", "startup") and not pattern.startswith("select:") \
+            and re.search(pattern, path.as_posix()):
         seen += 1
         if seen == nth:
             temporary = path.with_name(f".{path.name}{atomic.TEMPORARY_MARK}{os.getpid()}")
@@ -190,12 +202,14 @@ def test_signals_during_and_after_the_save_change_nothing(tmp_path: Path) -> Non
     _resume_and_finish(folder)
 
 
-def test_sigterm_during_the_selection_stops_it_and_resume_selects(tmp_path: Path) -> None:
-    """SIGTERM while the end-of-training selection's workers evaluate: the selection stops (no
-    wait for its chunks), the command exits 128 + SIGTERM with a message and no traceback (a
-    second signal at exit held), the trained run is intact without a selection, and
-    ``--resume`` runs the selection."""
-    process, folder = _start(tmp_path, "select")
+@pytest.mark.parametrize("moment", ["starting", "running"])
+def test_sigterm_during_the_selection_stops_it_and_resume_selects(tmp_path: Path,
+                                                                  moment: str) -> None:
+    """SIGTERM as the end-of-training selection's workers start or while they evaluate: the
+    selection stops (no wait for its chunks), the command exits 128 + SIGTERM with a message
+    and no traceback (a second signal at exit held), the trained run is intact without a
+    selection, and ``--resume`` runs the selection."""
+    process, folder = _start(tmp_path, f"select:{moment}")
     status = process.wait(timeout=240)
     # Every worker of the selection's pool holds the command's stderr: its end of file says
     # that none outlived the command (the old code's orphans held it open for minutes).
