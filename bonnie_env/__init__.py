@@ -5,12 +5,12 @@
 - ``BonnieWalk-v4``/``BonnieStand-v4``: the v3 tasks through the v4 action layer (v3's with
   the WBC's yaw damping raised to 80), the walking task's pushes up to 12 N s (from 10: the 8 N s
   the envelope asks to survive from any side, and the 12 N s of its stretch, inside the range
-  trained on); the ``walk_v4_ppo`` retrain's;
+  trained on): the shipped policy's (``models/policies/walk``, the ``walk_v4_ppo`` retrain);
 - ``BonnieWalk-v3``/``BonnieStand-v3``: the v2 tasks through the v3 action layer
   (:mod:`wbc.locomotion.layers`: the action ranges the v2 policy pressed against widened, the
-  swing foot held at the heading, everything else v2's): the shipped policy's
-  (``models/policies/walk``, the ``walk_v3_ppo`` retrain);
-- ``BonnieWalk-v2``: the previous policy's (``models/policies/walk_v2``); on estimated state
+  swing foot held at the heading, everything else v2's): the previous policy's
+  (``models/policies/walk_v3``, the ``walk_v3_ppo`` retrain);
+- ``BonnieWalk-v2``: the v2 policy's (``models/policies/walk_v2``); on estimated state
   (the MJCF's IMU and encoders with hardware noise and latency, through
   :mod:`wbc.estimation`), track a velocity command (forward -0.5..1.2 m/s,
   lateral +-0.4 m/s, yaw +-1.2 rad/s, redrawn every 10 s) on flat, rough, sloped or stepped
@@ -53,7 +53,8 @@ WALK_V2_KWARGS = {
     "observation_noise": 1.0,
     "terrain": {"flat": 0.4, "rough": 0.2, "slope": 0.2, "steps": 0.2},
 }
-# The fourth version: the v4 action layer (yaw damping 80), pushes up to 12 N s.
+# The fourth version: the v4 action layer (yaw damping 80), pushes up to 12 N s: the shipped
+# policy's.
 register(
     id="BonnieWalk-v4",
     entry_point="bonnie_env.env:BonnieEnv",
@@ -67,7 +68,7 @@ register(
     kwargs={"stand_only": True, "action_layer": "v4"},
 )
 # The third version: v2's tasks through the v3 action layer (wbc.locomotion.layers: the wider
-# action space, the swing foot on the heading): the shipped policy's.
+# action space, the swing foot on the heading): the previous (v3) policy's.
 register(
     id="BonnieWalk-v3",
     entry_point="bonnie_env.env:BonnieEnv",

@@ -139,12 +139,12 @@ class BonnieEnv(BonnieTask):
       its gate on a step or a slope, is taken at a bounded weight instead of dropped
       (:mod:`wbc.estimation.kalman`; the dropped one let the height drift tens of cm on
       steps). On flat ground it seldom acts (a foot sunk in at an impact); on uneven ground often.
-      The shipped policy, trained before it, fell far less with it on every terrain
+      The v3 policy, trained before it, fell far less with it on every terrain
       (README, "State estimation").
-    - v4 (``BonnieWalk-v4``, ``BonnieStand-v4``; the ``walk_v4_ppo`` retrain's): the action
+    - v4 (``BonnieWalk-v4``, ``BonnieStand-v4``; the shipped policy's, ``walk_v4_ppo``): the action
       layer ``"v4"``, v3's with the WBC's yaw-rate damping ``K_wd,z`` at 80 (from 30), and
       the walking task's pushes up to 12 N s (from 10); everything else v3's.
-    - v3 (``BonnieWalk-v3``, ``BonnieStand-v3``; the shipped policy's, ``walk_v3_ppo``): the action
+    - v3 (``BonnieWalk-v3``, ``BonnieStand-v3``; the v3 policy's, ``walk_v3_ppo``): the action
       layer ``"v3"`` (:mod:`wbc.locomotion.layers`): the action ranges that the v2 policy held
       at a bound in a fifth to two thirds of its steps widened (vertical CoM feed-forward
       down to -5 m/s^2, roll and pitch +-0.3 rad, period from 0.25 s, lateral footholds

@@ -62,16 +62,17 @@ def _shipped_policy(layer: str):
     return None
 
 
-@pytest.mark.parametrize(("ramp", "layer"), [(False, "v2"), (True, "v2"), (True, "v3")])
+@pytest.mark.parametrize(("ramp", "layer"), [(False, "v2"), (True, "v2"), (True, "v3"),
+                                             (True, "v4")])
 def test_the_runner_sends_the_envs_torques_and_sees_its_observations(monkeypatch, ramp: bool,
                                                                      layer: str) -> None:
-    """For each action layer a shipped policy was trained on (v3 is another action space,
+    """For each action layer a shipped policy was trained on (v3 and v4 share another action space,
     which both sides build from its name); where none was, the scripted walker's action moved
     by the observation drives it."""
     pytest.importorskip("onnxruntime")
 
     policy = _shipped_policy(layer) or _ObservationDriven(ScriptedController("walk", layer).action)
-    if layer in ("v2", "v3"):  # shipped: walk_v2 and walk
+    if layer in ("v2", "v3", "v4"):  # shipped: walk_v2, walk_v3 and walk
         assert policy.__class__.__name__ == "OnnxPolicy"
     env, ticks, estimate_state = _recording_env(friction_range=(0.7, 1.2),
                                                 mass_scale_range=(0.9, 1.1),

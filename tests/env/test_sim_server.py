@@ -28,7 +28,7 @@ from wbc.locomotion import RobotDescription
 pytest.importorskip("onnxruntime")
 REPO = Path(__file__).resolve().parents[2]
 POLICY = model_dir() / "policies" / "walk_v1" / "policy.onnx"
-#: The shipped policy (v3 layer, trained on estimated state with sensor noise and latency).
+#: The shipped policy (v4 layer, trained on estimated state with sensor noise and latency).
 SHIPPED = model_dir() / "policies" / "walk" / "policy.onnx"
 DESCRIPTION = model_dir() / "bonnie_description.json"
 
@@ -132,13 +132,13 @@ def test_the_shipped_policy_walks_through_the_process_boundary(simulator) -> Non
     """The controller's own process for 3 s of walking against a simulator in lockstep, whose
     closed loop does not depend on the machine's load: it stays up, moves forward, answers
     every sample, and imports no simulator or learning package. The shipped policy as it
-    would run on a robot: its own layer, read from the ONNX file (v3), on the estimator, with
+    would run on a robot: its own layer, read from the ONNX file (v4), on the estimator, with
     the simulator's sensor noise and latency."""
     # The sensor timeout is a real-time reaction; in lockstep a starved simulator only slows
     # the loop down, so the controller may wait long (2 s).
     result, out = _walk_through_the_boundary(simulator, "--lockstep", timeout_ms=2000.0,
                                              controller_args=(), policy=SHIPPED)
-    assert "action layer v3" in result.stdout, result.stdout
+    assert "action layer v4" in result.stdout, result.stdout
     _assert_walked(result, out)
     simulated = out["simulator"]
     assert simulated["lockstep"] and simulated["resyncs"] == 0

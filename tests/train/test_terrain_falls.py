@@ -71,13 +71,14 @@ def test_a_replay_reproduces_the_table_and_says_when_it_does_not(script, tmp_pat
     same command); told it fell when it did not, the script says 'not reproduced'."""
     pytest.importorskip("onnxruntime")
     import bonnie_env  # noqa: F401
+    from bonnie_env.demo import trained_on
     from train.deploy import load_onnx
     from train.protocol import PROTOCOLS, episode_command
 
     onnx = REPO / "models" / "policies" / "walk" / "policy.onnx"
     index = [g.name for g in PROTOCOLS["envelope"]].index("steps")
     command = episode_command(index, 0, PROTOCOLS["envelope"][index].commands)
-    trace, result = script.replay(load_onnx(str(onnx)), "BonnieWalk-v3", "steps",
+    trace, result = script.replay(load_onnx(str(onnx)), trained_on(onnx.parent), "steps",
                                   {"seed": 0}, 100, {})
     assert np.allclose(result.command, command)
     assert len(trace.time_s) == round(result.length_s / 0.02)

@@ -3,7 +3,7 @@
 # friction 0.4..1.2, flat/rough/slope/steps ground) through the v3 action layer
 # (wbc.locomotion.layers: the action ranges the v2 policy pressed against widened, the swing
 # foot held at the heading, the nominal gait, other gains and WBC v2's). The retrain the
-# shipped policy came from (models/policies/walk); every setting but the env id is walk_v2_ppo's, so the two runs
+# previous (v3) policy came from (models/policies/walk_v3); every setting but the env id is walk_v2_ppo's, so the two runs
 # compare action layers.
 name: walk_v3_ppo
 algo: ppo

@@ -4,7 +4,8 @@
 # with the WBC's yaw damping K_wd,z 80). Every PPO setting is walk_v3_ppo's but the learning
 # rate, which follows the updates' KL divergence (train.adaptive_lr): v3's constant 3e-4 let
 # the mean KL per update grow from 0.026 to 0.19 as the policy's action noise shrank, and its
-# evaluations slipped over the last 1.5 M steps.
+# evaluations slipped over the last 1.5 M steps. The retrain the shipped policy came from
+# (models/policies/walk).
 name: walk_v4_ppo
 algo: ppo
 total_timesteps: 10000000

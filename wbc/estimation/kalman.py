@@ -267,7 +267,7 @@ def estimator_step(config: EstimatorConfig, robot: RobotRecord, memory: Estimato
         # The ground's height is the model's, not a sensor's: a foot on a step or a slope
         # stands elsewhere, which a hard gate would lock out (until the foot's drift reopened
         # it, seconds later) while the height drifted with nothing to hold it (over 40 cm in
-        # 6 s down steps, the shipped policy on BonnieWalk-v3). Bounded, a mismatch pulls the
+        # 6 s down steps, the v3 policy on BonnieWalk-v3). Bounded, a mismatch pulls the
         # foot to the ground over some ticks: the estimate is the height above the ground
         # stood on. Not from a leg whose kinematic position just failed the gate (an encoder
         # spike): its sole's pose, and so ``still``, comes from the same suspect reading.

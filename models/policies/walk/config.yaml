@@ -1,9 +1,9 @@
-name: walk_v3_ppo
+name: walk_v4_ppo
 algo: ppo
 total_timesteps: 10000000
 seed: 0
 env:
-  id: BonnieWalk-v3
+  id: BonnieWalk-v4
   kwargs: {}
   n_envs: 16
   vec_env: batched
@@ -33,3 +33,8 @@ torch_threads: 1
 curriculum:
   start: 0.3
   full_at_steps: 5000000
+adaptive_lr:
+  target_kl: 0.02
+  min_lr: 1.0e-05
+  max_lr: 0.001
+  factor: 1.5
