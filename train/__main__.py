@@ -52,7 +52,7 @@ def _exit(status: int) -> None:
     """Exit with ``status``. After a stop by a signal, SIGINT and SIGTERM are ignored first:
     CPython gives signals with a Python handler their default action back while the
     interpreter shuts down, and a second one then (``timeout`` signals the process and then
-    its group) would turn the clean exit into a kill. Ignored, not only blocked: a mask is per
+    its group) would turn the clean exit into a kill. Ignored, not blocked: a mask is per
     thread, and a process-directed signal goes to any thread that does not block it (torch's
     and OpenMP's own threads); ``SIG_IGN`` is process-wide and the shutdown keeps it. (Here,
     not in :func:`main`: a caller of ``main`` keeps its signals.)"""
@@ -61,8 +61,6 @@ def _exit(status: int) -> None:
     if status > 128:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, signal.SIG_IGN)
-        if hasattr(signal, "pthread_sigmask"):
-            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
     sys.exit(status)
 
 
