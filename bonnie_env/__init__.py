@@ -2,6 +2,9 @@
 
 ``import bonnie_env`` registers (version history in :class:`bonnie_env.env.BonnieEnv`):
 
+- ``BonnieWalk-v5``/``BonnieStand-v5``: the v4 tasks, action layer and all, with the reward's
+  yaw-rate tracking term at twice its weight (1.0 from 0.5): the v5 retrain's
+  (``walk_v5_ppo``);
 - ``BonnieWalk-v4``/``BonnieStand-v4``: the v3 tasks through the v4 action layer (v3's with
   the WBC's yaw damping raised to 80), the walking task's pushes up to 12 N s (from 10: the 8 N s
   the envelope asks to survive from any side, and the 12 N s of its stretch, inside the range
@@ -53,6 +56,23 @@ WALK_V2_KWARGS = {
     "observation_noise": 1.0,
     "terrain": {"flat": 0.4, "rough": 0.2, "slope": 0.2, "steps": 0.2},
 }
+# The fifth version: the fourth's tasks and action layer, the yaw-rate tracking term at twice
+# its weight (the v4 policy's yaw rate was right on average but swayed within each step, its
+# instantaneous error 0.195-0.209 rad/s against the envelope's 0.2).
+_V5_REWARD_WEIGHTS = {"tracking_ang_vel": 1.0}
+register(
+    id="BonnieWalk-v5",
+    entry_point="bonnie_env.env:BonnieEnv",
+    max_episode_steps=1000,
+    kwargs={**WALK_V2_KWARGS, "push_impulse_ns": 12.0, "action_layer": "v4",
+            "reward_weights": _V5_REWARD_WEIGHTS},
+)
+register(
+    id="BonnieStand-v5",
+    entry_point="bonnie_env.env:BonnieEnv",
+    max_episode_steps=1000,
+    kwargs={"stand_only": True, "action_layer": "v4", "reward_weights": _V5_REWARD_WEIGHTS},
+)
 # The fourth version: the v4 action layer (yaw damping 80), pushes up to 12 N s: the shipped
 # policy's.
 register(

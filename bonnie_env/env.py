@@ -141,6 +141,16 @@ class BonnieEnv(BonnieTask):
       steps). On flat ground it seldom acts (a foot sunk in at an impact); on uneven ground often.
       The v3 policy, trained before it, fell far less with it on every terrain
       (README, "State estimation").
+    - v5 (``BonnieWalk-v5``, ``BonnieStand-v5``; the ``walk_v5_ppo`` retrain's): v4's tasks and
+      action layer with the reward's yaw-rate tracking term at weight 1.0 (from 0.5). The v4
+      policy tracked the yaw rate on average (0.011-0.016 rad/s of error in the mean) but its
+      trunk swayed within each step (0.195-0.209 rad/s instantaneous on the command box),
+      most at speed (0.28 above 0.6 m/s): the stance foot slips about the vertical, up to
+      1.5-2 rad/s rms while it stands on its toe or heel alone (one contact point). A
+      feed-forward of the swing leg's yaw reaction into the WBC did not cure it with the v4
+      policy (0.204 against 0.209 rad/s, 40 episodes): it asks the slipping foot for more.
+      The gait choices that keep the sole flat and the yaw steady are the policy's, so the
+      reward asks for them.
     - v4 (``BonnieWalk-v4``, ``BonnieStand-v4``; the shipped policy's, ``walk_v4_ppo``): the action
       layer ``"v4"``, v3's with the WBC's yaw-rate damping ``K_wd,z`` at 80 (from 30), and
       the walking task's pushes up to 12 N s (from 10); everything else v3's.
