@@ -146,7 +146,7 @@ class BonnieEnv(BonnieTask):
       policy tracked the yaw rate on average (0.011-0.016 rad/s of error in the mean) but its
       trunk swayed within each step (0.195-0.209 rad/s instantaneous on the command box),
       most at speed (0.28 above 0.6 m/s): the stance foot slips about the vertical, up to
-      1.5-2 rad/s rms while it stands on its toe or heel alone (one contact point). A
+      1.5-1.9 rad/s rms while it stands on its toe or heel alone (one contact point). A
       feed-forward of the swing leg's yaw reaction into the WBC did not cure it with the v4
       policy (0.204 against 0.209 rad/s, 40 episodes): it asks the slipping foot for more.
       The gait choices that keep the sole flat and the yaw steady are the policy's, so the
