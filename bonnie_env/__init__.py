@@ -59,19 +59,20 @@ WALK_V2_KWARGS = {
 # The fifth version: the fourth's tasks and action layer, the yaw-rate tracking term at twice
 # its weight (the v4 policy's yaw rate was right on average but swayed within each step, its
 # instantaneous error 0.195-0.209 rad/s against the envelope's 0.2).
+_WALK_V4_KWARGS = {**WALK_V2_KWARGS, "push_impulse_ns": 12.0, "action_layer": "v4"}
+_STAND_V4_KWARGS = {"stand_only": True, "action_layer": "v4"}
 _V5_REWARD_WEIGHTS = {"tracking_ang_vel": 1.0}
 register(
     id="BonnieWalk-v5",
     entry_point="bonnie_env.env:BonnieEnv",
     max_episode_steps=1000,
-    kwargs={**WALK_V2_KWARGS, "push_impulse_ns": 12.0, "action_layer": "v4",
-            "reward_weights": _V5_REWARD_WEIGHTS},
+    kwargs={**_WALK_V4_KWARGS, "reward_weights": _V5_REWARD_WEIGHTS},
 )
 register(
     id="BonnieStand-v5",
     entry_point="bonnie_env.env:BonnieEnv",
     max_episode_steps=1000,
-    kwargs={"stand_only": True, "action_layer": "v4", "reward_weights": _V5_REWARD_WEIGHTS},
+    kwargs={**_STAND_V4_KWARGS, "reward_weights": _V5_REWARD_WEIGHTS},
 )
 # The fourth version: the v4 action layer (yaw damping 80), pushes up to 12 N s: the shipped
 # policy's.
@@ -79,13 +80,13 @@ register(
     id="BonnieWalk-v4",
     entry_point="bonnie_env.env:BonnieEnv",
     max_episode_steps=1000,
-    kwargs={**WALK_V2_KWARGS, "push_impulse_ns": 12.0, "action_layer": "v4"},
+    kwargs=_WALK_V4_KWARGS,
 )
 register(
     id="BonnieStand-v4",
     entry_point="bonnie_env.env:BonnieEnv",
     max_episode_steps=1000,
-    kwargs={"stand_only": True, "action_layer": "v4"},
+    kwargs=_STAND_V4_KWARGS,
 )
 # The third version: v2's tasks through the v3 action layer (wbc.locomotion.layers: the wider
 # action space, the swing foot on the heading): the previous (v3) policy's.
