@@ -14,8 +14,8 @@
 # 1. select: best/ among the newest checkpoints, 100 seeded episodes each (train/selection.py);
 #    a finished training run has done this already (RUN/select/selection.json), so it is kept
 # 2. ship into RUN/finish/candidate (policy.zip, VecNormalize statistics, policy.onnx)
-# 3. the envelope protocol, 100 episodes per group, for the candidate and the scripted walker,
-#    and where each fell (scripts/envelope_failures.py, failures.md)
+# 3. the envelope protocol, 100 episodes per group, for the candidate (seeds 0-99 and 1000-1099)
+#    and the scripted walker, and where each fell (scripts/envelope_failures.py, failures.md)
 # 4. 20 seeded 20 s episodes through the process boundary, in lockstep and in real time
 #    (SCHED_FIFO 80 where permitted: wbc/deploy/realtime.py), figures in deploy_*.json
 # 5. the terrain filmstrip with the candidate (docs/terrain.png is redrawn from it by hand)
@@ -68,6 +68,12 @@ step ship "$OUT/candidate/policy.onnx" \
 step protocol_policy "$OUT/protocol_policy.json" \
     "$PYTHON" -m train eval --onnx "$OUT/candidate/policy.onnx" --env "$ENV_ID" \
     --protocol envelope --episodes "$EPISODES" --workers 2 --out "$OUT/protocol_policy.json"
+# The same groups on the next hundred seeds: a target met on one block of seeds and missed on
+# the next is met at its edge, not with margin.
+step protocol_policy_seed1000 "$OUT/protocol_policy_seed1000.json" \
+    "$PYTHON" -m train eval --onnx "$OUT/candidate/policy.onnx" --env "$ENV_ID" \
+    --protocol envelope --episodes "$EPISODES" --seed 1000 --workers 2 \
+    --out "$OUT/protocol_policy_seed1000.json"
 step protocol_scripted "$OUT/protocol_scripted.json" \
     "$PYTHON" -m train eval --scripted walk --env "$ENV_ID" \
     --protocol envelope --episodes "$EPISODES" --workers 2 --out "$OUT/protocol_scripted.json"
