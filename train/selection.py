@@ -398,6 +398,21 @@ def _split(seed: int, episodes: int, parts: int) -> list[tuple[int, int]]:
             if bounds[k + 1] > bounds[k]]
 
 
+def install_best(folder: Path, model: Path, stats: Path) -> None:
+    """Copy ``model`` and its ``stats`` (files of run ``folder``) into its ``best/``, each
+    atomic and in the manifest; nothing to do when ``model`` is ``best/``'s already."""
+    best_model = folder / run_folder.BEST_MODEL
+    best_stats = best_model.with_name(run_folder.VECNORMALIZE)
+    if Path(model) == best_model:
+        return
+    # Statistics first, then the model: a kill in between leaves a pair whose step counts
+    # differ, which valid_pair refuses, never a model with the wrong statistics.
+    atomic.write_bytes(best_stats, Path(stats).read_bytes())
+    manifest.record(folder, best_stats)
+    atomic.write_bytes(best_model, Path(model).read_bytes())
+    manifest.record(folder, best_model)
+
+
 def _write(folder: Path, results: list[Result], winner: Candidate, seed: int) -> None:
     """The winner into ``best/``, the choice into ``meta.json``, then the table (JSON, CSV);
     each file atomic and in the manifest.
@@ -406,15 +421,7 @@ def _write(folder: Path, results: list[Result], winner: Candidate, seed: int) ->
     kill before it leaves a run whose selection runs again, never a table whose winner is not
     in ``best/``.
     """
-    best_model, best_stats = folder / run_folder.BEST_MODEL, folder / "best" / \
-        run_folder.VECNORMALIZE
-    if winner.model != best_model:
-        # Statistics first, then the model: a kill in between leaves a pair whose step counts
-        # differ, which valid_pair refuses, never a model with the wrong statistics.
-        atomic.write_bytes(best_stats, winner.stats.read_bytes())
-        manifest.record(folder, best_stats)
-        atomic.write_bytes(best_model, winner.model.read_bytes())
-        manifest.record(folder, best_model)
+    install_best(folder, winner.model, winner.stats)
     best = results[0]
     run_folder.write_meta(folder, best_selection={
         "source": best.name, "timesteps": best.timesteps, "episodes": best.episodes,

@@ -1,0 +1,141 @@
+"""Compare a run's checkpoints on groups of the walking envelope, on a block of seeds of its own.
+
+``train select`` (``train/selection.py``) ranks a run's newest checkpoints by their falls on the
+training distribution (the terrain mixture with random pushes up to 12 N s). That ranking is
+blind to a single envelope group: a checkpoint can fall least there and still fall on 5 cm steps
+or to side pushes more than one a million steps earlier. This runs chosen groups of
+``train.protocol.PROTOCOLS["envelope"]`` for checkpoints spread over the run, on seeds that
+neither reporting block uses (2000 on by default; the README's tables are seeds 0-99 and
+1000-1099), so a checkpoint picked here is measured on the reporting blocks afresh, not on
+the episodes it was picked on.
+
+    python scripts/envelope_select.py runs/walk_v5_ppo --every 400000 --from 6000000 \\
+        --groups "commands" "push 8 N s" "steps" --episodes 100 --out select_envelope.json
+
+Each row: the checkpoint, and per group its falls (of ``--episodes``) and the instantaneous
+yaw-rate error (rad/s) of the episodes that stayed up. With ``--choose`` the candidate with the
+fewest falls over the groups (then the lowest mean yaw-rate error) goes into ``best/``
+(``train.selection.install_best``: atomic, in the manifest) and the choice into ``meta.json``
+(``best_selection``), which ``train ship`` then copies with it; without it nothing is changed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from train import protocol, run_folder, selection  # noqa: E402
+
+
+def candidates(folder: Path, every: int, first: int,
+               also: tuple[int, ...] = ()) -> list[tuple[str, Path, int]]:
+    """Valid checkpoints at multiples of ``every`` from step ``first`` on, those at the steps
+    ``also``, and the final save."""
+    found = []
+    for step in sorted(run_folder.checkpoint_steps(folder)):
+        model, stats, _ = run_folder.checkpoint_files(folder, step)
+        wanted = step in also or (step >= first and step % every == 0)
+        if wanted and run_folder.valid_pair(folder, model, stats, step):
+            found.append((f"checkpoint {step}", model, step))
+    final, stats = folder / run_folder.MODEL, folder / run_folder.VECNORMALIZE
+    if final.exists() and run_folder.valid_pair(folder, final, stats):
+        found.append(("final", final, run_folder.model_timesteps(final) or 0))
+    return found
+
+
+def choose(folder: Path, rows: list[dict], groups: list[str], episodes: int, seed: int) -> dict:
+    """The row with the fewest falls (then the lowest mean yaw-rate error over ``groups``),
+    installed as ``folder``'s ``best/`` and recorded in its ``meta.json``."""
+    def key(row: dict) -> tuple[int, float]:
+        return row["falls"], sum(row[g]["yaw_rate_error_radps"] for g in groups) / len(groups)
+
+    chosen = min(rows, key=key)
+    if chosen["candidate"] == "final":
+        model, stats = folder / run_folder.MODEL, folder / run_folder.VECNORMALIZE
+    else:
+        model, stats, _ = run_folder.checkpoint_files(folder, int(chosen["timesteps"]))
+    if not run_folder.valid_pair(folder, model, stats):
+        raise SystemExit(f"{model}: not a valid model and statistics pair of {folder}")
+    selection.install_best(folder, model, stats)
+    run_folder.write_meta(folder, best_selection={
+        "source": chosen["candidate"], "timesteps": chosen["timesteps"], "episodes": episodes,
+        "falls": chosen["falls"], "first_seed": seed,
+        "protocol": f"envelope groups {', '.join(groups)} (scripts/envelope_select.py)",
+        "criterion": "fewest falls over the groups, then the lowest mean yaw-rate error"})
+    return chosen
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("run", type=Path, help="run folder")
+    parser.add_argument("--every", type=int, default=400_000, help="checkpoint spacing (steps)")
+    parser.add_argument("--from", dest="first", type=int, default=0, help="first step")
+    parser.add_argument("--also", type=int, nargs="*", default=[], help="more checkpoints' steps")
+    parser.add_argument("--groups", nargs="+", default=["commands", "push 8 N s", "steps"])
+    parser.add_argument("--episodes", type=int, default=100, help="per group")
+    parser.add_argument("--seed", type=int, default=2000, help="first episode's seed")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--env", default=None, help="default: the run's config")
+    parser.add_argument("--out", type=Path, default=None, help="JSON of the table")
+    parser.add_argument("--choose", action="store_true",
+                        help="install the candidate with the fewest falls as best/")
+    parser.add_argument("--table", type=Path, default=None,
+                        help="with --choose: an earlier run's --out, not evaluated again")
+    args = parser.parse_args(argv)
+
+    from bonnie_env.demo import trained_on
+
+    env_id = args.env or trained_on(args.run)
+    by_name = {group.name: group for group in protocol.PROTOCOLS["envelope"]}
+    unknown = [name for name in args.groups if name not in by_name]
+    if unknown:
+        parser.error(f"unknown groups {unknown}; the envelope's are {list(by_name)}")
+    groups = [by_name[name] for name in args.groups]
+    if args.table is not None:
+        if not args.choose:
+            parser.error("--table is for --choose")
+        table = json.loads(args.table.read_text())
+        chosen = choose(args.run, table["rows"], table["groups"], table["episodes"],
+                        table["seed"])
+        print(f"chosen: {chosen['candidate']} ({chosen['falls']} falls), now {args.run}/best")
+        return 0
+    found = candidates(args.run, args.every, args.first, tuple(args.also))
+    if not found:
+        parser.error(f"{args.run}: no valid checkpoint at multiples of {args.every} "
+                     f"from {args.first}")
+    rows = []
+    print(f"{env_id}, {args.episodes} episodes a group from seed {args.seed}: falls, "
+          "yaw-rate error (rad/s)")
+    print("| candidate | steps | " + " | ".join(args.groups) + " | falls in all |")
+    print("|---|---|" + "---|" * (len(groups) + 1))
+    for name, model, steps in found:
+        spec = protocol.PolicySpec("policy", str(model))
+        results = protocol.run_protocol(spec, env_id, groups, episodes=args.episodes,
+                                        seed=args.seed, workers=args.workers)
+        cells, row = [], {"candidate": name, "model": str(model), "timesteps": steps}
+        for record in protocol.summary(results):
+            falls = int(record["falls"])
+            row[record["group"]] = {"falls": falls, "episodes": record["episodes"],
+                                    "yaw_rate_error_radps": record["wz_error_radps"]}
+            cells.append(f"{falls} / {record['wz_error_radps']:.3f}")
+        row["falls"] = sum(row[g]["falls"] for g in args.groups)
+        rows.append(row)
+        print(f"| {name} | {steps:,} | " + " | ".join(cells) + f" | {row['falls']} |",
+              flush=True)
+    if args.out:
+        args.out.write_text(json.dumps({"env": env_id, "seed": args.seed,
+                                        "episodes": args.episodes, "groups": args.groups,
+                                        "rows": rows}, indent=1))
+    if args.choose:
+        chosen = choose(args.run, rows, args.groups, args.episodes, args.seed)
+        print(f"chosen: {chosen['candidate']} ({chosen['falls']} falls), now {args.run}/best")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
