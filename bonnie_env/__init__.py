@@ -2,6 +2,9 @@
 
 ``import bonnie_env`` registers (version history in :class:`bonnie_env.env.BonnieEnv`):
 
+- ``BonnieWalk-v6``/``BonnieStand-v6``: the v4 tasks, action layer and all, with the reward's
+  yaw-rate tracking term at 0.75 (between v4's 0.5 and v5's 1.0): the v6 retrain's
+  (``walk_v6_ppo``);
 - ``BonnieWalk-v5``/``BonnieStand-v5``: the v4 tasks, action layer and all, with the reward's
   yaw-rate tracking term at twice its weight (1.0 from 0.5): the v5 retrain's
   (``walk_v5_ppo``);
@@ -62,6 +65,22 @@ WALK_V2_KWARGS = {
 _WALK_V4_KWARGS = {**WALK_V2_KWARGS, "push_impulse_ns": 12.0, "action_layer": "v4"}
 _STAND_V4_KWARGS = {"stand_only": True, "action_layer": "v4"}
 _V5_REWARD_WEIGHTS = {"tracking_ang_vel": 1.0}
+# The sixth version: the same with that term at 0.75. v4's 0.5 held 8 N s pushes (91-95 %
+# survived over three blocks of seeds) and missed the yaw-rate target (0.195-0.213 rad/s);
+# v5's 1.0 met it with margin (0.11-0.18) and survived the pushes less (86-89 %).
+_V6_REWARD_WEIGHTS = {"tracking_ang_vel": 0.75}
+register(
+    id="BonnieWalk-v6",
+    entry_point="bonnie_env.env:BonnieEnv",
+    max_episode_steps=1000,
+    kwargs={**_WALK_V4_KWARGS, "reward_weights": _V6_REWARD_WEIGHTS},
+)
+register(
+    id="BonnieStand-v6",
+    entry_point="bonnie_env.env:BonnieEnv",
+    max_episode_steps=1000,
+    kwargs={**_STAND_V4_KWARGS, "reward_weights": _V6_REWARD_WEIGHTS},
+)
 register(
     id="BonnieWalk-v5",
     entry_point="bonnie_env.env:BonnieEnv",

@@ -98,8 +98,8 @@ def test_missing_extra_is_a_module_not_found_error() -> None:
 
 @pytest.mark.parametrize("name", ["BonnieWalk", "BonnieStand"])
 def test_v0_is_gone_and_points_to_the_latest_version(name: str) -> None:
-    with (pytest.raises(gym.error.DeprecatedEnv, match=f"Please use `{name}-v5` instead"),
-          pytest.warns(DeprecationWarning, match="upgrading to version `v5`")):
+    with (pytest.raises(gym.error.DeprecatedEnv, match=f"Please use `{name}-v6` instead"),
+          pytest.warns(DeprecationWarning, match="upgrading to version `v6`")):
         gym.make(f"{name}-v0")
 
 
@@ -112,20 +112,24 @@ def test_dt_is_the_simulated_time_of_one_step(make_env) -> None:
     np.testing.assert_allclose(np.diff([0.0, *times]), env.unwrapped.dt, atol=1e-12)
 
 
-def test_v5_is_v4_with_the_yaw_rate_term_at_twice_its_weight(make_env) -> None:
-    """The same seeded episode and actions on BonnieWalk-v4 and -v5: the same simulation
-    (the reward does not act on it), every reward term the same but the yaw-rate tracking,
-    which is exactly doubled; the registrations differ in nothing else."""
-    v4, v5 = gym.spec("BonnieWalk-v4").kwargs, gym.spec("BonnieWalk-v5").kwargs
-    assert {k: v for k, v in v5.items() if k != "reward_weights"} == v4
-    assert v5["reward_weights"] == {"tracking_ang_vel": 1.0}
-    assert gym.spec("BonnieStand-v5").kwargs == {**gym.spec("BonnieStand-v4").kwargs,
-                                                 "reward_weights": {"tracking_ang_vel": 1.0}}
-    envs = [make_env(f"BonnieWalk-v{n}") for n in (4, 5)]
+@pytest.mark.parametrize(("version", "weight"), [(5, 1.0), (6, 0.75)])
+def test_v5_and_v6_are_v4_with_another_yaw_rate_weight(make_env, version: int,
+                                                         weight: float) -> None:
+    """The same seeded episode and actions on BonnieWalk-v4 and a later id: the same
+    simulation (the reward does not act on it), every reward term the same but the yaw-rate
+    tracking, which is scaled by ``weight / 0.5`` exactly; the registrations differ in
+    nothing else."""
+    v4, later = gym.spec("BonnieWalk-v4").kwargs, gym.spec(f"BonnieWalk-v{version}").kwargs
+    assert {k: v for k, v in later.items() if k != "reward_weights"} == v4
+    assert later["reward_weights"] == {"tracking_ang_vel": weight}
+    assert gym.spec(f"BonnieStand-v{version}").kwargs == {
+        **gym.spec("BonnieStand-v4").kwargs, "reward_weights": {"tracking_ang_vel": weight}}
+    envs = [make_env(f"BonnieWalk-v{n}") for n in (4, version)]
     rng = np.random.default_rng(3)
     for env in envs:
         env.reset(seed=11)
-    doubled = 0
+    scale = weight / 0.5
+    scaled = 0
     for _ in range(40):
         action = rng.uniform(-0.3, 0.3, envs[0].action_space.shape).astype(np.float32)
         (o4, r4, t4, _, i4), (o5, r5, t5, _, i5) = (env.step(action) for env in envs)
@@ -133,10 +137,11 @@ def test_v5_is_v4_with_the_yaw_rate_term_at_twice_its_weight(make_env) -> None:
         assert np.array_equal(envs[0].unwrapped.data.qpos, envs[1].unwrapped.data.qpos)
         terms = [key for key in i4 if key.startswith("reward_")]
         for key in terms:
-            expected = 2.0 * i4[key] if key == "reward_tracking_ang_vel" else i4[key]
+            expected = scale * i4[key] if key == "reward_tracking_ang_vel" else i4[key]
             assert i5[key] == pytest.approx(expected, rel=1e-12, abs=0.0)
-        assert r5 - r4 == pytest.approx(i4["reward_tracking_ang_vel"], rel=1e-9)
-        doubled += i4["reward_tracking_ang_vel"] > 0.0
+        assert r5 - r4 == pytest.approx((scale - 1.0) * i4["reward_tracking_ang_vel"],
+                                        rel=1e-9)
+        scaled += i4["reward_tracking_ang_vel"] > 0.0
         if t4:
             break
-    assert doubled > 0
+    assert scaled > 0
