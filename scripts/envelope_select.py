@@ -17,6 +17,9 @@ yaw-rate error (rad/s) of the episodes that stayed up. With ``--choose`` the can
 fewest falls over the groups (then the lowest mean yaw-rate error) goes into ``best/``
 (``train.selection.install_best``: atomic, in the manifest) and the choice into ``meta.json``
 (``best_selection``), which ``train ship`` then copies with it; without it nothing is changed.
+Choose after training has ended: ``best/`` then no longer holds ``select/selection.json``'s
+winner, so a ``--resume`` of the run (or a study counting its trials) runs ``train select``
+again (``train.selection.covers``), and that puts its own winner back into ``best/``.
 """
 
 from __future__ import annotations
