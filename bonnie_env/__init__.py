@@ -67,7 +67,8 @@ _STAND_V4_KWARGS = {"stand_only": True, "action_layer": "v4"}
 _V5_REWARD_WEIGHTS = {"tracking_ang_vel": 1.0}
 # The sixth version: the same with that term at 0.75. v4's 0.5 held 8 N s pushes (91-95 %
 # survived over three blocks of seeds) and missed the yaw-rate target (0.195-0.213 rad/s);
-# v5's 1.0 met it with margin (0.11-0.18) and survived the pushes less (86-89 %).
+# v5's 1.0 met it with margin (0.11-0.18), and its chosen and final checkpoints survived the
+# pushes less (86-89 %).
 _V6_REWARD_WEIGHTS = {"tracking_ang_vel": 0.75}
 register(
     id="BonnieWalk-v6",

@@ -144,8 +144,9 @@ class BonnieEnv(BonnieTask):
     - v6 (``BonnieWalk-v6``, ``BonnieStand-v6``; the ``walk_v6_ppo`` retrain's): v4's tasks and
       action layer with the yaw-rate tracking term at weight 0.75, between v4's and v5's. The
       v5 policy (trained, measured, not shipped) met the yaw-rate target with margin
-      (0.11-0.18 rad/s in every envelope group) but survived 8 N s pushes in 86-89 % against
-      v4's 91-95 %: the weight trades one for the other, and v6 asks for both.
+      (0.11-0.18 rad/s in every envelope group), but its chosen and final checkpoints
+      survived 8 N s pushes in 86-89 % against v4's 91-95 % (the one that held them, at
+      5.8 M steps, fell on steps): the weight trades one for the other, and v6 asks for both.
     - v5 (``BonnieWalk-v5``, ``BonnieStand-v5``; the ``walk_v5_ppo`` retrain's): v4's tasks and
       action layer with the reward's yaw-rate tracking term at weight 1.0 (from 0.5). The v4
       policy tracked the yaw rate on average (0.011-0.016 rad/s of error in the mean) but its

@@ -26,51 +26,101 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from train import protocol, run_folder, selection  # noqa: E402
+from train import atomic, protocol, run_folder, selection  # noqa: E402
 
 
 def candidates(folder: Path, every: int, first: int,
                also: tuple[int, ...] = ()) -> list[tuple[str, Path, int]]:
     """Valid checkpoints at multiples of ``every`` from step ``first`` on, those at the steps
-    ``also``, and the final save."""
-    found = []
+    ``also``, and the final save (unless a checkpoint already holds its step count).
+
+    Raises
+    ------
+    ValueError
+        If a step of ``also`` has no valid checkpoint.
+    """
+    found, steps = [], set()
     for step in sorted(run_folder.checkpoint_steps(folder)):
         model, stats, _ = run_folder.checkpoint_files(folder, step)
         wanted = step in also or (step >= first and step % every == 0)
         if wanted and run_folder.valid_pair(folder, model, stats, step):
             found.append((f"checkpoint {step}", model, step))
+            steps.add(step)
+    missing = sorted(set(also) - steps)
+    if missing:
+        raise ValueError(f"{folder}: no valid checkpoint at steps {missing}")
     final, stats = folder / run_folder.MODEL, folder / run_folder.VECNORMALIZE
     if final.exists() and run_folder.valid_pair(folder, final, stats):
-        found.append(("final", final, run_folder.model_timesteps(final) or 0))
+        final_steps = run_folder.model_timesteps(final) or 0
+        if final_steps not in steps:  # the same weights as that checkpoint: one evaluation
+            found.append(("final", final, final_steps))
     return found
+
+
+def _mean_yaw_error(row: dict, groups: list[str]) -> float:
+    """The mean over ``groups`` of the yaw-rate error; inf where a group has none (every
+    episode fell, or a table written with it as null), so such a row loses a tie."""
+    values = [row[g]["yaw_rate_error_radps"] for g in groups]
+    if any(v is None or not math.isfinite(v) for v in values):
+        return math.inf
+    return sum(values) / len(values)
 
 
 def choose(folder: Path, rows: list[dict], groups: list[str], episodes: int, seed: int) -> dict:
     """The row with the fewest falls (then the lowest mean yaw-rate error over ``groups``),
-    installed as ``folder``'s ``best/`` and recorded in its ``meta.json``."""
-    def key(row: dict) -> tuple[int, float]:
-        return row["falls"], sum(row[g]["yaw_rate_error_radps"] for g in groups) / len(groups)
+    installed as ``folder``'s ``best/`` and recorded in its ``meta.json``.
 
-    chosen = min(rows, key=key)
+    Raises
+    ------
+    SystemExit
+        If the chosen row's model is no longer a valid pair at the step count it was
+        evaluated at (the run went on since, or a file changed).
+    """
+    chosen = min(rows, key=lambda row: (row["falls"], _mean_yaw_error(row, groups)))
+    steps = int(chosen["timesteps"])
     if chosen["candidate"] == "final":
         model, stats = folder / run_folder.MODEL, folder / run_folder.VECNORMALIZE
     else:
-        model, stats, _ = run_folder.checkpoint_files(folder, int(chosen["timesteps"]))
-    if not run_folder.valid_pair(folder, model, stats):
-        raise SystemExit(f"{model}: not a valid model and statistics pair of {folder}")
+        model, stats, _ = run_folder.checkpoint_files(folder, steps)
+    if not run_folder.valid_pair(folder, model, stats, steps):
+        raise SystemExit(f"{model}: not a valid model and statistics pair of {folder} at "
+                         f"{steps} steps, the step count the table evaluated")
     selection.install_best(folder, model, stats)
     run_folder.write_meta(folder, best_selection={
-        "source": chosen["candidate"], "timesteps": chosen["timesteps"], "episodes": episodes,
+        "source": chosen["candidate"], "timesteps": steps,
+        # All the groups' episodes together, as "falls" counts them: falls / episodes is
+        # the fall rate over the groups (train.tune reads it so).
+        "episodes": episodes * len(groups), "episodes_per_group": episodes,
         "falls": chosen["falls"], "first_seed": seed,
         "protocol": f"envelope groups {', '.join(groups)} (scripts/envelope_select.py)",
         "criterion": "fewest falls over the groups, then the lowest mean yaw-rate error"})
     return chosen
+
+
+def _read_table(path: Path, run: Path, env_id: str) -> dict:
+    """An earlier ``--out`` of this run, checked: readable, of this run's env and folder."""
+    try:
+        table = json.loads(path.read_text())
+        rows, groups = table["rows"], table["groups"]
+        episodes, seed = int(table["episodes"]), int(table["seed"])
+        models = [Path(row["model"]) for row in rows]
+        int(table["rows"][0]["falls"])
+    except (OSError, ValueError, KeyError, TypeError, IndexError) as error:
+        raise SystemExit(f"{path}: not a table of scripts/envelope_select.py "
+                         f"({type(error).__name__}: {error})") from None
+    if table.get("env") != env_id:
+        raise SystemExit(f"{path}: measured on {table.get('env')}, the run trains on {env_id}")
+    if any(model.resolve().parent not in (run.resolve(), (run / "checkpoints").resolve())
+           for model in models):
+        raise SystemExit(f"{path}: its models are not {run}'s")
+    return {"rows": rows, "groups": groups, "episodes": episodes, "seed": seed}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -90,24 +140,29 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--table", type=Path, default=None,
                         help="with --choose: an earlier run's --out, not evaluated again")
     args = parser.parse_args(argv)
+    if args.every < 1 or args.episodes < 1 or args.workers < 1:
+        parser.error("--every, --episodes and --workers: expected integers >= 1")
+    if args.table is not None and not args.choose:
+        parser.error("--table is for --choose")
 
     from bonnie_env.demo import trained_on
 
     env_id = args.env or trained_on(args.run)
+    if args.table is not None:
+        table = _read_table(args.table, args.run, env_id)
+        chosen = choose(args.run, table["rows"], table["groups"], table["episodes"],
+                        table["seed"])
+        print(f"chosen: {chosen['candidate']} ({chosen['falls']} falls), now {args.run}/best")
+        return 0
     by_name = {group.name: group for group in protocol.PROTOCOLS["envelope"]}
     unknown = [name for name in args.groups if name not in by_name]
     if unknown:
         parser.error(f"unknown groups {unknown}; the envelope's are {list(by_name)}")
     groups = [by_name[name] for name in args.groups]
-    if args.table is not None:
-        if not args.choose:
-            parser.error("--table is for --choose")
-        table = json.loads(args.table.read_text())
-        chosen = choose(args.run, table["rows"], table["groups"], table["episodes"],
-                        table["seed"])
-        print(f"chosen: {chosen['candidate']} ({chosen['falls']} falls), now {args.run}/best")
-        return 0
-    found = candidates(args.run, args.every, args.first, tuple(args.also))
+    try:
+        found = candidates(args.run, args.every, args.first, tuple(args.also))
+    except ValueError as error:
+        parser.error(str(error))
     if not found:
         parser.error(f"{args.run}: no valid checkpoint at multiples of {args.every} "
                      f"from {args.first}")
@@ -123,20 +178,24 @@ def main(argv: list[str] | None = None) -> int:
         cells, row = [], {"candidate": name, "model": str(model), "timesteps": steps}
         for record in protocol.summary(results):
             falls = int(record["falls"])
+            yaw = record["wz_error_radps"]
+            # null, not NaN, in the JSON where every episode fell: strict JSON has no NaN.
             row[record["group"]] = {"falls": falls, "episodes": record["episodes"],
-                                    "yaw_rate_error_radps": record["wz_error_radps"]}
-            cells.append(f"{falls} / {record['wz_error_radps']:.3f}")
+                                    "yaw_rate_error_radps": yaw if math.isfinite(yaw)
+                                    else None}
+            cells.append(f"{falls} / {yaw:.3f}")
         row["falls"] = sum(row[g]["falls"] for g in args.groups)
         rows.append(row)
         print(f"| {name} | {steps:,} | " + " | ".join(cells) + f" | {row['falls']} |",
               flush=True)
     if args.out:
-        args.out.write_text(json.dumps({"env": env_id, "seed": args.seed,
-                                        "episodes": args.episodes, "groups": args.groups,
-                                        "rows": rows}, indent=1))
+        atomic.write_text(args.out, json.dumps({
+            "env": env_id, "seed": args.seed, "episodes": args.episodes,
+            "groups": args.groups, "rows": rows}, indent=1) + "\n")
     if args.choose:
         chosen = choose(args.run, rows, args.groups, args.episodes, args.seed)
-        print(f"chosen: {chosen['candidate']} ({chosen['falls']} falls), now {args.run}/best")
+        print(f"chosen: {chosen['candidate']} ({chosen['falls']} falls), now {args.run}/best; "
+              "a --resume of this run would run train select again and replace it")
     return 0
 
 

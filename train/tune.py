@@ -154,7 +154,9 @@ def run_trial(config: TrainConfig, folder: str | Path) -> dict[str, Any]:
     chosen = meta.get("best_selection")
     if isinstance(chosen, dict):
         result.update(best_fall_rate=chosen["falls"] / chosen["episodes"],
-                      best_mean_return=float(chosen["mean_return"]),
+                      # None where the choice was not by return (scripts/envelope_select.py)
+                      best_mean_return=(float(chosen["mean_return"])
+                                        if chosen.get("mean_return") is not None else None),
                       best_timesteps=int(chosen["timesteps"]))
     return result
 

@@ -1,7 +1,7 @@
 # PPO on BonnieWalk-v6 from scratch: walk_v4_ppo's run on the v6 task, which differs from v4
 # only in the reward's yaw-rate tracking weight (0.75 from 0.5; v5's 1.0 met the yaw-rate
-# target with margin and survived 8 N s pushes less, 86-89 % against v4's 91-95 %). Everything
-# below is walk_v4_ppo's, whose description follows.
+# target with margin, and its chosen and final checkpoints survived 8 N s pushes less, 86-89 %
+# against v4's 91-95 %). Everything below is walk_v4_ppo's, whose description follows.
 #
 # PPO on BonnieWalk-v4 from scratch: the v3 task (estimated state with sensor noise and latency,
 # commands forward -0.5..1.2 m/s, lateral +-0.4 m/s, yaw +-1.2 rad/s, friction 0.4..1.2,
