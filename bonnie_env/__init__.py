@@ -59,41 +59,24 @@ WALK_V2_KWARGS = {
     "observation_noise": 1.0,
     "terrain": {"flat": 0.4, "rough": 0.2, "slope": 0.2, "steps": 0.2},
 }
-# The fifth version: the fourth's tasks and action layer, the yaw-rate tracking term at twice
-# its weight (the v4 policy's yaw rate was right on average but swayed within each step, its
-# instantaneous error 0.195-0.209 rad/s against the envelope's 0.2).
 _WALK_V4_KWARGS = {**WALK_V2_KWARGS, "push_impulse_ns": 12.0, "action_layer": "v4"}
 _STAND_V4_KWARGS = {"stand_only": True, "action_layer": "v4"}
-_V5_REWARD_WEIGHTS = {"tracking_ang_vel": 1.0}
-# The sixth version: the same with that term at 0.75. v4's 0.5 held 8 N s pushes (91-95 %
-# survived over three blocks of seeds) and missed the yaw-rate target (0.195-0.213 rad/s);
-# v5's 1.0 met it with margin (0.11-0.18), and its chosen and final checkpoints survived the
-# pushes less (86-89 %).
-_V6_REWARD_WEIGHTS = {"tracking_ang_vel": 0.75}
-register(
-    id="BonnieWalk-v6",
-    entry_point="bonnie_env.env:BonnieEnv",
-    max_episode_steps=1000,
-    kwargs={**_WALK_V4_KWARGS, "reward_weights": _V6_REWARD_WEIGHTS},
-)
-register(
-    id="BonnieStand-v6",
-    entry_point="bonnie_env.env:BonnieEnv",
-    max_episode_steps=1000,
-    kwargs={**_STAND_V4_KWARGS, "reward_weights": _V6_REWARD_WEIGHTS},
-)
-register(
-    id="BonnieWalk-v5",
-    entry_point="bonnie_env.env:BonnieEnv",
-    max_episode_steps=1000,
-    kwargs={**_WALK_V4_KWARGS, "reward_weights": _V5_REWARD_WEIGHTS},
-)
-register(
-    id="BonnieStand-v5",
-    entry_point="bonnie_env.env:BonnieEnv",
-    max_episode_steps=1000,
-    kwargs={**_STAND_V4_KWARGS, "reward_weights": _V5_REWARD_WEIGHTS},
-)
+#: The versions that are v4 with another weight of the reward's yaw-rate tracking term (v4's is
+#: 0.5). v5 doubled it: the v4 policy's yaw rate was right on average but swayed within each
+#: step (0.195-0.209 rad/s instantaneous against the envelope's 0.2). v6 sets 0.75: v4's 0.5
+#: held 8 N s pushes (91-95 % survived over three blocks of seeds) and missed the yaw-rate
+#: target (0.195-0.213 rad/s); v5's 1.0 met it with margin (0.11-0.18), and its chosen and
+#: final checkpoints survived the pushes less (86-89 %).
+_YAW_RATE_WEIGHT_VERSIONS = {6: 0.75, 5: 1.0}
+for _version, _weight in _YAW_RATE_WEIGHT_VERSIONS.items():
+    for _task, _kwargs in (("Walk", _WALK_V4_KWARGS), ("Stand", _STAND_V4_KWARGS)):
+        register(
+            id=f"Bonnie{_task}-v{_version}",
+            entry_point="bonnie_env.env:BonnieEnv",
+            max_episode_steps=1000,
+            kwargs={**_kwargs, "reward_weights": {"tracking_ang_vel": _weight}},
+        )
+del _version, _weight, _task, _kwargs
 # The fourth version: the v4 action layer (yaw damping 80), pushes up to 12 N s: the shipped
 # policy's.
 register(

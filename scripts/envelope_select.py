@@ -85,10 +85,10 @@ def choose(folder: Path, rows: list[dict], groups: list[str], episodes: int, see
     """
     chosen = min(rows, key=lambda row: (row["falls"], _mean_yaw_error(row, groups)))
     steps = int(chosen["timesteps"])
-    if chosen["candidate"] == "final":
-        model, stats = folder / run_folder.MODEL, folder / run_folder.VECNORMALIZE
-    else:
-        model, stats, _ = run_folder.checkpoint_files(folder, steps)
+    try:  # the statistics beside the model, as every loader pairs them
+        model, stats = run_folder.policy_files(Path(chosen["model"]))
+    except (OSError, ValueError) as error:  # missing, or refused by the manifest
+        raise SystemExit(f"{chosen['model']}: {error}") from None
     if not run_folder.valid_pair(folder, model, stats, steps):
         raise SystemExit(f"{model}: not a valid model and statistics pair of {folder} at "
                          f"{steps} steps, the step count the table evaluated")
@@ -111,7 +111,7 @@ def _read_table(path: Path, run: Path, env_id: str) -> dict:
         rows, groups = table["rows"], table["groups"]
         episodes, seed = int(table["episodes"]), int(table["seed"])
         models = [Path(row["model"]) for row in rows]
-        int(table["rows"][0]["falls"])
+        [int(row["falls"]) for row in rows]  # every row counted its falls
     except (OSError, ValueError, KeyError, TypeError, IndexError) as error:
         raise SystemExit(f"{path}: not a table of scripts/envelope_select.py "
                          f"({type(error).__name__}: {error})") from None
