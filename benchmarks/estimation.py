@@ -1,7 +1,7 @@
 """The state estimator while the robot runs on it: the env with ``state_source="estimated"``.
 
 Prints, for the shipped policy on the env it was trained on (its ``config.yaml``; seeded 20 s
-episodes, that env's defaults: on the shipped policy's ``BonnieWalk-v3`` its terrain mixture,
+episodes, that env's defaults: on the shipped policy's ``BonnieWalk-v6`` its terrain mixture,
 pushes and randomization; ``--flat`` for flat ground, ``--no-pushes`` without its pushes,
 ``--policy walk_v1`` for the first policy on its own env) and for 60 s of scripted stepping
 in place, the estimated CoM's velocity and height errors against the simulator's truth

@@ -3,18 +3,19 @@
 ``import bonnie_env`` registers (version history in :class:`bonnie_env.env.BonnieEnv`):
 
 - ``BonnieWalk-v6``/``BonnieStand-v6``: the v4 tasks, action layer and all, with the reward's
-  yaw-rate tracking term at 0.75 (between v4's 0.5 and v5's 1.0): the v6 retrain's
-  (``walk_v6_ppo``);
+  yaw-rate tracking term at 0.75 (between v4's 0.5 and v5's 1.0): the shipped policy's
+  (``models/policies/walk``, the ``walk_v6_ppo`` retrain);
 - ``BonnieWalk-v5``/``BonnieStand-v5``: the v4 tasks, action layer and all, with the reward's
   yaw-rate tracking term at twice its weight (1.0 from 0.5): the v5 retrain's
   (``walk_v5_ppo``);
 - ``BonnieWalk-v4``/``BonnieStand-v4``: the v3 tasks through the v4 action layer (v3's with
   the WBC's yaw damping raised to 80), the walking task's pushes up to 12 N s (from 10: the 8 N s
   the envelope asks to survive from any side, and the 12 N s of its stretch, inside the range
-  trained on): the shipped policy's (``models/policies/walk``, the ``walk_v4_ppo`` retrain);
+  trained on): the previous policy's (``models/policies/walk_v4``, the ``walk_v4_ppo``
+  retrain);
 - ``BonnieWalk-v3``/``BonnieStand-v3``: the v2 tasks through the v3 action layer
   (:mod:`wbc.locomotion.layers`: the action ranges the v2 policy pressed against widened, the
-  swing foot held at the heading, everything else v2's): the previous policy's
+  swing foot held at the heading, everything else v2's): the v3 policy's
   (``models/policies/walk_v3``, the ``walk_v3_ppo`` retrain);
 - ``BonnieWalk-v2``: the v2 policy's (``models/policies/walk_v2``); on estimated state
   (the MJCF's IMU and encoders with hardware noise and latency, through
@@ -66,7 +67,8 @@ _STAND_V4_KWARGS = {"stand_only": True, "action_layer": "v4"}
 #: step (0.195-0.209 rad/s instantaneous against the envelope's 0.2). v6 sets 0.75: v4's 0.5
 #: held 8 N s pushes (91-95 % survived over three blocks of seeds) and missed the yaw-rate
 #: target (0.195-0.213 rad/s); v5's 1.0 met it with margin (0.11-0.18), and its chosen and
-#: final checkpoints survived the pushes less (86-89 %).
+#: final checkpoints survived the pushes less (86-89 %). v6's retrain, shipped, met both: 0.12-0.19
+#: rad/s and 97-99 % of 8 N s pushes over three blocks of seeds.
 _YAW_RATE_WEIGHT_VERSIONS = {6: 0.75, 5: 1.0}
 for _version, _weight in _YAW_RATE_WEIGHT_VERSIONS.items():
     for _task, _kwargs in (("Walk", _WALK_V4_KWARGS), ("Stand", _STAND_V4_KWARGS)):
@@ -77,8 +79,8 @@ for _version, _weight in _YAW_RATE_WEIGHT_VERSIONS.items():
             kwargs={**_kwargs, "reward_weights": {"tracking_ang_vel": _weight}},
         )
 del _version, _weight, _task, _kwargs
-# The fourth version: the v4 action layer (yaw damping 80), pushes up to 12 N s: the shipped
-# policy's.
+# The fourth version: the v4 action layer (yaw damping 80), pushes up to 12 N s: the v4
+# policy's (models/policies/walk_v4).
 register(
     id="BonnieWalk-v4",
     entry_point="bonnie_env.env:BonnieEnv",

@@ -2,8 +2,9 @@
 
 Registered as ``BonnieWalk-v2`` (velocity tracking on estimated state, uneven ground and
 randomization) and ``BonnieStand-v2`` (zero command, no randomization), their first versions
-``-v1``, ``-v3`` (v2's tasks through the v3 action layer) and ``-v4`` (v3's through the v4 layer,
-yaw damping 80, walking pushes up to 12 N s); see
+``-v1``, ``-v3`` (v2's tasks through the v3 action layer), ``-v4`` (v3's through the v4 layer,
+yaw damping 80, walking pushes up to 12 N s), and ``-v5`` and ``-v6`` (v4's with other weights of
+the yaw-rate tracking term; v6 the shipped policy's); see
 ``bonnie_env/__init__.py``. The action layer is :mod:`wbc.locomotion` (the code a robot runs);
 commands, pushes, randomization, rendering and rewards are in their own modules of this package.
 """
@@ -141,12 +142,14 @@ class BonnieEnv(BonnieTask):
       steps). On flat ground it seldom acts (a foot sunk in at an impact); on uneven ground often.
       The v3 policy, trained before it, fell far less with it on every terrain
       (README, "State estimation").
-    - v6 (``BonnieWalk-v6``, ``BonnieStand-v6``; the ``walk_v6_ppo`` retrain's): v4's tasks and
-      action layer with the yaw-rate tracking term at weight 0.75, between v4's and v5's. The
-      v5 policy (trained, measured, not shipped) met the yaw-rate target with margin
+    - v6 (``BonnieWalk-v6``, ``BonnieStand-v6``; the shipped policy's, ``walk_v6_ppo``): v4's
+      tasks and action layer with the yaw-rate tracking term at weight 0.75, between v4's and
+      v5's. The v5 policy (trained, measured, not shipped) met the yaw-rate target with margin
       (0.11-0.18 rad/s in every envelope group), but its chosen and final checkpoints
       survived 8 N s pushes in 86-89 % against v4's 91-95 % (the one that held them, at
       5.8 M steps, fell on steps): the weight trades one for the other, and v6 asks for both.
+      Its retrain met both (0.12-0.19 rad/s; 97-99 % of 8 N s pushes survived, three blocks of
+      100 seeds), the steps group at its 5 % edge (15 of 300).
     - v5 (``BonnieWalk-v5``, ``BonnieStand-v5``; the ``walk_v5_ppo`` retrain's): v4's tasks and
       action layer with the reward's yaw-rate tracking term at weight 1.0 (from 0.5). The v4
       policy tracked the yaw rate on average (0.011-0.016 rad/s of error in the mean) but its
@@ -157,7 +160,7 @@ class BonnieEnv(BonnieTask):
       policy (0.204 against 0.209 rad/s, 40 episodes): it asks the slipping foot for more.
       The gait choices that keep the sole flat and the yaw steady are the policy's, so the
       reward asks for them.
-    - v4 (``BonnieWalk-v4``, ``BonnieStand-v4``; the shipped policy's, ``walk_v4_ppo``): the action
+    - v4 (``BonnieWalk-v4``, ``BonnieStand-v4``; the v4 policy's, ``walk_v4_ppo``): the action
       layer ``"v4"``, v3's with the WBC's yaw-rate damping ``K_wd,z`` at 80 (from 30), and
       the walking task's pushes up to 12 N s (from 10); everything else v3's.
     - v3 (``BonnieWalk-v3``, ``BonnieStand-v3``; the v3 policy's, ``walk_v3_ppo``): the action

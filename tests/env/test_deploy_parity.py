@@ -72,7 +72,7 @@ def test_the_runner_sends_the_envs_torques_and_sees_its_observations(monkeypatch
     pytest.importorskip("onnxruntime")
 
     policy = _shipped_policy(layer) or _ObservationDriven(ScriptedController("walk", layer).action)
-    if layer in ("v2", "v3", "v4"):  # shipped: walk_v2, walk_v3 and walk
+    if layer in ("v2", "v3", "v4"):  # shipped: walk_v2, walk_v3, and walk and walk_v4
         assert policy.__class__.__name__ == "OnnxPolicy"
     env, ticks, estimate_state = _recording_env(friction_range=(0.7, 1.2),
                                                 mass_scale_range=(0.9, 1.1),

@@ -28,7 +28,8 @@ from wbc.locomotion import RobotDescription
 pytest.importorskip("onnxruntime")
 REPO = Path(__file__).resolve().parents[2]
 POLICY = model_dir() / "policies" / "walk_v1" / "policy.onnx"
-#: The shipped policy (v4 layer, trained on estimated state with sensor noise and latency).
+#: The shipped policy (v4 layer, BonnieWalk-v6; trained on estimated state with sensor noise and
+#: latency).
 SHIPPED = model_dir() / "policies" / "walk" / "policy.onnx"
 DESCRIPTION = model_dir() / "bonnie_description.json"
 

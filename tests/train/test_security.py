@@ -245,7 +245,8 @@ def test_convert_keeps_the_evaluation_metrics_floating_point(smoke_run: SmokeRun
 
 def test_the_committed_policies_load_without_pickle() -> None:
     policies = REPO / "models" / "policies"
-    for folder in (*(policies / name for name in ("walk", "walk_v3", "walk_v2", "walk_v1")),
+    names = ("walk", "walk_v4", "walk_v3", "walk_v2", "walk_v1")
+    for folder in (*(policies / name for name in names),
                    REPO / "examples" / "runs" / "walk_ppo"):
         assert not list(folder.rglob("*.pkl")), folder
         entries = manifest.read(folder)

@@ -1,9 +1,9 @@
-name: walk_v4_ppo
+name: walk_v6_ppo
 algo: ppo
 total_timesteps: 10000000
 seed: 0
 env:
-  id: BonnieWalk-v4
+  id: BonnieWalk-v6
   kwargs: {}
   n_envs: 16
   vec_env: batched
