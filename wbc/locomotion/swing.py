@@ -22,6 +22,9 @@ MIN_SWING_S = 1e-3
 #: Largest hip-yaw angle (rad) the world-heading swing target asks for: inside the joint's
 #: +-0.6 rad range (bonnie.xml) with room for the PD's overshoot.
 SWING_YAW_LIMIT_RAD = 0.4
+#: Largest ``LocomotionGains.swing_clearance``: the horizontal motion keeps at least a fifth of
+#: the swing (its peak speed 7.5 times the mean step speed there, against 1.5 without).
+MAX_SWING_CLEARANCE = 0.4
 
 
 @njit
@@ -81,22 +84,42 @@ def raibert_foothold(p_hip_world_m: NDArray[np.float64], v_com_world_mps: NDArra
 
 @njit
 def swing_path(p_liftoff_world_m: NDArray[np.float64], p_touchdown_world_m: NDArray[np.float64],
-               progress: float, height_m: float, duration_s: float,
+               progress: float, height_m: float, duration_s: float, clearance: float,
                position: NDArray[np.float64], velocity: NDArray[np.float64]) -> None:
     """Position (m) and velocity (m/s) of the foot along its swing, world frame.
 
-    Horizontal: a smoothstep ``s = 3 x^2 - 2 x^3`` from lift-off to touch-down (zero velocity at
-    both ends). Vertical: ``height sin(pi x)`` above the straight line between the two points.
+    ``x`` is the swing's progress in [0, 1] and ``c = clearance`` in
+    [0, :data:`MAX_SWING_CLEARANCE`]. The foot moves along the straight line from lift-off to
+    touch-down by a smoothstep ``s(u) = 3 u^2 - 2 u^3`` of ``u = (x - c) / (1 - 2 c)`` (clipped
+    to [0, 1]; zero velocity at both ends), and rises above that line by ``height b(x)``:
+
+    - ``c = 0`` (v1-v4): ``b = sin(pi x)``; the foot is below half its height over the first and
+      last sixth of the swing, when it has already moved 7 % of the way (and has 7 % left);
+    - ``c > 0``: ``b`` is a smoothstep from 0 to 1 over ``x`` in [0, c], 1 in between, and a
+      smoothstep back to 0 over [1 - c, 1]: the foot lifts straight up, crosses at full height
+      and comes straight down, so that a riser anywhere between its two ends is cleared by the
+      whole swing height (blind stepping up: README, "the steps falls").
     """
     x = min(max(progress, 0.0), 1.0)
-    s = x * x * (3.0 - 2.0 * x)
-    ds = 6.0 * x * (1.0 - x) / duration_s
+    scale = 1.0 - 2.0 * clearance
+    u = min(max((x - clearance) / scale, 0.0), 1.0)
+    s = u * u * (3.0 - 2.0 * u)
+    ds = 6.0 * u * (1.0 - u) / (scale * duration_s)
     for i in range(3):
         delta = p_touchdown_world_m[i] - p_liftoff_world_m[i]
         position[i] = p_liftoff_world_m[i] + s * delta
         velocity[i] = ds * delta
-    position[2] += height_m * math.sin(math.pi * x)
-    velocity[2] += height_m * math.pi * math.cos(math.pi * x) / duration_s
+    if clearance == 0.0:
+        position[2] += height_m * math.sin(math.pi * x)
+        velocity[2] += height_m * math.pi * math.cos(math.pi * x) / duration_s
+        return
+    ramp = min(x, 1.0 - x) / clearance  # the rise (or, mirrored, the descent) in [0, 1]
+    if ramp >= 1.0:
+        position[2] += height_m
+        return
+    sign = 1.0 if x < 0.5 else -1.0
+    position[2] += height_m * ramp * ramp * (3.0 - 2.0 * ramp)
+    velocity[2] += sign * height_m * 6.0 * ramp * (1.0 - ramp) / (clearance * duration_s)
 
 
 @njit
@@ -149,8 +172,8 @@ def swing_torques(side: int, gains: LocomotionGains, command: Command, state: St
     raibert_foothold(p_hip, state.v_com_world_mps, v_command_world, stance_time,
                      gains.raibert_gain_s, offset, ground_z_m, target)
     p_ref, v_ref = np.empty(3), np.empty(3)
-    swing_path(p_liftoff_world_m, target, progress, command.swing_height_m, swing_time, p_ref,
-               v_ref)
+    swing_path(p_liftoff_world_m, target, progress, command.swing_height_m, swing_time,
+               gains.swing_clearance, p_ref, v_ref)
     v_foot = np.empty(3)
     foot_velocity(side, state, omega_world, p_foot_world_m, jacobian_world, v_foot)
     force = np.empty(3)
