@@ -34,7 +34,8 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
     args.env = args.env or trained_on(Path(args.onnx).parent)
-    known = {g.name: g for g in PROTOCOLS["envelope"]}
+    envelope = PROTOCOLS["envelope"]
+    known = {g.name: g for g in envelope}
     unknown = sorted(set(args.groups) - set(known))
     if unknown:
         parser.error(f"--groups: no such group {unknown}; the envelope's: {sorted(known)}")
@@ -47,8 +48,10 @@ def main() -> None:
         groups = [dataclasses.replace(known[name], env_kwargs={**known[name].env_kwargs,
                                                                "gains": variant})
                   for name in args.groups]
+        # Each group's commands are the full table's (its position in the envelope).
+        streams = [[g.name for g in envelope].index(name) for name in args.groups]
         results = run_protocol(PolicySpec("onnx", args.onnx), args.env, groups,
-                               episodes=args.episodes, workers=args.workers)
+                               episodes=args.episodes, workers=args.workers, streams=streams)
         for row in summary(results):
             low, high = row["fall_rate_ci95"]
             print(f"clearance {clearance:4.2f}  {row['group']:12s} falls {row['falls']:3d} of "

@@ -273,18 +273,24 @@ def _worker_init(spec: PolicySpec, env_id: str) -> None:
 
 
 def _worker_run(task: tuple) -> tuple[int, int, EpisodeResult]:
-    env_id, group, group_index, episode, episodes, seed, seconds, ramp = task
-    result = run_group_episode(_WORKER["policy"], env_id, group, group_index, episode,
+    env_id, group, position, stream, episode, episodes, seed, seconds, ramp = task
+    result = run_group_episode(_WORKER["policy"], env_id, group, stream, episode,
                                episodes, seed, seconds, _WORKER["envs"], ramp)
-    return group_index, episode, result
+    return position, episode, result
 
 
 def run_protocol(spec: PolicySpec, env_id: str, groups: Sequence[Group], episodes: int = 100,
                  seed: int = 0, seconds: float = 20.0, workers: int = 2, ramp: bool = True,
-                 ) -> dict[str, list[EpisodeResult]]:
+                 streams: Sequence[int] | None = None) -> dict[str, list[EpisodeResult]]:
     """Every group's ``episodes`` episodes, in ``workers`` processes (1: in this one);
-    ``ramp`` as in :func:`run_group_episode`."""
-    tasks = [(env_id, group, g, k, episodes, seed, seconds, ramp)
+    ``ramp`` as in :func:`run_group_episode`. ``streams`` gives each group's command stream
+    (:func:`episode_command`'s ``group_index``), default its position in ``groups``: a run of
+    some of a protocol's groups passes their positions in the whole protocol, so that its
+    episodes meet the commands of the full table's."""
+    streams = list(range(len(groups))) if streams is None else list(streams)
+    if len(streams) != len(groups):
+        raise ValueError(f"streams: expected one per group ({len(groups)}), got {len(streams)}")
+    tasks = [(env_id, group, g, streams[g], k, episodes, seed, seconds, ramp)
              for g, group in enumerate(groups) for k in range(episodes)]
     results: dict[str, list[EpisodeResult | None]] = {g.name: [None] * episodes for g in groups}
     if workers <= 1:

@@ -88,6 +88,28 @@ def test_a_push_group_pushes_and_the_table_counts_its_falls() -> None:
     assert "| hard | 3 | 100% |" in table
 
 
+def test_a_run_of_some_groups_meets_the_full_tables_commands() -> None:
+    """The second of two groups run alone with its stream (its position in the whole list)
+    holds the commands it held in the full run; without the stream, the first group's."""
+    ranges = ((-0.5, 0.5), (-0.2, 0.2), (-0.5, 0.5))
+    groups = (protocol.Group("a", ranges, {"push_interval_s": None}),
+              protocol.Group("b", ranges, {"push_interval_s": None}))
+    spec = protocol.PolicySpec("scripted", "stand")
+    full = protocol.run_protocol(spec, "BonnieStand-v2", groups, episodes=2, seconds=0.1,
+                                 workers=1)
+    alone = protocol.run_protocol(spec, "BonnieStand-v2", groups[1:], episodes=2, seconds=0.1,
+                                  workers=1, streams=[1])
+    unstreamed = protocol.run_protocol(spec, "BonnieStand-v2", groups[1:], episodes=2,
+                                       seconds=0.1, workers=1)
+    for k in range(2):
+        np.testing.assert_array_equal(alone["b"][k].command, full["b"][k].command)
+        np.testing.assert_array_equal(unstreamed["b"][k].command, full["a"][k].command)
+        assert not np.array_equal(full["a"][k].command, full["b"][k].command)
+    with pytest.raises(ValueError, match="streams"):
+        protocol.run_protocol(spec, "BonnieStand-v2", groups, episodes=1, workers=1,
+                              streams=[1])
+
+
 class _Still:
     def predict(self, observation):
         return np.zeros(10, np.float32), None
