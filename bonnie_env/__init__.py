@@ -2,6 +2,9 @@
 
 ``import bonnie_env`` registers (version history in :class:`bonnie_env.env.BonnieEnv`):
 
+- ``BonnieWalk-v7``/``BonnieStand-v7``: v6's tasks and reward through the v5 action layer
+  (:mod:`wbc.locomotion.layers`: v4's with the swing path's clearance at 0.15): the
+  ``walk_v7_ppo`` retrain's;
 - ``BonnieWalk-v6``/``BonnieStand-v6``: the v4 tasks, action layer and all, with the reward's
   yaw-rate tracking term at 0.75 (between v4's 0.5 and v5's 1.0): the shipped policy's
   (``models/policies/walk``, the ``walk_v6_ppo`` retrain);
@@ -79,6 +82,17 @@ for _version, _weight in _YAW_RATE_WEIGHT_VERSIONS.items():
             kwargs={**_kwargs, "reward_weights": {"tracking_ang_vel": _weight}},
         )
 del _version, _weight, _task, _kwargs
+# The seventh version: v6's tasks and reward through the v5 action layer (v4's with the swing
+# path's clearance at 0.15: the foot lifts straight up and comes straight down, for steps).
+for _task, _kwargs in (("Walk", _WALK_V4_KWARGS), ("Stand", _STAND_V4_KWARGS)):
+    register(
+        id=f"Bonnie{_task}-v7",
+        entry_point="bonnie_env.env:BonnieEnv",
+        max_episode_steps=1000,
+        kwargs={**_kwargs, "action_layer": "v5",
+                "reward_weights": {"tracking_ang_vel": _YAW_RATE_WEIGHT_VERSIONS[6]}},
+    )
+del _task, _kwargs
 # The fourth version: the v4 action layer (yaw damping 80), pushes up to 12 N s: the v4
 # policy's (models/policies/walk_v4).
 register(

@@ -3,8 +3,9 @@
 Registered as ``BonnieWalk-v2`` (velocity tracking on estimated state, uneven ground and
 randomization) and ``BonnieStand-v2`` (zero command, no randomization), their first versions
 ``-v1``, ``-v3`` (v2's tasks through the v3 action layer), ``-v4`` (v3's through the v4 layer,
-yaw damping 80, walking pushes up to 12 N s), and ``-v5`` and ``-v6`` (v4's with other weights of
-the yaw-rate tracking term; v6 the shipped policy's); see
+yaw damping 80, walking pushes up to 12 N s), ``-v5`` and ``-v6`` (v4's with other weights of
+the yaw-rate tracking term; v6 the shipped policy's) and ``-v7`` (v6's through the v5 layer,
+the swing path's clearance); see
 ``bonnie_env/__init__.py``. The action layer is :mod:`wbc.locomotion` (the code a robot runs);
 commands, pushes, randomization, rendering and rewards are in their own modules of this package.
 """
@@ -142,6 +143,12 @@ class BonnieEnv(BonnieTask):
       steps). On flat ground it seldom acts (a foot sunk in at an impact); on uneven ground often.
       The v3 policy, trained before it, fell far less with it on every terrain
       (README, "State estimation").
+    - v7 (``BonnieWalk-v7``, ``BonnieStand-v7``; the ``walk_v7_ppo`` retrain's): v6's tasks
+      and reward through the action layer ``"v5"``, v4's with the swing path's clearance at
+      0.15 (:func:`wbc.locomotion.swing.swing_path`: the foot lifts straight up over the
+      first 15 % of its swing and comes straight down over the last 15 %). The v6 policy fell
+      on 5 cm steps in 4-6 % of episodes, the group nearest its target; the v3 policy, not
+      retrained, fell there in 1 of 100 with that path against 9 without.
     - v6 (``BonnieWalk-v6``, ``BonnieStand-v6``; the shipped policy's, ``walk_v6_ppo``): v4's
       tasks and action layer with the yaw-rate tracking term at weight 0.75, between v4's and
       v5's. The v5 policy (trained, measured, not shipped) met the yaw-rate target with margin
@@ -265,7 +272,7 @@ class BonnieEnv(BonnieTask):
             inertia, the layer's yaw damping).
         action_layer
             The action layer of an environment version (:data:`wbc.locomotion.ACTION_LAYERS`:
-            ``"v1"``, ``"v2"``, ``"v3"``, ``"v4"``): its action space, gains and WBC yaw
+            ``"v1"`` to ``"v5"``): its action space, gains and WBC yaw
             damping, what the robot-side runner builds from the same name.
         xml_file
             Another MJCF scene of Bonnie's topology (the robot description is read from it);

@@ -98,8 +98,8 @@ def test_missing_extra_is_a_module_not_found_error() -> None:
 
 @pytest.mark.parametrize("name", ["BonnieWalk", "BonnieStand"])
 def test_v0_is_gone_and_points_to_the_latest_version(name: str) -> None:
-    with (pytest.raises(gym.error.DeprecatedEnv, match=f"Please use `{name}-v6` instead"),
-          pytest.warns(DeprecationWarning, match="upgrading to version `v6`")):
+    with (pytest.raises(gym.error.DeprecatedEnv, match=f"Please use `{name}-v7` instead"),
+          pytest.warns(DeprecationWarning, match="upgrading to version `v7`")):
         gym.make(f"{name}-v0")
 
 
@@ -110,6 +110,25 @@ def test_dt_is_the_simulated_time_of_one_step(make_env) -> None:
              for _ in range(3)]
     assert env.unwrapped.dt == pytest.approx(0.04)
     np.testing.assert_allclose(np.diff([0.0, *times]), env.unwrapped.dt, atol=1e-12)
+
+
+def test_v7_is_v6_through_the_v5_layer(make_env) -> None:
+    """BonnieWalk-v7 and -v6 differ in their action layer alone, and it acts: the same seeded
+    episode and scripted walk part ways once a foot swings (v5's path lifts it sooner)."""
+    for task in ("Walk", "Stand"):
+        v6, v7 = gym.spec(f"Bonnie{task}-v6").kwargs, gym.spec(f"Bonnie{task}-v7").kwargs
+        assert v7 == {**v6, "action_layer": "v5"}
+    from bonnie_env.scripted import ScriptedController
+
+    envs = [make_env(f"BonnieWalk-v{n}", push_interval_s=None, terrain="flat") for n in (6, 7)]
+    assert [env.unwrapped.controller.gains.swing_clearance for env in envs] == [0.0, 0.15]
+    policy = ScriptedController("walk", "v4")  # one action sequence for both
+    observations = [env.reset(seed=5, options={"command": [0.3, 0.0, 0.0]})[0] for env in envs]
+    np.testing.assert_array_equal(*observations)
+    for _ in range(25):  # 0.5 s: the first swings
+        action = policy.predict(observations[0])[0]
+        observations = [env.step(action)[0] for env in envs]
+    assert not np.allclose(*observations, atol=1e-6)
 
 
 @pytest.mark.parametrize(("version", "weight"), [(5, 1.0), (6, 0.75)])

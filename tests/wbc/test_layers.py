@@ -79,6 +79,14 @@ def test_v4_is_v3_with_the_yaw_damping_raised_to_80(robot) -> None:
                         dataclasses.replace(default_wbc_config(robot, "daqp"), k_wd=k_wd))
 
 
+def test_v5_is_v4_with_the_swing_clearance_and_nothing_else(robot) -> None:
+    v4, v5 = action_layer("v4"), action_layer("v5")
+    assert v5.actions == v4.actions and v5.yaw_damping == v4.yaw_damping == 80.0
+    assert v4.gains.swing_clearance == 0.0 and v5.gains.swing_clearance == 0.15
+    assert v5.gains._replace(swing_clearance=0.0) == v4.gains
+    assert _same_config(v5.wbc_config(robot), v4.wbc_config(robot))
+
+
 def test_a_layers_yaw_damping_replaces_the_defaults_and_nothing_else(robot) -> None:
     from wbc.locomotion import ActionLayer
 
@@ -157,7 +165,7 @@ def test_a_malformed_table_is_refused(table, message: str) -> None:
 
 def test_an_unknown_layer_is_refused_naming_the_known_ones() -> None:
     for bad in ("v9", None, 3):
-        with pytest.raises(ValueError, match=r"\['v1', 'v2', 'v3', 'v4'\]"):
+        with pytest.raises(ValueError, match=r"\['v1', 'v2', 'v3', 'v4', 'v5'\]"):
             action_layer(bad)
     layer = ACTION_LAYERS["v3"]
     assert action_layer(layer) is layer

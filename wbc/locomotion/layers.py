@@ -35,6 +35,14 @@ theirs from this table.
   noise it fell in 6 of 10 seeds at 80, 6 at 60 and 3 at 70, none at 30 (0 with
   exact sensors at 80, where any one noise source alone removed still left 4-8 of 10
   falling; session 18), so a v4 policy starts from a prior that must learn to keep its feet.
+- ``v5``: v4 with the swing path's clearance at 0.15 (``LocomotionGains.swing_clearance``,
+  :func:`wbc.locomotion.swing.swing_path`): the foot lifts straight up over the first 15 % of
+  its swing, crosses at full height and comes straight down over the last 15 %, where v1-v4's
+  ``h sin(pi x)`` is below half its height over the first and last sixth of the swing. Blind
+  stepping up meets a riser anywhere between the foot's two ends; the v3 policy, not
+  retrained, fell on the envelope's 5 cm steps in 1 of 100 at 0.15 against 9 at 0 (its
+  yaw-rate error 0.30 against 0.25 rad/s; ``benchmarks/swing_clearance.py``, session 19), and
+  after the v6 retrain the steps are the group nearest its target (README, "The v6 retrain").
 """
 
 from __future__ import annotations
@@ -92,6 +100,8 @@ ACTION_LAYERS: dict[str, ActionLayer] = {
     "v2": ActionLayer("v2", DEFAULT_ACTIONS, LocomotionGains()),
     "v3": ActionLayer("v3", V3_ACTIONS, LocomotionGains(swing_yaw_world=1.0)),
     "v4": ActionLayer("v4", V3_ACTIONS, LocomotionGains(swing_yaw_world=1.0), yaw_damping=80.0),
+    "v5": ActionLayer("v5", V3_ACTIONS, LocomotionGains(swing_yaw_world=1.0, swing_clearance=0.15),
+                      yaw_damping=80.0),
 }
 
 
