@@ -148,7 +148,8 @@ class BonnieEnv(BonnieTask):
       0.15 (:func:`wbc.locomotion.swing.swing_path`: the foot lifts straight up over the
       first 15 % of its swing and comes straight down over the last 15 %). The v6 policy fell
       on 5 cm steps in 4-6 % of episodes, the group nearest its target; the v3 policy, not
-      retrained, fell there in 1 of 100 with that path against 9 without.
+      retrained, fell there in 6 of 100 with that path against 13 without (the v6 policy,
+      not retrained, in 6 against 6).
     - v6 (``BonnieWalk-v6``, ``BonnieStand-v6``; the shipped policy's, ``walk_v6_ppo``): v4's
       tasks and action layer with the yaw-rate tracking term at weight 0.75, between v4's and
       v5's. The v5 policy (trained, measured, not shipped) met the yaw-rate target with margin

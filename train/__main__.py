@@ -126,7 +126,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--action-layer", choices=["auto", "v1", "v2", "v3", "v4", "v5"], default="auto",
                    help="the action layer the policy was trained with (wbc.locomotion.layers: "
                         "v1, ground features off; v2; v3, wider actions; v4, v3's with the "
-                        "yaw damping at 80); auto reads the "
+                        "yaw damping at 80; v5, v4's with the swing clearance 0.15); auto reads "
+                        "the "
                         "policy folder's config.yaml (default)")
     p.add_argument("--timeout-ms", type=float, default=None,
                    help="the controller damps after this long without a sample (default 20; "

@@ -41,7 +41,7 @@ def test_the_path_starts_and_ends_at_rest_on_its_points(clearance: float) -> Non
             assert velocity[2] == pytest.approx(0.0, abs=1e-12)
 
 
-@pytest.mark.parametrize("clearance", [0.0, 0.15, 0.3])
+@pytest.mark.parametrize("clearance", [0.0, 0.05, 0.15, 0.3, MAX_SWING_CLEARANCE])
 @pytest.mark.parametrize("compiled", [True, False])
 def test_the_velocity_is_the_positions_time_derivative(clearance: float,
                                                        compiled: bool) -> None:
@@ -91,7 +91,7 @@ def _line_z(x: float) -> float:
     return LIFTOFF[2] + s * (TOUCHDOWN[2] - LIFTOFF[2])
 
 
-@pytest.mark.parametrize("value", [-0.1, 0.45, float("nan")])
+@pytest.mark.parametrize("value", [-0.1, 0.01, 0.45, float("nan")])
 def test_swing_clearance_outside_its_range_is_refused(value: float) -> None:
     with open(_DESCRIPTION) as file:
         robot = RobotDescription.from_dict(json.load(file))

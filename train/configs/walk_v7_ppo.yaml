@@ -2,8 +2,8 @@
 # which differs from v6 only in the action layer: v5, v4's with the swing path's clearance at
 # 0.15 (the foot lifts straight up over the first 15 % of its swing and comes straight down
 # over the last 15 %). The v6 policy fell on the envelope's 5 cm steps in 4-6 % of episodes,
-# its one group at the edge of its target; the v3 policy, not retrained, fell there in 1 of
-# 100 with that path against 9 without. Everything below is walk_v6_ppo's, whose description
+# its one group at the edge of its target; the v3 policy, not retrained, fell there in 6 of
+# 100 with that path against 13 without (the v6 policy, not retrained, 6 against 6). Everything below is walk_v6_ppo's, whose description
 # follows.
 #
 # PPO on BonnieWalk-v6 from scratch: walk_v4_ppo's run on the v6 task, which differs from v4

@@ -53,7 +53,8 @@ def run(onnx: str | Path, description: str | Path, port: int, *, episodes: int =
     policy = OnnxPolicy(onnx)
     if action_layer is None and policy.action_layer is None:
         print(f"controller: {onnx} names no action layer (an export before session 13): "
-              f"running v2's; pass --action-layer v1, v3 or v4 for a policy of those", flush=True)
+              f"running v2's; pass --action-layer {', '.join(sorted(ACTION_LAYERS))} to say "
+              f"which", flush=True)
     runner = PolicyRunner(robot_description, policy, action_layer=action_layer)
     print(f"controller: action layer {runner.action_layer.name}", flush=True)
     check_priority(rt_priority)

@@ -34,7 +34,7 @@ from wbc.locomotion.records import (
     new_outputs,
 )
 from wbc.locomotion.robot import JOINT_NAMES, RobotDescription
-from wbc.locomotion.swing import MAX_SWING_CLEARANCE
+from wbc.locomotion.swing import MAX_SWING_CLEARANCE, MIN_SWING_CLEARANCE
 from wbc.locomotion.wbc_config import default_wbc_config
 from wbc.result import WBCStatus
 from wbc.solvers import NATIVE
@@ -321,7 +321,8 @@ def check_gains(gains: LocomotionGains) -> LocomotionGains:
     for name in ("cop_edge_fraction", "swing_yaw_world"):
         if not 0.0 <= values[name] <= 1.0:
             raise InvalidInput(f"{name}: must be in [0, 1], got {values[name]}")
-    if values["swing_clearance"] > MAX_SWING_CLEARANCE:
-        raise InvalidInput(f"swing_clearance: must be in [0, {MAX_SWING_CLEARANCE}], got "
-                           f"{values['swing_clearance']}")
+    clearance = values["swing_clearance"]
+    if clearance > MAX_SWING_CLEARANCE or 0.0 < clearance < MIN_SWING_CLEARANCE:
+        raise InvalidInput(f"swing_clearance: must be 0 or in [{MIN_SWING_CLEARANCE}, "
+                           f"{MAX_SWING_CLEARANCE}], got {clearance}")
     return LocomotionGains(**values)

@@ -40,9 +40,10 @@ theirs from this table.
   its swing, crosses at full height and comes straight down over the last 15 %, where v1-v4's
   ``h sin(pi x)`` is below half its height over the first and last sixth of the swing. Blind
   stepping up meets a riser anywhere between the foot's two ends; the v3 policy, not
-  retrained, fell on the envelope's 5 cm steps in 1 of 100 at 0.15 against 9 at 0 (its
-  yaw-rate error 0.30 against 0.25 rad/s; ``benchmarks/swing_clearance.py``, session 19), and
-  after the v6 retrain the steps are the group nearest its target (README, "The v6 retrain").
+  retrained, fell on the envelope's 5 cm steps in 6 of 100 at 0.15 against 13 at 0 (its
+  yaw-rate error 0.30 against 0.26 rad/s; ``benchmarks/swing_clearance.py``, session 23); the
+  v6 policy, not retrained, in 6 against 6, with more push falls and yaw-rate error; after
+  the v6 retrain the steps are the group nearest its target (README, "The v6 retrain").
 """
 
 from __future__ import annotations

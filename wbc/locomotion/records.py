@@ -59,10 +59,10 @@ class LocomotionGains(NamedTuple):
         (:func:`wbc.locomotion.swing.swing_hip_yaw_target`): 0 the joint at zero, the foot
         turning with the trunk (v1, v2); 1 the foot at the commanded heading in the world (v3, v4).
     swing_clearance
-        In [0, 0.4]: the fraction of a swing at each of its ends in which the foot only rises
-        (after lift-off) or only descends (before touch-down), at full swing height in between
-        (:func:`wbc.locomotion.swing.swing_path`). 0: ``height sin(pi x)`` over the whole
-        swing, the horizontal motion spread over all of it (v1-v4).
+        0, or in [0.05, 0.4]: the fraction of a swing at each of its ends in which the foot
+        only rises (after lift-off) or only descends (before touch-down), at full swing height
+        in between (:func:`wbc.locomotion.swing.swing_path`). 0: ``height sin(pi x)`` over the
+        whole swing, the horizontal motion spread over all of it (layers v1-v4); 0.15 in v5.
     """
 
     ankle_kp_nm_per_rad: float = 0.0

@@ -25,6 +25,10 @@ SWING_YAW_LIMIT_RAD = 0.4
 #: Largest ``LocomotionGains.swing_clearance``: the horizontal motion keeps at least a fifth of
 #: the swing (its peak speed 7.5 times the mean step speed there, against 1.5 without).
 MAX_SWING_CLEARANCE = 0.4
+#: Smallest non-zero ``LocomotionGains.swing_clearance``: the rise and the descent take at least
+#: a twentieth of the swing each (their peak vertical speed ``1.5 h / (c T)``: at 0.05, 0.06 m
+#: and a 0.2 s swing, 9 m/s, already beyond what the swing PD tracks; a smaller c asks more).
+MIN_SWING_CLEARANCE = 0.05
 
 
 @njit
