@@ -162,7 +162,7 @@ def test_gains_and_config_are_checked(make_env: Callable[..., gym.Env]) -> None:
     with pytest.raises(ValueError, match="wbc_config"):
         make_env("BonnieStand-v1", wbc_config={"mass_kg": 13.9})
     with pytest.raises(ValueError, match=r"action_layer: expected one of \['v1', 'v2', "
-                       r"'v3', 'v4'\]"):
+                       r"'v3', 'v4', 'v5'\]"):
         make_env("BonnieStand-v2", action_layer="v9")
 
 

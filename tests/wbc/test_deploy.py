@@ -205,7 +205,7 @@ def test_a_bad_policy_action_is_refused(description) -> None:
     with pytest.raises(InvalidInput, match="divide"):
         PolicyRunner(description, ZeroPolicy(), policy_hz=30.0)
     with pytest.raises(InvalidInput, match=r"action_layer: expected one of \['v1', 'v2', "
-                       r"'v3', 'v4'\]"):
+                       r"'v3', 'v4', 'v5'\]"):
         PolicyRunner(description, ZeroPolicy(), action_layer="v0")
     v3 = PolicyRunner(description, ZeroPolicy(), action_layer="v3")
     assert v3.action_layer.actions.to_physical(np.full(11, -1.0))[2] == -5.0  # v3's space
