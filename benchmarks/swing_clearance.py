@@ -43,13 +43,13 @@ def main() -> None:
         env = gym.make(args.env)
     gains = env.unwrapped.controller.gains  # its action layer's
     env.close()
+    # Each group's commands are the full table's (its position in the envelope).
+    streams = [[g.name for g in envelope].index(name) for name in args.groups]
     for clearance in args.clearance:
         variant = gains._replace(swing_clearance=clearance)
         groups = [dataclasses.replace(known[name], env_kwargs={**known[name].env_kwargs,
                                                                "gains": variant})
                   for name in args.groups]
-        # Each group's commands are the full table's (its position in the envelope).
-        streams = [[g.name for g in envelope].index(name) for name in args.groups]
         results = run_protocol(PolicySpec("onnx", args.onnx), args.env, groups,
                                episodes=args.episodes, workers=args.workers, streams=streams)
         for row in summary(results):

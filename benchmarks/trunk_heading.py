@@ -26,6 +26,7 @@ import numpy as np
 import bonnie_env  # noqa: F401  (registers the environments)
 from bonnie_env.demo import older_version_quiet, trained_on
 from wbc.locomotion.onnx_policy import OnnxPolicy
+from wbc.so3 import quat_to_matrix
 
 #: Seconds left out at an episode's start: the command's ramp from standstill (1 m/s^2: 0.5 s
 #: to 0.5 m/s) and the first steps.
@@ -38,8 +39,8 @@ def base_frame_velocity(qpos: np.ndarray, qvel: np.ndarray) -> tuple[float, floa
     ``qpos[3:7]`` is the free joint's quaternion (w, x, y, z), ``qvel[0:2]`` its world-frame
     linear velocity.
     """
-    w, x, y, z = qpos[3:7]
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    rotation = quat_to_matrix(qpos[3:7])
+    yaw = math.atan2(rotation[1, 0], rotation[0, 0])
     c, s = math.cos(yaw), math.sin(yaw)
     return c * qvel[0] + s * qvel[1], -s * qvel[0] + c * qvel[1]
 

@@ -71,28 +71,21 @@ _STAND_V4_KWARGS = {"stand_only": True, "action_layer": "v4"}
 #: held 8 N s pushes (91-95 % survived over three blocks of seeds) and missed the yaw-rate
 #: target (0.195-0.213 rad/s); v5's 1.0 met it with margin (0.11-0.18), and its chosen and
 #: final checkpoints survived the pushes less (86-89 %). v6's retrain, shipped, met both: 0.12-0.19
-#: rad/s and 97-99 % of 8 N s pushes over three blocks of seeds.
-_YAW_RATE_WEIGHT_VERSIONS = {6: 0.75, 5: 1.0}
-for _version, _weight in _YAW_RATE_WEIGHT_VERSIONS.items():
+#: rad/s and 97-99 % of 8 N s pushes over three blocks of seeds. v7 is v6 through the v5 action
+#: layer (v4's with the swing path's clearance at 0.15: the foot lifts straight up and comes
+#: straight down, for steps).
+#: Version -> (action layer, yaw-rate tracking weight), each on v4's tasks.
+_V4_TASK_VERSIONS = {7: ("v5", 0.75), 6: ("v4", 0.75), 5: ("v4", 1.0)}
+for _version, (_layer, _weight) in _V4_TASK_VERSIONS.items():
     for _task, _kwargs in (("Walk", _WALK_V4_KWARGS), ("Stand", _STAND_V4_KWARGS)):
         register(
             id=f"Bonnie{_task}-v{_version}",
             entry_point="bonnie_env.env:BonnieEnv",
             max_episode_steps=1000,
-            kwargs={**_kwargs, "reward_weights": {"tracking_ang_vel": _weight}},
+            kwargs={**_kwargs, "action_layer": _layer,
+                    "reward_weights": {"tracking_ang_vel": _weight}},
         )
-del _version, _weight, _task, _kwargs
-# The seventh version: v6's tasks and reward through the v5 action layer (v4's with the swing
-# path's clearance at 0.15: the foot lifts straight up and comes straight down, for steps).
-for _task, _kwargs in (("Walk", _WALK_V4_KWARGS), ("Stand", _STAND_V4_KWARGS)):
-    register(
-        id=f"Bonnie{_task}-v7",
-        entry_point="bonnie_env.env:BonnieEnv",
-        max_episode_steps=1000,
-        kwargs={**_kwargs, "action_layer": "v5",
-                "reward_weights": {"tracking_ang_vel": _YAW_RATE_WEIGHT_VERSIONS[6]}},
-    )
-del _task, _kwargs
+del _version, _layer, _weight, _task, _kwargs
 # The fourth version: the v4 action layer (yaw damping 80), pushes up to 12 N s: the v4
 # policy's (models/policies/walk_v4).
 register(
