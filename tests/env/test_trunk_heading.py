@@ -3,30 +3,25 @@ real run of the shipped policy."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from types import ModuleType
 
 import mujoco
 import numpy as np
 import pytest
 
+LoadScript = Callable[[str], ModuleType]  # the load_script fixture (tests/conftest.py)
 REPO = Path(__file__).resolve().parents[2]
 
 
-def _script() -> Any:
-    spec = importlib.util.spec_from_file_location("trunk_heading",
-                                                  REPO / "benchmarks" / "trunk_heading.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
 
 @pytest.mark.parametrize("yaw_deg", [0.0, 30.0, -100.0, 179.0])
-def test_the_base_frame_velocity_is_the_world_velocity_rotated_back(yaw_deg: float) -> None:
+def test_the_base_frame_velocity_is_the_world_velocity_rotated_back(yaw_deg: float,
+                                                                   load_script: LoadScript) -> None:
     """Oracle: MuJoCo's quaternion-to-matrix of the same yaw, its transpose applied to the
     world velocity."""
     rng = np.random.default_rng(int(yaw_deg) + 200)
@@ -36,7 +31,7 @@ def test_the_base_frame_velocity_is_the_world_velocity_rotated_back(yaw_deg: flo
     matrix = np.zeros(9)
     mujoco.mju_quat2Mat(matrix, qpos[3:7])
     expected = matrix.reshape(3, 3).T @ qvel[0:3]
-    forward, lateral = _script().base_frame_velocity(qpos, qvel)
+    forward, lateral = load_script("benchmarks/trunk_heading.py").base_frame_velocity(qpos, qvel)
     np.testing.assert_allclose([forward, lateral], expected[0:2], atol=1e-12)
 
 

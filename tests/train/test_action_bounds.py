@@ -2,34 +2,30 @@
 
 from __future__ import annotations
 
-import importlib.util
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import pytest
 
 from wbc.locomotion import ACTION_TABLE, physical_to_action
 
+LoadScript = Callable[[str], ModuleType]  # the load_script fixture (tests/conftest.py)
 REPO = Path(__file__).resolve().parents[2]
 
 
-def _script():
-    spec = importlib.util.spec_from_file_location("action_bounds",
-                                                  REPO / "scripts" / "action_bounds.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
-
-def test_the_shares_count_the_steps_at_or_past_each_physical_bound() -> None:
+def test_the_shares_count_the_steps_at_or_past_each_physical_bound(
+        load_script: LoadScript) -> None:
     names = [row[0] for row in ACTION_TABLE]
     duty, height = names.index("duty"), names.index("swing_height_m")
     physical = np.tile([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5, 0.6, 0.0, 0.0, 0.04], (4, 1))
     physical[:, duty] = [0.2, 0.5, 0.7, 1.0]  # 0.2 lies past the 0.5 bound, 0.5 on it
     physical[:, height] = [0.02, 0.05, 0.05, 0.05]
-    rows = {r["action"]: r for r in _script().bound_shares(
+    rows = {r["action"]: r for r in load_script("scripts/action_bounds.py").bound_shares(
         physical_to_action(physical).astype(float))}
     assert rows["duty"]["at_low"] == pytest.approx(0.5)
     assert rows["duty"]["at_high"] == pytest.approx(0.25)

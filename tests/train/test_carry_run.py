@@ -2,26 +2,22 @@
 
 from __future__ import annotations
 
-import importlib.util
 import shutil
+from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
 
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from train import manifest, run_folder
 
-REPO = Path(__file__).resolve().parents[2]
+LoadScript = Callable[[str], ModuleType]  # the load_script fixture (tests/conftest.py)
 SmokeRun = tuple[Path, BaseAlgorithm]
 
 
-def _carry_run():
-    spec = importlib.util.spec_from_file_location("carry_run", REPO / "scripts" / "carry_run.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
 
 def test_the_carried_files_resume_and_keep_the_selection(smoke_run: SmokeRun,
+                                                         load_script: LoadScript,
                                                          tmp_path: Path) -> None:
     folder = tmp_path / "run"
     shutil.copytree(smoke_run[0], folder)
@@ -29,7 +25,7 @@ def test_the_carried_files_resume_and_keep_the_selection(smoke_run: SmokeRun,
     newest = run_folder.checkpoint_steps(folder)[0]
     damaged, _, _ = run_folder.checkpoint_files(folder, newest)
     damaged.write_bytes(b"half a zip")
-    files = set(_carry_run().carried_files(folder, checkpoints=4))
+    files = set(load_script("scripts/carry_run.py").carried_files(folder, checkpoints=4))
     names = {p.relative_to(folder).as_posix() for p in files}
     resume = run_folder.resume_point(folder)
     assert {resume[0], resume[1]} <= files

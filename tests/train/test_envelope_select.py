@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import shutil
+from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import pytest
@@ -13,16 +14,9 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 
 from train import manifest, protocol, run_folder
 
-REPO = Path(__file__).resolve().parents[2]
+LoadScript = Callable[[str], ModuleType]  # the load_script fixture (tests/conftest.py)
 SmokeRun = tuple[Path, BaseAlgorithm]
 
-
-def _script() -> Any:
-    spec = importlib.util.spec_from_file_location("envelope_select",
-                                                  REPO / "scripts" / "envelope_select.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def _fabricated(falls: dict[int, dict[str, int]], calls: list) -> Any:
@@ -41,10 +35,11 @@ def _fabricated(falls: dict[int, dict[str, int]], calls: list) -> Any:
 
 def test_the_candidate_with_fewest_falls_goes_into_best(smoke_run: SmokeRun, tmp_path: Path,
                                                         monkeypatch: pytest.MonkeyPatch,
-                                                        capsys: pytest.CaptureFixture) -> None:
+                                                        capsys: pytest.CaptureFixture,
+                                                        load_script: LoadScript) -> None:
     folder = tmp_path / "run"
     shutil.copytree(smoke_run[0], folder)
-    script = _script()
+    script = load_script("scripts/envelope_select.py")
     # The smoke run's checkpoints are at 128 and 256 steps; the final save is at 256.
     calls: list = []
     falls = {128: {"commands": 0, "steps": 1}, 256: {"commands": 2, "steps": 3}}
@@ -109,7 +104,8 @@ def test_the_candidate_with_fewest_falls_goes_into_best(smoke_run: SmokeRun, tmp
 
 
 def test_every_group_fallen_loses_the_tie_and_writes_strict_json(
-        smoke_run: SmokeRun, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        smoke_run: SmokeRun, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        load_script: LoadScript) -> None:
     folder = tmp_path / "run"
     shutil.copytree(smoke_run[0], folder)
     falls = {128: {"steps": 10}, 256: {"steps": 0}}
@@ -126,8 +122,9 @@ def test_every_group_fallen_loses_the_tie_and_writes_strict_json(
 
     monkeypatch.setattr(protocol, "run_protocol", all_fallen_at_128)
     table = tmp_path / "table.json"
-    assert _script().main([str(folder), "--every", "128", "--groups", "steps", "--episodes",
-                           "10", "--out", str(table), "--choose"]) == 0
+    script = load_script("scripts/envelope_select.py")
+    assert script.main([str(folder), "--every", "128", "--groups", "steps", "--episodes", "10",
+                        "--out", str(table), "--choose"]) == 0
     # The final save is at 256 like the last checkpoint: evaluated once, not twice.
     assert [c[0] for c in calls] == [128, 256]
     written = json.loads(table.read_text(), parse_constant=lambda name: pytest.fail(name))
@@ -136,8 +133,8 @@ def test_every_group_fallen_loses_the_tie_and_writes_strict_json(
 
 
 def test_bad_input_is_refused(smoke_run: SmokeRun, tmp_path: Path,
-                              capsys: pytest.CaptureFixture) -> None:
-    script = _script()
+                              capsys: pytest.CaptureFixture, load_script: LoadScript) -> None:
+    script = load_script("scripts/envelope_select.py")
     run = str(smoke_run[0])
     for argv, message in (
             ([run, "--groups", "commands", "stairs"], "unknown groups ['stairs']"),
