@@ -8,6 +8,7 @@ through ``load_script`` here, once, rather than each test file repeating importl
 from __future__ import annotations
 
 import importlib.util
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
@@ -31,6 +32,8 @@ def load_script() -> Callable[[str], ModuleType]:
             spec = importlib.util.spec_from_file_location(path.stem, path)
             assert spec is not None and spec.loader is not None
             module = importlib.util.module_from_spec(spec)
+            # Registered before it runs, as an import would: a dataclass looks its module up.
+            sys.modules[spec.name] = module
             spec.loader.exec_module(module)
             loaded[relative] = module
         return loaded[relative]

@@ -112,7 +112,10 @@ def evaluate(policy: Policy, env_id: str = "BonnieWalk-v1", episodes: int = 10, 
     kwargs["max_episode_steps"] = round(seconds * kwargs.get("policy_hz", 50.0))
     if video:
         kwargs["render_mode"] = "rgb_array"
-    env = gym.make(env_id, **kwargs)
+    from bonnie_env.demo import older_version_quiet
+
+    with older_version_quiet():  # the id is named by the caller or is the policy's own
+        env = gym.make(env_id, **kwargs)
     stats = []
     for episode in range(episodes):
         trace = Trace() if (plots and episode == 0) else None
@@ -246,7 +249,10 @@ def evaluate_command(args: argparse.Namespace) -> int:
         from train.policy import load_policy
 
         args.policy = chosen_model(args.policy, args.trust_pickle)
-        probe = gym.make(args.env)
+        from bonnie_env.demo import older_version_quiet
+
+        with older_version_quiet():
+            probe = gym.make(args.env)
         policy = load_policy(args.policy, probe, trust_pickle=args.trust_pickle)
         probe.close()
         name = f"policy {args.policy}"

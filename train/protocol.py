@@ -193,9 +193,11 @@ def _load(spec: PolicySpec, env_id: str) -> Any:
 
         return load_onnx(spec.path)
     if spec.kind == "policy":
+        from bonnie_env.demo import older_version_quiet
         from train.policy import load_policy
 
-        probe = gym.make(env_id)
+        with older_version_quiet():
+            probe = gym.make(env_id)
         policy = load_policy(spec.path, probe, trust_pickle=spec.trust_pickle)
         probe.close()
         return policy
@@ -215,7 +217,13 @@ def run_group_episode(policy: Any, env_id: str, group: Group, group_index: int, 
     key = f"{env_id}/{group.name}"
     env = None if envs is None else envs.get(key)
     if env is None:
-        env = gym.make(env_id, max_episode_steps=round(seconds * 50), **group.env_kwargs)
+        from bonnie_env.demo import older_version_quiet
+
+        # The id is named by the caller (or is the policy's own): gymnasium's "out of date"
+        # warning would only tell a newcomer evaluating the shipped policy on its own env to
+        # upgrade it, once per worker process.
+        with older_version_quiet():
+            env = gym.make(env_id, max_episode_steps=round(seconds * 50), **group.env_kwargs)
         if envs is not None:
             envs[key] = env
     episode_seed = seed + episode

@@ -9,15 +9,14 @@ import sys
 from pathlib import Path
 
 import pytest
-from script_modules import import_script
 
 REPO = Path(__file__).resolve().parents[2]
 SCRIPT = REPO / "scripts" / "envelope_failures.py"
 
 
 @pytest.fixture(scope="module")
-def failures():
-    return import_script("envelope_failures")
+def failures(load_script):
+    return load_script("scripts/envelope_failures.py")
 
 
 def episode(fell: bool, length_s: float = 20.0, command=(0.5, 0.0, 0.0), angle=None) -> dict:

@@ -138,6 +138,41 @@ def test_a_held_command_is_approached_at_the_rate_limit_unless_switched_on(ramp:
     np.testing.assert_allclose(env.commands.current, expected, atol=1e-12)
 
 
+class _Zeros:
+    def __init__(self, size: int) -> None:
+        self.size = size
+
+    def predict(self, observation):
+        return np.zeros(self.size, np.float32), None
+
+
+def _upgrade_warnings(make) -> list[str]:
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        make()
+    return [str(w.message) for w in caught if "out of date" in str(w.message)]
+
+
+def test_an_older_id_is_evaluated_without_gymnasiums_upgrade_warning() -> None:
+    """The shipped policy's own env is often not the newest id: evaluating it does not tell a
+    newcomer to upgrade it. The control: a plain ``gym.make`` of the same id does warn."""
+    import gymnasium as gym
+
+    older = "BonnieWalk-v1"
+    assert _upgrade_warnings(lambda: gym.make(older).close())
+    group = protocol.Group("still", ((0.0, 0.0),) * 3, {"push_interval_s": None})
+    result = None
+
+    def episode() -> None:
+        nonlocal result
+        result = protocol.run_group_episode(_Zeros(11), older, group, 0, 0, 1, 0, 0.1)
+
+    assert _upgrade_warnings(episode) == []
+    assert result is not None and not result.fell
+
+
 def test_the_task_group_meets_the_ids_own_episodes() -> None:
     """``--protocol task`` is the training task itself: the episode seeded 3 draws the command,
     friction and pushes that a plain ``reset(seed=3)`` of the id draws, at full difficulty."""

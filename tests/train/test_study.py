@@ -7,11 +7,12 @@ import json
 import math
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import pytest
-from script_modules import import_script
 
 from train.eval_metrics import MetricsEval
 from train.study import load_study
@@ -216,8 +217,9 @@ def test_metrics_eval_records_falls_errors_and_the_clock() -> None:
     assert np.isnan(callback.evaluations_falls).all() and callback.elapsed_before_s == 0.0
 
 
-def test_the_learning_curve_script_draws_a_run_and_its_running_mean(tmp_path: Path) -> None:
-    running_mean = import_script("learning_curve").running_mean
+def test_the_learning_curve_script_draws_a_run_and_its_running_mean(
+        tmp_path: Path, load_script: Callable[[str], ModuleType]) -> None:
+    running_mean = load_script("scripts/learning_curve.py").running_mean
     np.testing.assert_allclose(running_mean(np.array([1.0, 2.0, 3.0, 10.0]), 2),
                                [1.0, 1.5, 2.5, 6.5])
     np.testing.assert_allclose(running_mean(np.array([np.nan, 2.0, np.nan, 4.0]), 2),

@@ -8,14 +8,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from script_modules import import_script
 
 REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
-def script():
-    return import_script("terrain_falls")
+def script(load_script):
+    return load_script("scripts/terrain_falls.py")
 
 
 def _trace(script, seconds: float, ground, clearance=lambda t: (0.0, 0.0),
