@@ -2,9 +2,13 @@
 
 ``import bonnie_env`` registers (version history in :class:`bonnie_env.env.BonnieEnv`):
 
+- ``BonnieWalk-v8``/``BonnieStand-v8``: v6's tasks, action layer and reward, the walking
+  task's terrain mixture weighted to steps (flat 0.4, rough 0.1, slope 0.1, steps 0.4, from
+  0.4/0.2/0.2/0.2): the ``walk_v8_ppo`` retrain's;
 - ``BonnieWalk-v7``/``BonnieStand-v7``: v6's tasks and reward through the v5 action layer
   (:mod:`wbc.locomotion.layers`: v4's with the swing path's clearance at 0.15): the
-  ``walk_v7_ppo`` retrain's;
+  ``walk_v7_ppo`` retrain's (not shipped: it fell more under pushes and tracked the yaw rate
+  worse than v6);
 - ``BonnieWalk-v6``/``BonnieStand-v6``: the v4 tasks, action layer and all, with the reward's
   yaw-rate tracking term at 0.75 (between v4's 0.5 and v5's 1.0): the shipped policy's
   (``models/policies/walk``, the ``walk_v6_ppo`` retrain);
@@ -73,19 +77,26 @@ _STAND_V4_KWARGS = {"stand_only": True, "action_layer": "v4"}
 #: final checkpoints survived the pushes less (86-89 %). v6's retrain, shipped, met both: 0.12-0.19
 #: rad/s and 97-99 % of 8 N s pushes over three blocks of seeds. v7 is v6 through the v5 action
 #: layer (v4's with the swing path's clearance at 0.15: the foot lifts straight up and comes
-#: straight down, for steps).
-#: Version -> (action layer, yaw-rate tracking weight), each on v4's tasks.
-_V4_TASK_VERSIONS = {7: ("v5", 0.75), 6: ("v4", 0.75), 5: ("v4", 1.0)}
-for _version, (_layer, _weight) in _V4_TASK_VERSIONS.items():
+#: straight down, for steps); its retrain survived 8 N s pushes less (13-37 falls of 100 per
+#: checkpoint against v6's 0-12) and tracked the yaw rate worse (0.21-0.25 rad/s), and fell on
+#: steps no less. v8 is v6 with the walking task's terrain mixture weighted to steps (the
+#: group v6 falls on most, 4-6 %), taken from rough and slope (where v6 fell in 0 of 300).
+STEPS_WEIGHTED_TERRAIN = {"flat": 0.4, "rough": 0.1, "slope": 0.1, "steps": 0.4}
+#: Version -> (action layer, yaw-rate tracking weight, the walking task's terrain mixture or
+#: None for v4's), each on v4's tasks. The standing tasks are flat in every version.
+_V4_TASK_VERSIONS = {8: ("v4", 0.75, STEPS_WEIGHTED_TERRAIN), 7: ("v5", 0.75, None),
+                     6: ("v4", 0.75, None), 5: ("v4", 1.0, None)}
+for _version, (_layer, _weight, _terrain) in _V4_TASK_VERSIONS.items():
     for _task, _kwargs in (("Walk", _WALK_V4_KWARGS), ("Stand", _STAND_V4_KWARGS)):
+        _ground = {"terrain": _terrain} if _terrain is not None and _task == "Walk" else {}
         register(
             id=f"Bonnie{_task}-v{_version}",
             entry_point="bonnie_env.env:BonnieEnv",
             max_episode_steps=1000,
             kwargs={**_kwargs, "action_layer": _layer,
-                    "reward_weights": {"tracking_ang_vel": _weight}},
+                    "reward_weights": {"tracking_ang_vel": _weight}, **_ground},
         )
-del _version, _layer, _weight, _task, _kwargs
+del _version, _layer, _weight, _terrain, _task, _kwargs, _ground
 # The fourth version: the v4 action layer (yaw damping 80), pushes up to 12 N s: the v4
 # policy's (models/policies/walk_v4).
 register(

@@ -4,8 +4,8 @@ Registered as ``BonnieWalk-v2`` (velocity tracking on estimated state, uneven gr
 randomization) and ``BonnieStand-v2`` (zero command, no randomization), their first versions
 ``-v1``, ``-v3`` (v2's tasks through the v3 action layer), ``-v4`` (v3's through the v4 layer,
 yaw damping 80, walking pushes up to 12 N s), ``-v5`` and ``-v6`` (v4's with other weights of
-the yaw-rate tracking term; v6 the shipped policy's) and ``-v7`` (v6's through the v5 layer,
-the swing path's clearance); see
+the yaw-rate tracking term; v6 the shipped policy's), ``-v7`` (v6's through the v5 layer,
+the swing path's clearance) and ``-v8`` (v6's with the terrain mixture weighted to steps); see
 ``bonnie_env/__init__.py``. The action layer is :mod:`wbc.locomotion` (the code a robot runs);
 commands, pushes, randomization, rendering and rewards are in their own modules of this package.
 """
@@ -143,6 +143,11 @@ class BonnieEnv(BonnieTask):
       steps). On flat ground it seldom acts (a foot sunk in at an impact); on uneven ground often.
       The v3 policy, trained before it, fell far less with it on every terrain
       (README, "State estimation").
+    - v8 (``BonnieWalk-v8``, ``BonnieStand-v8``; the ``walk_v8_ppo`` retrain's): v6's tasks,
+      action layer and reward, with the walking task's terrain drawn from flat 0.4, rough 0.1,
+      slope 0.1 and steps 0.4 (v2-v7: 0.4, 0.2, 0.2, 0.2). v7's retrain kept v6's steps falls
+      and lost push recovery and yaw-rate tracking; v8 tries the other lever for the steps,
+      twice the episodes on them, with v6's controller.
     - v7 (``BonnieWalk-v7``, ``BonnieStand-v7``; the ``walk_v7_ppo`` retrain's): v6's tasks
       and reward through the action layer ``"v5"``, v4's with the swing path's clearance at
       0.15 (:func:`wbc.locomotion.swing.swing_path`: the foot lifts straight up over the

@@ -98,8 +98,8 @@ def test_missing_extra_is_a_module_not_found_error() -> None:
 
 @pytest.mark.parametrize("name", ["BonnieWalk", "BonnieStand"])
 def test_v0_is_gone_and_points_to_the_latest_version(name: str) -> None:
-    with (pytest.raises(gym.error.DeprecatedEnv, match=f"Please use `{name}-v7` instead"),
-          pytest.warns(DeprecationWarning, match="upgrading to version `v7`")):
+    with (pytest.raises(gym.error.DeprecatedEnv, match=f"Please use `{name}-v8` instead"),
+          pytest.warns(DeprecationWarning, match="upgrading to version `v8`")):
         gym.make(f"{name}-v0")
 
 
@@ -129,6 +129,32 @@ def test_v7_is_v6_through_the_v5_layer(make_env) -> None:
         action = policy.predict(observations[0])[0]
         observations = [env.step(action)[0] for env in envs]
     assert not np.allclose(*observations, atol=1e-6)
+
+
+def test_v8_is_v6_with_the_terrain_weighted_to_steps(make_env) -> None:
+    """The registrations differ in the walking task's terrain mixture alone, and the episodes
+    draw from it: over the same 300 seeds each kind's count lies within 4 sigma of 300 times
+    its weight (steps: 120 +- 34 on v8, 60 +- 28 on v6), and v8 lands on steps more often."""
+    from bonnie_env import STEPS_WEIGHTED_TERRAIN
+
+    v6, v8 = gym.spec("BonnieWalk-v6").kwargs, gym.spec("BonnieWalk-v8").kwargs
+    assert v8 == {**v6, "terrain": STEPS_WEIGHTED_TERRAIN}
+    assert v6["terrain"] == {"flat": 0.4, "rough": 0.2, "slope": 0.2, "steps": 0.2}
+    assert gym.spec("BonnieStand-v8").kwargs == gym.spec("BonnieStand-v6").kwargs
+    counts = {}
+    for version in (6, 8):
+        env = make_env(f"BonnieWalk-v{version}").unwrapped
+        kinds = []
+        for seed in range(300):
+            env.reset(seed=seed)
+            kinds.append(env.terrain.kind)
+        counts[version] = {kind: kinds.count(kind) for kind in ("flat", "rough", "slope",
+                                                                 "steps")}
+    for version, mixture in ((6, v6["terrain"]), (8, STEPS_WEIGHTED_TERRAIN)):
+        for kind, p in mixture.items():
+            sigma = (300 * p * (1 - p)) ** 0.5
+            assert abs(counts[version][kind] - 300 * p) < 4 * sigma, (version, counts)
+    assert counts[8]["steps"] > counts[6]["steps"]
 
 
 @pytest.mark.parametrize(("version", "weight"), [(5, 1.0), (6, 0.75)])
