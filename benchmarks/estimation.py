@@ -28,10 +28,10 @@ import gymnasium as gym
 import numpy as np
 
 import bonnie_env  # noqa: F401  (registers the environments)
-from bonnie_env.demo import older_version_quiet, trained_on
 from bonnie_env.rewards import CONTACT_THRESHOLD_N
 from bonnie_env.robot import model_dir
 from bonnie_env.scripted import ScriptedController
+from bonnie_env.versions import older_version_quiet, trained_on
 from wbc.locomotion.onnx_policy import OnnxPolicy
 
 

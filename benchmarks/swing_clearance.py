@@ -20,7 +20,7 @@ from pathlib import Path
 import gymnasium as gym
 
 import bonnie_env  # noqa: F401  (registers the environments)
-from bonnie_env.demo import older_version_quiet, trained_on
+from bonnie_env.versions import older_version_quiet, trained_on
 from train.protocol import PROTOCOLS, PolicySpec, run_protocol, summary
 
 

@@ -24,7 +24,7 @@ import gymnasium as gym
 import numpy as np
 
 import bonnie_env  # noqa: F401  (registers the environments)
-from bonnie_env.demo import older_version_quiet, trained_on
+from bonnie_env.versions import older_version_quiet, trained_on
 from wbc.locomotion.onnx_policy import OnnxPolicy
 from wbc.so3 import quat_to_matrix
 

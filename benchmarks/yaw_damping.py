@@ -18,7 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 import bonnie_env  # noqa: F401  (registers the environments)
-from bonnie_env.demo import trained_on
+from bonnie_env.versions import trained_on
 from train.protocol import PROTOCOLS, PolicySpec, run_protocol, summary
 
 

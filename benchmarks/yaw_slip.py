@@ -30,7 +30,7 @@ import mujoco
 import numpy as np
 
 import bonnie_env  # noqa: F401  (registers the environments)
-from bonnie_env.demo import older_version_quiet, trained_on
+from bonnie_env.versions import older_version_quiet, trained_on
 from train.deploy import load_onnx
 from train.protocol import PROTOCOLS, run_group_episode
 

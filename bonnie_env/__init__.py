@@ -69,21 +69,16 @@ WALK_V2_KWARGS = {
 }
 _WALK_V4_KWARGS = {**WALK_V2_KWARGS, "push_impulse_ns": 12.0, "action_layer": "v4"}
 _STAND_V4_KWARGS = {"stand_only": True, "action_layer": "v4"}
-#: The versions that are v4 with another weight of the reward's yaw-rate tracking term (v4's is
-#: 0.5). v5 doubled it: the v4 policy's yaw rate was right on average but swayed within each
-#: step (0.195-0.209 rad/s instantaneous against the envelope's 0.2). v6 sets 0.75: v4's 0.5
-#: held 8 N s pushes (91-95 % survived over three blocks of seeds) and missed the yaw-rate
-#: target (0.195-0.213 rad/s); v5's 1.0 met it with margin (0.11-0.18), and its chosen and
-#: final checkpoints survived the pushes less (86-89 %). v6's retrain, shipped, met both: 0.12-0.19
-#: rad/s and 97-99 % of 8 N s pushes over three blocks of seeds. v7 is v6 through the v5 action
-#: layer (v4's with the swing path's clearance at 0.15: the foot lifts straight up and comes
-#: straight down, for steps); its retrain survived 8 N s pushes less (13-37 falls of 100 per
-#: checkpoint against v6's 0-12) and tracked the yaw rate worse (0.21-0.25 rad/s), and fell on
-#: steps no less. v8 is v6 with the walking task's terrain mixture weighted to steps (the
-#: group v6 falls on most, 4-6 %), taken from rough and slope (where v6 fell in 0 of 300).
+#: v8's walking terrain: the steps, the terrain group v6 fell on (4-6 % per block of 100
+#: seeds), given twice the episodes, taken from rough ground and slopes, where it did not fall.
 STEPS_WEIGHTED_TERRAIN = {"flat": 0.4, "rough": 0.1, "slope": 0.1, "steps": 0.4}
-#: Version -> (action layer, yaw-rate tracking weight, the walking task's terrain mixture or
-#: None for v4's), each on v4's tasks. The standing tasks are flat in every version.
+#: The versions on v4's tasks, each a change of one thing against the one it follows (the
+#: README's retrain sections give each one's measurements): version -> (action layer, the
+#: reward's yaw-rate tracking weight (v4's 0.5), the walking task's terrain mixture or None for
+#: v4's). v5 doubled the weight, for the v4 policy's yaw-rate sway within each step; v6 set it
+#: between, 0.75, to keep v4's push recovery (shipped); v7 ran v6 through the v5 layer (the
+#: swing path's clearance, for steps; not shipped: push recovery and yaw tracking fell); v8 is
+#: v6 on the steps-weighted terrain. The standing tasks are flat in every version.
 _V4_TASK_VERSIONS = {8: ("v4", 0.75, STEPS_WEIGHTED_TERRAIN), 7: ("v5", 0.75, None),
                      6: ("v4", 0.75, None), 5: ("v4", 1.0, None)}
 for _version, (_layer, _weight, _terrain) in _V4_TASK_VERSIONS.items():

@@ -13,11 +13,8 @@ README's picture (half-way through stepping in place); ``--viewer`` opens the Mu
 from __future__ import annotations
 
 import argparse
-import contextlib
 import math
 import time
-import warnings
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,6 +25,7 @@ from numpy.typing import NDArray
 import bonnie_env  # noqa: F401  (registers the environments)
 from bonnie_env.robot import model_dir
 from bonnie_env.scripted import ScriptedController
+from bonnie_env.versions import older_version_quiet, trained_on
 
 #: Where a push comes from, by the direction of its impulse (world frame, the robot faces +x).
 _PUSH_SIDES = {(1, 0): "from behind", (-1, 0): "from the front", (0, 1): "from the right",
@@ -219,32 +217,6 @@ def run(video: str | None, viewer: bool, seconds_per_part: float,
         Path(video).parent.mkdir(parents=True, exist_ok=True)
         imageio.mimsave(video, frames, fps=25)
         print(f"video: {video} ({len(frames)} frames, {len(frames) / 25:.0f} s)")
-
-
-@contextlib.contextmanager
-def older_version_quiet() -> Iterator[None]:
-    """Within it, gymnasium's "out of date" warning is not shown: for an older id made on
-    purpose (a policy's own env, the controller alone on v1), where a newer one is registered;
-    a newcomer's first run should not say so."""
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=".*out of date", category=DeprecationWarning)
-        yield
-
-
-def trained_on(policy_folder: Path) -> str:
-    """The Gymnasium id in the policy folder's ``config.yaml`` (``env.id``), or
-    ``BonnieWalk-v1`` (the first shipped policy's) when the folder has none."""
-    config = policy_folder / "config.yaml"
-    if not config.is_file():
-        return "BonnieWalk-v1"
-    import yaml
-
-    data = yaml.safe_load(config.read_text())
-    env = data.get("env") if isinstance(data, dict) else None
-    env_id = env.get("id") if isinstance(env, dict) else None
-    if not isinstance(env_id, str) or not env_id:
-        raise ValueError(f"{config}: env.id: expected a Gymnasium id, got {env_id!r}")
-    return env_id
 
 
 def run_policy(path: Path, render_mode: str | None, seconds_per_part: float, record: bool,

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bonnie_env import registered_action_layer
-from bonnie_env.demo import trained_on
+from bonnie_env.versions import trained_on
 from train.deploy import load_onnx
 from train.protocol import PROTOCOLS, run_group_episode
 from wbc.locomotion import ACTION_TABLE, action_layer

@@ -145,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.table is not None and not args.choose:
         parser.error("--table is for --choose")
 
-    from bonnie_env.demo import trained_on
+    from bonnie_env.versions import trained_on
 
     env_id = args.env or trained_on(args.run)
     if args.table is not None:

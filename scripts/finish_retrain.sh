@@ -31,7 +31,7 @@ cd "$(dirname "$0")/.."
 PYTHON=${PYTHON:-.venv/bin/python}
 ENV_ID=${2:-$("$PYTHON" -c 'import sys
 from pathlib import Path
-from bonnie_env.demo import trained_on
+from bonnie_env.versions import trained_on
 print(trained_on(Path(sys.argv[1])))' "$RUN")}
 OUT="$RUN/finish"
 mkdir -p "$OUT"

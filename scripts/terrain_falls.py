@@ -161,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     import bonnie_env  # noqa: F401  (registers the environments)
-    from bonnie_env.demo import trained_on
+    from bonnie_env.versions import trained_on
     from train.deploy import load_onnx
 
     env_id = args.env or trained_on(Path(args.onnx).parent)

@@ -34,7 +34,11 @@ def load_script() -> Callable[[str], ModuleType]:
             module = importlib.util.module_from_spec(spec)
             # Registered before it runs, as an import would: a dataclass looks its module up.
             sys.modules[spec.name] = module
-            spec.loader.exec_module(module)
+            try:
+                spec.loader.exec_module(module)
+            except BaseException:
+                del sys.modules[spec.name]  # as a failed import leaves nothing behind
+                raise
             loaded[relative] = module
         return loaded[relative]
 

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 import bonnie_env  # noqa: F401  (registers the environments)
+from bonnie_env.versions import older_version_quiet, trained_on
 from train.run_folder import chosen_model
 
 
@@ -112,8 +113,6 @@ def evaluate(policy: Policy, env_id: str = "BonnieWalk-v1", episodes: int = 10, 
     kwargs["max_episode_steps"] = round(seconds * kwargs.get("policy_hz", 50.0))
     if video:
         kwargs["render_mode"] = "rgb_array"
-    from bonnie_env.demo import older_version_quiet
-
     with older_version_quiet():  # the id is named by the caller or is the policy's own
         env = gym.make(env_id, **kwargs)
     stats = []
@@ -219,8 +218,6 @@ def trained_env_id(args: argparse.Namespace) -> str:
         config = run_folder.manifest_folder(model_path) / run_folder.CONFIG
     if config is None or not config.is_file():
         return "BonnieWalk-v1"
-    from bonnie_env.demo import trained_on
-
     # Only env.id: an old or edited config that no longer validates must not stop an eval
     # of a policy that loads.
     return trained_on(config.parent)
@@ -249,8 +246,6 @@ def evaluate_command(args: argparse.Namespace) -> int:
         from train.policy import load_policy
 
         args.policy = chosen_model(args.policy, args.trust_pickle)
-        from bonnie_env.demo import older_version_quiet
-
         with older_version_quiet():
             probe = gym.make(args.env)
         policy = load_policy(args.policy, probe, trust_pickle=args.trust_pickle)

@@ -193,7 +193,7 @@ def _load(spec: PolicySpec, env_id: str) -> Any:
 
         return load_onnx(spec.path)
     if spec.kind == "policy":
-        from bonnie_env.demo import older_version_quiet
+        from bonnie_env.versions import older_version_quiet
         from train.policy import load_policy
 
         with older_version_quiet():
@@ -217,7 +217,7 @@ def run_group_episode(policy: Any, env_id: str, group: Group, group_index: int, 
     key = f"{env_id}/{group.name}"
     env = None if envs is None else envs.get(key)
     if env is None:
-        from bonnie_env.demo import older_version_quiet
+        from bonnie_env.versions import older_version_quiet
 
         # The id is named by the caller (or is the policy's own): gymnasium's "out of date"
         # warning would only tell a newcomer evaluating the shipped policy on its own env to

@@ -57,7 +57,7 @@ def test_demo_reports_each_part_and_records_without_a_display(tmp_path: Path) ->
 
 
 def test_the_policy_part_runs_on_the_env_the_policy_was_trained_on(tmp_path: Path) -> None:
-    from bonnie_env.demo import trained_on
+    from bonnie_env.versions import trained_on
 
     assert trained_on(tmp_path) == "BonnieWalk-v1"  # no config: the first shipped policy's
     (tmp_path / "config.yaml").write_text("name: x\nenv:\n  id: BonnieWalk-v2\n")

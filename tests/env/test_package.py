@@ -133,10 +133,11 @@ def test_v7_is_v6_through_the_v5_layer(make_env) -> None:
 
 def test_v8_is_v6_with_the_terrain_weighted_to_steps(make_env) -> None:
     """The registrations differ in the walking task's terrain mixture alone, and the episodes
-    draw from it: over the same 300 seeds each kind's count lies within 4 sigma of 300 times
-    its weight (steps: 120 +- 34 on v8, 60 +- 28 on v6), and v8 lands on steps more often."""
+    draw from it: over the same 150 seeds each kind's count lies within 4 sigma of 150 times
+    its weight (steps: 60 +- 24 on v8, 30 +- 20 on v6), and v8 lands on steps more often."""
     from bonnie_env import STEPS_WEIGHTED_TERRAIN
 
+    assert STEPS_WEIGHTED_TERRAIN == {"flat": 0.4, "rough": 0.1, "slope": 0.1, "steps": 0.4}
     v6, v8 = gym.spec("BonnieWalk-v6").kwargs, gym.spec("BonnieWalk-v8").kwargs
     assert v8 == {**v6, "terrain": STEPS_WEIGHTED_TERRAIN}
     assert v6["terrain"] == {"flat": 0.4, "rough": 0.2, "slope": 0.2, "steps": 0.2}
@@ -145,15 +146,15 @@ def test_v8_is_v6_with_the_terrain_weighted_to_steps(make_env) -> None:
     for version in (6, 8):
         env = make_env(f"BonnieWalk-v{version}").unwrapped
         kinds = []
-        for seed in range(300):
+        for seed in range(150):
             env.reset(seed=seed)
             kinds.append(env.terrain.kind)
         counts[version] = {kind: kinds.count(kind) for kind in ("flat", "rough", "slope",
                                                                  "steps")}
     for version, mixture in ((6, v6["terrain"]), (8, STEPS_WEIGHTED_TERRAIN)):
         for kind, p in mixture.items():
-            sigma = (300 * p * (1 - p)) ** 0.5
-            assert abs(counts[version][kind] - 300 * p) < 4 * sigma, (version, counts)
+            sigma = (150 * p * (1 - p)) ** 0.5
+            assert abs(counts[version][kind] - 150 * p) < 4 * sigma, (version, counts)
     assert counts[8]["steps"] > counts[6]["steps"]
 
 

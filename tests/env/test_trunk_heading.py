@@ -18,7 +18,6 @@ LoadScript = Callable[[str], ModuleType]  # the load_script fixture (tests/conft
 REPO = Path(__file__).resolve().parents[2]
 
 
-
 @pytest.mark.parametrize("yaw_deg", [0.0, 30.0, -100.0, 179.0])
 def test_the_base_frame_velocity_is_the_world_velocity_rotated_back(yaw_deg: float,
                                                                    load_script: LoadScript) -> None:

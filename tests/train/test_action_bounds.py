@@ -17,7 +17,6 @@ LoadScript = Callable[[str], ModuleType]  # the load_script fixture (tests/conft
 REPO = Path(__file__).resolve().parents[2]
 
 
-
 def test_the_shares_count_the_steps_at_or_past_each_physical_bound(
         load_script: LoadScript) -> None:
     names = [row[0] for row in ACTION_TABLE]

@@ -15,7 +15,6 @@ LoadScript = Callable[[str], ModuleType]  # the load_script fixture (tests/conft
 SmokeRun = tuple[Path, BaseAlgorithm]
 
 
-
 def test_the_carried_files_resume_and_keep_the_selection(smoke_run: SmokeRun,
                                                          load_script: LoadScript,
                                                          tmp_path: Path) -> None:

@@ -6,7 +6,9 @@ import json
 import math
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
 
 import pytest
 
@@ -15,7 +17,7 @@ SCRIPT = REPO / "scripts" / "envelope_failures.py"
 
 
 @pytest.fixture(scope="module")
-def failures(load_script):
+def failures(load_script: Callable[[str], ModuleType]) -> ModuleType:
     return load_script("scripts/envelope_failures.py")
 
 

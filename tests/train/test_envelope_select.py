@@ -18,7 +18,6 @@ LoadScript = Callable[[str], ModuleType]  # the load_script fixture (tests/conft
 SmokeRun = tuple[Path, BaseAlgorithm]
 
 
-
 def _fabricated(falls: dict[int, dict[str, int]], calls: list) -> Any:
     """A ``run_protocol`` stand-in: a model falls in each group as often as ``falls`` says for
     its step count, with a yaw-rate error of 0.1 rad/s plus 0.01 a fall."""

@@ -6,12 +6,18 @@ import json
 import math
 import subprocess
 import sys
+import warnings
+from collections.abc import Callable
+from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from scipy import stats
 
-from train import protocol
+from train import evaluate, protocol
+
+REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize(("k", "n"), [(0, 100), (5, 100), (1, 20), (20, 20), (37, 80)])
@@ -111,8 +117,13 @@ def test_a_run_of_some_groups_meets_the_full_tables_commands() -> None:
 
 
 class _Still:
+    """A policy that always answers the zero action (10 joint targets by default)."""
+
+    def __init__(self, size: int = 10) -> None:
+        self.size = size
+
     def predict(self, observation):
-        return np.zeros(10, np.float32), None
+        return np.zeros(self.size, np.float32), None
 
 
 def test_a_push_group_runs_on_the_joint_space_twin_too() -> None:
@@ -138,46 +149,51 @@ def test_a_held_command_is_approached_at_the_rate_limit_unless_switched_on(ramp:
     np.testing.assert_allclose(env.commands.current, expected, atol=1e-12)
 
 
-class _Zeros:
-    def __init__(self, size: int) -> None:
-        self.size = size
-
-    def predict(self, observation):
-        return np.zeros(self.size, np.float32), None
-
-
-def _upgrade_warnings(make) -> list[str]:
-    import warnings
-
+def _upgrade_warnings(make: Callable[[], object]) -> list[str]:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         make()
     return [str(w.message) for w in caught if "out of date" in str(w.message)]
 
 
-def test_an_older_id_is_evaluated_without_gymnasiums_upgrade_warning() -> None:
-    """The shipped policy's own env is often not the newest id: evaluating it does not tell a
+_OLDER = "BonnieWalk-v1"  # an 11-number action, the v1 layer's
+_STILL_GROUP = protocol.Group("still", ((0.0, 0.0),) * 3, {"push_interval_s": None})
+
+
+def _protocol_episode() -> None:
+    envs: dict = {}
+    result = protocol.run_group_episode(_Still(11), _OLDER, _STILL_GROUP, 0, 0, 1, 0, 0.1,
+                                        envs)
+    assert not result.fell
+    for env in envs.values():
+        env.close()
+
+
+def _eval_episode() -> None:
+    (stats,) = evaluate.evaluate(_Still(11), _OLDER, episodes=1, seconds=0.1)
+    assert not stats.fell
+
+
+def _a_saved_policy_loaded_against_its_probe() -> None:
+    # models/policies/walk_v1 was trained on BonnieWalk-v1: loading it makes a probe of that id.
+    policy = protocol._load(protocol.PolicySpec("policy", str(REPO / "models" / "policies" /
+                                                              "walk_v1")), _OLDER)
+    assert policy.predict(np.zeros_like(policy.obs_mean, np.float32))[0].shape == (11,)
+
+
+@pytest.mark.parametrize("make", [_protocol_episode, _eval_episode,
+                                  _a_saved_policy_loaded_against_its_probe])
+def test_an_older_id_is_evaluated_without_gymnasiums_upgrade_warning(make) -> None:
+    """The shipped policy's own env is often not the newest id: evaluating it (the protocol's
+    episodes, ``train eval``'s, the probe env a saved policy is loaded against) does not tell a
     newcomer to upgrade it. The control: a plain ``gym.make`` of the same id does warn."""
-    import gymnasium as gym
-
-    older = "BonnieWalk-v1"
-    assert _upgrade_warnings(lambda: gym.make(older).close())
-    group = protocol.Group("still", ((0.0, 0.0),) * 3, {"push_interval_s": None})
-    result = None
-
-    def episode() -> None:
-        nonlocal result
-        result = protocol.run_group_episode(_Zeros(11), older, group, 0, 0, 1, 0, 0.1)
-
-    assert _upgrade_warnings(episode) == []
-    assert result is not None and not result.fell
+    assert _upgrade_warnings(lambda: gym.make(_OLDER).close())
+    assert _upgrade_warnings(make) == []
 
 
 def test_the_task_group_meets_the_ids_own_episodes() -> None:
     """``--protocol task`` is the training task itself: the episode seeded 3 draws the command,
     friction and pushes that a plain ``reset(seed=3)`` of the id draws, at full difficulty."""
-    import gymnasium as gym
-
     (group,) = protocol.PROTOCOLS["task"]
     envs: dict = {}
     protocol.run_group_episode(_Still(), "BonnieJointWalk-v2", group, 0, 3, 1, 0, 0.1, envs)

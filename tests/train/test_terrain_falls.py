@@ -4,7 +4,9 @@ replay of a protocol episode (the shipped policy on the steps group)."""
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import pytest
@@ -13,7 +15,7 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
-def script(load_script):
+def script(load_script: Callable[[str], ModuleType]) -> ModuleType:
     return load_script("scripts/terrain_falls.py")
 
 
@@ -70,7 +72,7 @@ def test_a_replay_reproduces_the_table_and_says_when_it_does_not(script, tmp_pat
     same command); told it fell when it did not, the script says 'not reproduced'."""
     pytest.importorskip("onnxruntime")
     import bonnie_env  # noqa: F401
-    from bonnie_env.demo import trained_on
+    from bonnie_env.versions import trained_on
     from train.deploy import load_onnx
     from train.protocol import PROTOCOLS, episode_command
 

@@ -1,9 +1,8 @@
 # PPO on BonnieWalk-v8 from scratch: walk_v6_ppo's run (the shipped policy's) on the v8 task,
 # which differs from v6 only in the walking task's terrain mixture: flat 0.4, rough 0.1, slope
-# 0.1, steps 0.4 (from 0.4/0.2/0.2/0.2). The v6 policy fell on the envelope's 5 cm steps in 4-6
-# % of episodes per block of 100 seeds and on rough ground and slopes in 0 of 300; walk_v7_ppo
-# (v6 with the swing path's clearance) kept the steps falls and lost push recovery. Everything
-# below is walk_v6_ppo's, whose description follows.
+# 0.1, steps 0.4 (from 0.4/0.2/0.2/0.2), twice the episodes on the terrain the v6 policy fell
+# on (README, "The v6 retrain" and "The v7 retrain"). Everything below is walk_v6_ppo's, whose
+# description follows.
 #
 # PPO on BonnieWalk-v6 from scratch: walk_v4_ppo's run on the v6 task, which differs from v4
 # only in the reward's yaw-rate tracking weight (0.75 from 0.5; v5's 1.0 met the yaw-rate

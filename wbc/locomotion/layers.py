@@ -42,8 +42,9 @@ theirs from this table.
   stepping up meets a riser anywhere between the foot's two ends; the v3 policy, not
   retrained, fell on the envelope's 5 cm steps in 6 of 100 at 0.15 against 13 at 0 (its
   yaw-rate error 0.30 against 0.26 rad/s; ``benchmarks/swing_clearance.py``, session 23); the
-  v6 policy, not retrained, in 6 against 6, with more push falls and yaw-rate error; after
-  the v6 retrain the steps are the group nearest its target (README, "The v6 retrain").
+  v6 policy, not retrained, in 6 against 6, with more push falls and yaw-rate error. A
+  policy retrained on it (``BonnieWalk-v7``) fell on steps as often as v6's and recovered from
+  pushes less (README, "The v7 retrain"): kept for that policy, not the default of a newer id.
 """
 
 from __future__ import annotations
