@@ -20,12 +20,12 @@ import argparse
 import dataclasses
 import time
 
-import gymnasium as gym
 import mujoco
 import numpy as np
 
 import bonnie_env  # noqa: F401  (registers the environments)
 from bonnie_env.scripted import ScriptedController
+from bonnie_env.versions import make_quietly
 
 #: The WBC backends timed: name, solver, solver_options. DAQP's default iteration limit as an
 #: option changes nothing in its answers but selects its Python interface (daqp_c's docstring).
@@ -38,11 +38,11 @@ def step_ratio(env_id: str, behaviour: str, steps: int, solver: str = "native",
     """Median time of ``env.step`` (the policy's own time excluded) and of the bare
     ``mj_step`` calls it contains, timed in alternating blocks of 20 policy steps from the
     same states, so that the machine's drift hits both alike."""
-    env = gym.make(env_id)
+    env = make_quietly(env_id)
     config = dataclasses.replace(env.unwrapped.controller.config, solver=solver,
                                  solver_options=dict(options or {}))
     env.close()
-    env = gym.make(env_id, wbc_config=config)
+    env = make_quietly(env_id, wbc_config=config)
     raw = env.unwrapped
     obs, _ = env.reset(seed=0)
     policy = ScriptedController(behaviour)
@@ -72,7 +72,7 @@ def step_ratio(env_id: str, behaviour: str, steps: int, solver: str = "native",
 
 
 def survives_push(impulse: np.ndarray) -> bool:
-    env = gym.make("BonnieStand-v1")
+    env = make_quietly("BonnieStand-v1")
     obs, _ = env.reset(seed=0)
     policy = ScriptedController("stand")
     for k in range(200):
@@ -95,7 +95,7 @@ def largest_push(direction: np.ndarray, high: float = 20.0, tol: float = 0.25) -
 
 
 def walker(speed: float, seconds: float = 20.0) -> tuple[float, float, float]:
-    env = gym.make("BonnieStand-v1", max_episode_steps=int(seconds * 50))
+    env = make_quietly("BonnieStand-v1", max_episode_steps=int(seconds * 50))
     obs, _ = env.reset(seed=0, options={"command": [speed, 0.0, 0.0]})
     policy = ScriptedController("walk")
     start = env.unwrapped.robot.com_position().copy()

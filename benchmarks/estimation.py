@@ -31,7 +31,7 @@ import bonnie_env  # noqa: F401  (registers the environments)
 from bonnie_env.rewards import CONTACT_THRESHOLD_N
 from bonnie_env.robot import model_dir
 from bonnie_env.scripted import ScriptedController
-from bonnie_env.versions import older_version_quiet, trained_on
+from bonnie_env.versions import make_quietly, trained_on
 from wbc.locomotion.onnx_policy import OnnxPolicy
 
 
@@ -94,8 +94,8 @@ def main() -> None:
         ground["push_interval_s"] = None
     errors, standing, walking, falls = [], [], [], 0
     for seed in range(args.episodes):
-        with older_version_quiet():  # the policy's own env, however old
-            env = gym.make(env_id, state_source="estimated", **ground)
+        # the policy's own env, however old
+        env = make_quietly(env_id, state_source="estimated", **ground)
         obs, _ = env.reset(seed=seed)
         episode, support = [], SupportGround(env)
         while True:
@@ -117,8 +117,8 @@ def main() -> None:
         report(f"{name}, all but each fall's last second", walking, falls, args.episodes)
     if standing:
         report(f"{name}, the episodes that stayed up", standing, 0, args.episodes - falls)
-    with older_version_quiet():  # v1 on purpose: the scripted stepping gait, no randomization
-        env = gym.make("BonnieStand-v1", state_source="estimated", max_episode_steps=3000)
+    # v1 on purpose: the scripted stepping gait, no randomization
+    env = make_quietly("BonnieStand-v1", state_source="estimated", max_episode_steps=3000)
     obs, _ = env.reset(seed=0)
     stepping, errors, support = ScriptedController("step"), [], SupportGround(env)
     while True:

@@ -18,6 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 import bonnie_env  # noqa: F401  (registers the environments)
+from bonnie_env.versions import make_quietly
 
 BLOCK = 50
 
@@ -40,10 +41,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=600, help="steps per env (default 600)")
     args = parser.parse_args()
-    envs = {"BonnieWalk-v2 (WBC)": gym.make("BonnieWalk-v2"),
-            "BonnieJointWalk-v2 (joint PD)": gym.make("BonnieJointWalk-v2"),
-            "BonnieJointWalk-v2, Python loop": gym.make("BonnieJointWalk-v2",
-                                                        compiled_loop=False)}
+    envs = {"BonnieWalk-v2 (WBC)": make_quietly("BonnieWalk-v2"),
+            "BonnieJointWalk-v2 (joint PD)": make_quietly("BonnieJointWalk-v2"),
+            "BonnieJointWalk-v2, Python loop": make_quietly("BonnieJointWalk-v2",
+                                                            compiled_loop=False)}
     rng = np.random.default_rng(0)
     states = {name: {"resets": 0} for name in envs}
     times: dict[str, list[float]] = {name: [] for name in envs}

@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import argparse
 
-import gymnasium as gym
 import numpy as np
 
 import bonnie_env  # noqa: F401  (registers the environments)
 from bonnie_env.scripted import ScriptedController
+from bonnie_env.versions import make_quietly
 from wbc.locomotion import ACTION_LAYERS
 
 COMMANDS = ((0.0, 0.0, 0.0), (0.3, 0.0, 0.0), (0.0, 0.2, 0.0), (0.0, 0.0, 0.6))
@@ -39,7 +39,7 @@ def main() -> None:
         kwargs["mass_scale_range"] = (1.0, 1.0)
     if args.no_motor_randomization:
         kwargs["motor_strength_range"] = (1.0, 1.0)
-    env = gym.make("BonnieWalk-v3", **kwargs)
+    env = make_quietly("BonnieWalk-v3", **kwargs)
     controller = ScriptedController("walk", "v3")
     total = 0
     for command in COMMANDS:

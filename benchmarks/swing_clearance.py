@@ -17,10 +17,8 @@ import argparse
 import dataclasses
 from pathlib import Path
 
-import gymnasium as gym
-
 import bonnie_env  # noqa: F401  (registers the environments)
-from bonnie_env.versions import older_version_quiet, trained_on
+from bonnie_env.versions import make_quietly, trained_on
 from train.protocol import PROTOCOLS, PolicySpec, run_protocol, summary
 
 
@@ -39,8 +37,7 @@ def main() -> None:
     unknown = sorted(set(args.groups) - set(known))
     if unknown:
         parser.error(f"--groups: no such group {unknown}; the envelope's: {sorted(known)}")
-    with older_version_quiet():  # the policy's own env, however old
-        env = gym.make(args.env)
+    env = make_quietly(args.env)  # the policy's own env, however old
     gains = env.unwrapped.controller.gains  # its action layer's
     env.close()
     # Each group's commands are the full table's (its position in the envelope).

@@ -41,6 +41,7 @@ import numpy as np
 import bonnie_env  # noqa: F401  (registers the environments)
 import train.envs
 import train.train as trainer
+from bonnie_env.versions import make_quietly
 from train.batched_vec_env import default_workers
 from train.config import TrainConfig, load_config
 
@@ -68,7 +69,7 @@ class TimedEnv(gym.Wrapper):
 def bare_steps(env_id: str, kwargs: dict[str, Any], steps: int, std: float, seed: int,
                queue: Any = None) -> float:
     """Steps/s of ``env.step`` alone, after 50 warm-up steps (numba's cache loaded)."""
-    env = gym.make(env_id, **kwargs)
+    env = make_quietly(env_id, **kwargs)
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     high = env.action_space.high

@@ -20,11 +20,10 @@ import argparse
 import math
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 
 import bonnie_env  # noqa: F401  (registers the environments)
-from bonnie_env.versions import older_version_quiet, trained_on
+from bonnie_env.versions import make_quietly, trained_on
 from wbc.locomotion.onnx_policy import OnnxPolicy
 from wbc.so3 import quat_to_matrix
 
@@ -57,8 +56,8 @@ def main() -> None:
         parser.error(f"--episodes >= 1 and --seconds > {SETTLE_S} expected")
     env_id = args.env or trained_on(Path(args.onnx).parent)
     policy = OnnxPolicy(args.onnx)
-    with older_version_quiet():  # the policy's own env, however old
-        env = gym.make(env_id, push_interval_s=None, terrain="flat")
+    # the policy's own env, however old
+    env = make_quietly(env_id, push_interval_s=None, terrain="flat")
     raw = env.unwrapped
     velocities, falls = [], 0
     for seed in range(args.episodes):

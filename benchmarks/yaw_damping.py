@@ -14,11 +14,10 @@ import argparse
 import dataclasses
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 
 import bonnie_env  # noqa: F401  (registers the environments)
-from bonnie_env.versions import trained_on
+from bonnie_env.versions import make_quietly, trained_on
 from train.protocol import PROTOCOLS, PolicySpec, run_protocol, summary
 
 
@@ -32,7 +31,7 @@ def main() -> None:
     args = parser.parse_args()
     # a policy meets the env (and action layer) it was trained on unless told otherwise
     args.env = args.env or trained_on(Path(args.onnx).parent)
-    env = gym.make(args.env)
+    env = make_quietly(args.env)
     base = env.unwrapped.controller.config
     env.close()
     for kwd_z in args.kwd_z:

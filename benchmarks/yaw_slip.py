@@ -30,7 +30,7 @@ import mujoco
 import numpy as np
 
 import bonnie_env  # noqa: F401  (registers the environments)
-from bonnie_env.versions import older_version_quiet, trained_on
+from bonnie_env.versions import trained_on
 from train.deploy import load_onnx
 from train.protocol import PROTOCOLS, run_group_episode
 
@@ -92,12 +92,11 @@ def main() -> None:
         group = dataclasses.replace(base, commands=((speed, speed), (0.0, 0.0), (0.0, 0.0)))
         recorder = SoleRecorder()
         errors, falls = [], 0
-        with older_version_quiet():
-            for episode in range(args.episodes):
-                result = run_group_episode(policy, args.env, group, 0, episode, args.episodes,
-                                           0, args.seconds, observer=recorder)
-                errors.append(result.wz_error_radps)
-                falls += result.fell
+        for episode in range(args.episodes):  # run_group_episode makes the id quietly
+            result = run_group_episode(policy, args.env, group, 0, episode, args.episodes,
+                                       0, args.seconds, observer=recorder)
+            errors.append(result.wz_error_radps)
+            falls += result.fell
         points, rates = np.array(recorder.points), np.array(recorder.yaw_rate)
         one, two = points == 1, points >= 2
         rms = [_rms(rates[mask]) for mask in (one, two)]

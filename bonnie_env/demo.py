@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 import bonnie_env  # noqa: F401  (registers the environments)
 from bonnie_env.robot import model_dir
 from bonnie_env.scripted import ScriptedController
-from bonnie_env.versions import older_version_quiet, trained_on
+from bonnie_env.versions import make_quietly, trained_on
 
 #: Where a push comes from, by the direction of its impulse (world frame, the robot faces +x).
 _PUSH_SIDES = {(1, 0): "from behind", (-1, 0): "from the front", (0, 1): "from the right",
@@ -180,8 +180,7 @@ def run(video: str | None, viewer: bool, seconds_per_part: float,
     print(f"scripted controller on BonnieStand-v1 (no randomization), {seconds_per_part:.0f} s "
           f"per part:")
     # v1 on purpose (simulator state, no randomization: the controller alone)
-    with older_version_quiet():
-        env = gym.make("BonnieStand-v1", render_mode=render_mode,
+    env = make_quietly("BonnieStand-v1", render_mode=render_mode,
                        max_episode_steps=round(total * 50) + 10, **size)
     recorder = Recorder(env, bool(video), "step" if picture else None)
     observation, _ = env.reset(seed=0)
@@ -230,8 +229,8 @@ def run_policy(path: Path, render_mode: str | None, seconds_per_part: float, rec
     env_id = trained_on(path.parent)
     print(f"shipped policy ({path.parent.name}) on {env_id} (flat ground; randomized "
           f"friction, mass, motors, sensor noise):")
-    with older_version_quiet():  # the policy's own env, however old
-        env = gym.make(env_id, render_mode=render_mode, push_interval_s=None,
+    # the policy's own env, however old
+    env = make_quietly(env_id, render_mode=render_mode, push_interval_s=None,
                        max_episode_steps=round(len(POLICY_PARTS) * seconds_per_part * 50) + 10,
                        terrain="flat", **(size or {}))
     recorder = Recorder(env, record)

@@ -12,6 +12,7 @@ import contextlib
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 
 @contextlib.contextmanager
@@ -21,6 +22,22 @@ def older_version_quiet() -> Iterator[None]:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*out of date", category=DeprecationWarning)
         yield
+
+
+def make_quietly(env_id: str, **kwargs: Any) -> Any:
+    """``gymnasium.make(env_id, **kwargs)`` without the "out of date" warning: the one way
+    the evaluation, the demo, the scripts and the benchmarks make an id they name on purpose
+    (a policy's own, or v1 for the controller alone).
+
+    Returns
+    -------
+    gymnasium.Env
+        The wrapped environment, as ``gymnasium.make`` returns it.
+    """
+    import gymnasium as gym
+
+    with older_version_quiet():
+        return gym.make(env_id, **kwargs)
 
 
 def trained_on(policy_folder: Path) -> str:

@@ -25,13 +25,13 @@ if str(REPO) not in sys.path:  # run as a script from a checkout
 def record(env_id: str, seconds: float, warmup_s: float = 2.0) -> dict[str, np.ndarray]:
     """Per control tick after ``warmup_s``: time (s), the right hip-yaw torque (N m), the
     trunk's yaw rate (rad/s), the right foot's yaw off the heading (rad) and its schedule."""
-    import gymnasium as gym
     import mujoco
 
     import bonnie_env
     from bonnie_env.scripted import ScriptedController
+    from bonnie_env.versions import make_quietly
 
-    env = gym.make(env_id, compiled_loop=False)
+    env = make_quietly(env_id, compiled_loop=False)
     raw = env.unwrapped
     foot = mujoco.mj_name2id(raw.model, mujoco.mjtObj.mjOBJ_BODY, "right_foot")
     controller = ScriptedController("step", bonnie_env.registered_action_layer(env_id))

@@ -5,6 +5,7 @@ job is to publish a policy into the tracked ``models/policies/``. Examples::
 
     python -m train train --config walk_ppo                 # -> runs/walk_ppo
     python -m train train --run-dir runs/walk_ppo --resume  # continue after Ctrl-C or a kill
+    python -m train train --config walk_v9_ppo --branch-from RUN/checkpoints/model_N_steps.zip
     python -m train eval --policy models/policies/walk --episodes 100
     python -m train eval --scripted walk --episodes 100     # the baseline, same table
     python -m train export --policy runs/walk_ppo           # -> runs/export/walk_ppo.onnx
@@ -76,6 +77,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--run-dir", help="run folder (default runs/<config name>)")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
     p.add_argument("--total-timesteps", type=int, help="override the config's budget")
+    p.add_argument("--branch-from", metavar="CHECKPOINT",
+                   help="start a new run of --config from another run's checkpoint "
+                        "(RUN/checkpoints/model_<steps>_steps.zip; train/branch.py)")
     p.add_argument("--no-progress", action="store_true",
                    help="no progress bar (on a terminal) or progress lines (into a file or pipe)")
 
@@ -189,6 +193,8 @@ def main(argv: list[str] | None = None) -> int:
         from train.config import load_config
         from train.train import TrainingInterrupted, train
 
+        if args.resume and args.branch_from:
+            parser.error("--branch-from starts a new run; --resume continues one")
         if args.resume:
             if not args.run_dir:
                 parser.error("--resume needs --run-dir")
@@ -200,9 +206,14 @@ def main(argv: list[str] | None = None) -> int:
             if args.total_timesteps:
                 config = dataclasses.replace(config, total_timesteps=args.total_timesteps)
         folder = Path(args.run_dir or Path("runs") / config.name)
+        if args.branch_from:
+            from train.branch import branch_run
+
+            steps = branch_run(config, folder, args.branch_from)
+            print(f"{folder}: branched from {args.branch_from} at {steps} steps")
         try:
-            train(config, folder, resume=args.resume, progress_bar=not args.no_progress,
-                  total_timesteps=args.total_timesteps if args.resume else None,
+            train(config, folder, resume=args.resume or bool(args.branch_from),
+                  progress_bar=not args.no_progress, total_timesteps=args.total_timesteps if args.resume else None,
                   hold_signals=True)
         except TrainingInterrupted as stopped:
             print(f"run folder: {folder} (stopped by signal {stopped.signum}; --resume continues)")

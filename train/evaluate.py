@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 import bonnie_env  # noqa: F401  (registers the environments)
-from bonnie_env.versions import older_version_quiet, trained_on
+from bonnie_env.versions import make_quietly, trained_on
 from train.run_folder import chosen_model
 
 
@@ -113,8 +113,8 @@ def evaluate(policy: Policy, env_id: str = "BonnieWalk-v1", episodes: int = 10, 
     kwargs["max_episode_steps"] = round(seconds * kwargs.get("policy_hz", 50.0))
     if video:
         kwargs["render_mode"] = "rgb_array"
-    with older_version_quiet():  # the id is named by the caller or is the policy's own
-        env = gym.make(env_id, **kwargs)
+    # the id is named by the caller or is the policy's own
+    env = make_quietly(env_id, **kwargs)
     stats = []
     for episode in range(episodes):
         trace = Trace() if (plots and episode == 0) else None
@@ -246,8 +246,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
         from train.policy import load_policy
 
         args.policy = chosen_model(args.policy, args.trust_pickle)
-        with older_version_quiet():
-            probe = gym.make(args.env)
+        probe = make_quietly(args.env)
         policy = load_policy(args.policy, probe, trust_pickle=args.trust_pickle)
         probe.close()
         name = f"policy {args.policy}"

@@ -178,8 +178,6 @@ _WORKER: dict[str, Any] = {}
 
 
 def _load(spec: PolicySpec, env_id: str) -> Any:
-    import gymnasium as gym
-
     import bonnie_env  # noqa: F401  (registers the environments)
 
     if spec.kind == "scripted":
@@ -193,11 +191,10 @@ def _load(spec: PolicySpec, env_id: str) -> Any:
 
         return load_onnx(spec.path)
     if spec.kind == "policy":
-        from bonnie_env.versions import older_version_quiet
+        from bonnie_env.versions import make_quietly
         from train.policy import load_policy
 
-        with older_version_quiet():
-            probe = gym.make(env_id)
+        probe = make_quietly(env_id)
         policy = load_policy(spec.path, probe, trust_pickle=spec.trust_pickle)
         probe.close()
         return policy
@@ -212,18 +209,15 @@ def run_group_episode(policy: Any, env_id: str, group: Group, group_index: int, 
     """One episode of ``group`` (see the module docstring for the seeds, the push and
     ``ramp``); ``observer(env, info)``, when given, sees the environment after every step (a
     diagnostic replaying an episode: ``scripts/terrain_falls.py``)."""
-    import gymnasium as gym
-
     key = f"{env_id}/{group.name}"
     env = None if envs is None else envs.get(key)
     if env is None:
-        from bonnie_env.versions import older_version_quiet
+        from bonnie_env.versions import make_quietly
 
         # The id is named by the caller (or is the policy's own): gymnasium's "out of date"
         # warning would only tell a newcomer evaluating the shipped policy on its own env to
         # upgrade it, once per worker process.
-        with older_version_quiet():
-            env = gym.make(env_id, max_episode_steps=round(seconds * 50), **group.env_kwargs)
+        env = make_quietly(env_id, max_episode_steps=round(seconds * 50), **group.env_kwargs)
         if envs is not None:
             envs[key] = env
     episode_seed = seed + episode

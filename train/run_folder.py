@@ -105,6 +105,24 @@ def read_meta(folder: Path) -> dict[str, Any]:
     return meta
 
 
+def evaluations_up_to(path: Path, steps: int) -> dict[str, Any]:
+    """The arrays of an evaluation history (``eval/evaluations.npz``) with only the
+    evaluations at or before ``steps``; plain arrays only (no pickle is read).
+
+    Raises
+    ------
+    OSError, ValueError, KeyError
+        If the file cannot be read or has no ``timesteps``.
+    """
+    import numpy as np
+
+    with np.load(path, allow_pickle=False) as history:
+        arrays = {name: history[name] for name in history.files}
+    kept = np.asarray(arrays["timesteps"]) <= steps
+    return {name: np.asarray(value)[kept] if np.ndim(value) and len(value) == len(kept)
+            else value for name, value in arrays.items()}
+
+
 def checkpoint_files(folder: Path, steps: int) -> tuple[Path, Path, Path]:
     """``(model, statistics, replay buffer)`` of the checkpoint at ``steps``."""
     checkpoints = Path(folder) / "checkpoints"

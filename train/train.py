@@ -468,16 +468,11 @@ def _restore_evaluations(callback: MetricsEval, folder: Path, steps: int) -> Non
         return
     vouched = manifest.matches(folder, path)
     try:
-        # allow_pickle=False: only plain arrays load, so a file the manifest does not vouch
-        # for is still safe to read.
-        with np.load(path, allow_pickle=False) as history:
-            arrays = {name: history[name] for name in history.files}
+        # Plain arrays only, so a file the manifest does not vouch for is still safe to read.
         # Evaluations after the resume point belong to training that is lost (a kill past
         # the last checkpoint): they would be evaluated again, twice in the curve, and a lost
         # model's score would stand as the best to beat.
-        kept = np.asarray(arrays["timesteps"]) <= steps
-        arrays = {name: np.asarray(value)[kept] if np.ndim(value) and len(value) == len(kept)
-                  else value for name, value in arrays.items()}
+        arrays = run_folder.evaluations_up_to(path, steps)
         callback.restore(arrays)
     except (OSError, ValueError, KeyError, TypeError) as error:
         # Not readable: kept beside (the next evaluation would overwrite it), not lost.

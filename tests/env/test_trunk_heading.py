@@ -6,15 +6,14 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-from collections.abc import Callable
 from pathlib import Path
-from types import ModuleType
 
 import mujoco
 import numpy as np
 import pytest
 
-LoadScript = Callable[[str], ModuleType]  # the load_script fixture (tests/conftest.py)
+from script_loading import LoadScript
+
 REPO = Path(__file__).resolve().parents[2]
 
 

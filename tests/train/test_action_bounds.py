@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import subprocess
 import sys
-from collections.abc import Callable
 from pathlib import Path
-from types import ModuleType
 
 import numpy as np
 import pytest
 
 from wbc.locomotion import ACTION_TABLE, physical_to_action
 
-LoadScript = Callable[[str], ModuleType]  # the load_script fixture (tests/conftest.py)
+from script_loading import LoadScript
+
 REPO = Path(__file__).resolve().parents[2]
 
 

@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import shutil
-from collections.abc import Callable
 from pathlib import Path
-from types import ModuleType
 
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from train import manifest, run_folder
 
-LoadScript = Callable[[str], ModuleType]  # the load_script fixture (tests/conftest.py)
+from script_loading import LoadScript
+
 SmokeRun = tuple[Path, BaseAlgorithm]
 
 

@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
-from collections.abc import Callable
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import pytest
@@ -14,7 +12,8 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 
 from train import manifest, protocol, run_folder
 
-LoadScript = Callable[[str], ModuleType]  # the load_script fixture (tests/conftest.py)
+from script_loading import LoadScript
+
 SmokeRun = tuple[Path, BaseAlgorithm]
 
 

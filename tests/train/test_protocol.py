@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from bonnie_env.versions import make_quietly
 from train import evaluate, protocol
 
 REPO = Path(__file__).resolve().parents[2]
@@ -181,8 +182,15 @@ def _a_saved_policy_loaded_against_its_probe() -> None:
     assert policy.predict(np.zeros_like(policy.obs_mean, np.float32))[0].shape == (11,)
 
 
+def _made_quietly_with_its_keywords() -> None:
+    env = make_quietly(_OLDER, max_episode_steps=7, push_interval_s=None)
+    assert env.spec.max_episode_steps == 7 and env.unwrapped.push_interval_s is None
+    env.close()
+
+
 @pytest.mark.parametrize("make", [_protocol_episode, _eval_episode,
-                                  _a_saved_policy_loaded_against_its_probe])
+                                  _a_saved_policy_loaded_against_its_probe,
+                                  _made_quietly_with_its_keywords])
 def test_an_older_id_is_evaluated_without_gymnasiums_upgrade_warning(make) -> None:
     """The shipped policy's own env is often not the newest id: evaluating it (the protocol's
     episodes, ``train eval``'s, the probe env a saved policy is loaded against) does not tell a
