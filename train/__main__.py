@@ -213,7 +213,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{folder}: branched from {args.branch_from} at {steps} steps")
         try:
             train(config, folder, resume=args.resume or bool(args.branch_from),
-                  progress_bar=not args.no_progress, total_timesteps=args.total_timesteps if args.resume else None,
+                  progress_bar=not args.no_progress,
+                  total_timesteps=args.total_timesteps if args.resume else None,
                   hold_signals=True)
         except TrainingInterrupted as stopped:
             print(f"run folder: {folder} (stopped by signal {stopped.signum}; --resume continues)")
