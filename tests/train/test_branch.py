@@ -43,7 +43,7 @@ def test_a_branch_resumes_at_the_sources_checkpoint_and_trains_on(
     assert branch_run(config, folder, checkpoint) == steps
 
     # The resume point is the copied checkpoint, vouched for by the new folder's own manifest.
-    model, stats, resumed_at = run_folder.resume_point(folder)
+    model, _, resumed_at = run_folder.resume_point(folder)
     assert resumed_at == steps and model.parent == folder / "checkpoints"
     assert manifest.sha256(model) == manifest.sha256(checkpoint)
     meta = run_folder.read_meta(folder)["branched_from"]
@@ -64,7 +64,7 @@ def test_a_branch_resumes_at_the_sources_checkpoint_and_trains_on(
     # and the source's own folder is untouched.
     first_new = run_folder.checkpoint_files(folder, run_folder.checkpoint_steps(folder)[-2])[0]
     before, after = _weights(checkpoint, config), _weights(first_new, config)
-    assert any(not torch.equal(a, b) for a, b in zip(before, after))
+    assert any(not torch.equal(a, b) for a, b in zip(before, after, strict=True))
     assert manifest.matches(source, checkpoint)
 
 
