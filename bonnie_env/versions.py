@@ -12,11 +12,14 @@ import contextlib
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    import gymnasium
 
 
 @contextlib.contextmanager
-def older_version_quiet() -> Iterator[None]:
+def _older_version_quiet() -> Iterator[None]:
     """Within it, gymnasium's "out of date" warning is not shown: for an older id made on
     purpose (a policy's own env, the controller alone on v1), where a newer one is registered."""
     with warnings.catch_warnings():
@@ -24,7 +27,7 @@ def older_version_quiet() -> Iterator[None]:
         yield
 
 
-def make_quietly(env_id: str, **kwargs: Any) -> Any:
+def make_quietly(env_id: str, **kwargs: Any) -> gymnasium.Env:
     """``gymnasium.make(env_id, **kwargs)`` without the "out of date" warning: the one way
     the evaluation, the demo, the scripts and the benchmarks make an id they name on purpose
     (a policy's own, or v1 for the controller alone).
@@ -36,7 +39,7 @@ def make_quietly(env_id: str, **kwargs: Any) -> Any:
     """
     import gymnasium as gym
 
-    with older_version_quiet():
+    with _older_version_quiet():
         return gym.make(env_id, **kwargs)
 
 

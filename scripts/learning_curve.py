@@ -5,7 +5,9 @@ episodes that fell, and the forward-speed error; the top axis gives the training
 Each point is one evaluation (``eval_episodes`` episodes at the curriculum's difficulty of
 that moment), so single points are noisy: the line is a running mean over five.
 ``--compare`` draws another run's running mean beside it (dashed), on the same step axis, and
-no clock axis (the runs' clocks differ): a retrain against the run before it.
+no clock axis (the runs' clocks differ): a retrain against the run before it. A branched run
+(``train --branch-from``) has its source's evaluations up to the branch point, on the
+source's task: a dotted line marks where its own begin.
 
     python scripts/learning_curve.py runs/walk_v2_ppo --out docs/retrain_curve.png
     python scripts/learning_curve.py runs/walk_v4_ppo --compare runs/walk_v3_ppo --out c.png
@@ -14,6 +16,7 @@ no clock axis (the runs' clocks differ): a retrain against the run before it.
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import matplotlib
@@ -48,6 +51,15 @@ def _evaluations(run: Path) -> dict[str, np.ndarray]:
     return arrays
 
 
+def _branch_point(run: Path) -> int | None:
+    """The step count ``run`` was branched at (``meta.json``'s ``branched_from``), if any."""
+    meta = run / "meta.json"
+    if not meta.is_file():
+        return None
+    branched = json.loads(meta.read_text()).get("branched_from")
+    return branched.get("timesteps") if isinstance(branched, dict) else None
+
+
 def _panels(data: dict[str, np.ndarray]) -> tuple[tuple[str, np.ndarray], ...]:
     """(label, one value per evaluation) of the three panels."""
     return (("evaluation return", data["results"].mean(axis=1)),
@@ -72,6 +84,7 @@ def main() -> None:
         known = np.isfinite(data["elapsed_s"])
         if known.sum() >= 2:
             clock = (steps_m[known], data["elapsed_s"][known] / 3600.0)
+    branched_at = _branch_point(args.run)
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
     for index, (axis, (label, values)) in enumerate(zip(axes, panels, strict=True)):
         axis.plot(steps_m, values, ".", color="0.6", label="one evaluation")
@@ -80,6 +93,9 @@ def main() -> None:
         if other is not None:
             axis.plot(other["timesteps"] / 1e6, running_mean(_panels(other)[index][1]), "--",
                       color="C1", label=f"{args.compare.name}, mean of 5")
+        if branched_at is not None:
+            axis.axvline(branched_at / 1e6, color="0.3", linestyle=":", linewidth=1,
+                         label="branched from its source here")
         axis.set_xlabel("training steps (M)")
         axis.set_ylabel(label)
         axis.grid(alpha=0.3)

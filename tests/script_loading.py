@@ -2,7 +2,8 @@
 
 ``scripts/`` and ``benchmarks/`` are run by path, not installed as a package, so a test loads
 them by path too: through the ``load_script`` fixture (``tests/conftest.py``), whose type,
-``LoadScript``, the test files import from here (a conftest is not importable by name).
+``LoadScript``, the test files import from here: a conftest would be imported as ``conftest``,
+a name that ``tests/train/conftest.py`` shares.
 """
 
 from __future__ import annotations
@@ -23,10 +24,11 @@ executed as a module and returned."""
 def script_loader() -> LoadScript:
     """A ``LoadScript`` that executes each path once and returns the same module after.
 
-    Raises (from the loader)
-    ------------------------
-    FileNotFoundError
-        If the path is not a file under the repository root.
+    Returns
+    -------
+    LoadScript
+        The loader; it raises ``FileNotFoundError`` for a path that is not a file under the
+        repository root, and ``ImportError`` where Python cannot load the file.
     """
     loaded: dict[str, ModuleType] = {}
 
@@ -36,7 +38,8 @@ def script_loader() -> LoadScript:
             if not path.is_file():
                 raise FileNotFoundError(f"no script {path}")
             spec = importlib.util.spec_from_file_location(path.stem, path)
-            assert spec is not None and spec.loader is not None
+            if spec is None or spec.loader is None:
+                raise ImportError(f"{path}: not a Python file importlib can load")
             module = importlib.util.module_from_spec(spec)
             # Registered before it runs, as an import would: a dataclass looks its module up.
             sys.modules[spec.name] = module

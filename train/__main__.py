@@ -208,8 +208,12 @@ def main(argv: list[str] | None = None) -> int:
         folder = Path(args.run_dir or Path("runs") / config.name)
         if args.branch_from:
             from train.branch import branch_run
+            from train.manifest import ManifestError
 
-            steps = branch_run(config, folder, args.branch_from)
+            try:
+                steps = branch_run(config, folder, args.branch_from)
+            except (FileExistsError, FileNotFoundError, ManifestError, ValueError) as error:
+                parser.error(f"--branch-from: {error}")
             print(f"{folder}: branched from {args.branch_from} at {steps} steps")
         try:
             train(config, folder, resume=args.resume or bool(args.branch_from),

@@ -19,13 +19,15 @@ def make_env_fn(env: EnvConfig, seed: int, rank: int) -> Callable[[], gym.Env]:
         import signal
 
         import bonnie_env  # noqa: F401  (registers the environments in a subprocess too)
+        from bonnie_env.versions import make_quietly
 
         if multiprocessing.parent_process() is not None:
             # A worker of SubprocVecEnv: Ctrl-C is for the trainer, which saves and then closes
             # the workers; a worker dying of it first would break that save.
             signal.signal(signal.SIGINT, signal.SIG_IGN)
 
-        instance = Monitor(gym.make(env.id, **env.kwargs))
+        # The config names its id on purpose (a retrain on an older version, too).
+        instance = Monitor(make_quietly(env.id, **env.kwargs))
         instance.action_space.seed(seed + rank)
         return instance
 

@@ -109,9 +109,11 @@ class MetricsEval(EvalCallback):
                 "forward_error_mps": np.array(self.evaluations_forward_error, dtype=float),
                 "elapsed_s": np.array(self.evaluations_elapsed_s, dtype=float)}
 
-    def restore(self, history: dict[str, np.ndarray]) -> None:
+    def restore(self, history: dict[str, np.ndarray], best_after: int | None = None) -> None:
         """Continue from a saved history (``arrays()``'s, perhaps without the metric arrays:
-        those rows become NaN)."""
+        those rows become NaN). ``best_after`` (steps): only the evaluations after it set the
+        score a new best must beat (a branched run's: the rows before its branch point are
+        the source's, on the source's task)."""
         results = history["results"]
         self.evaluations_timesteps = [int(t) for t in history["timesteps"]]
         self.evaluations_results = [list(r) for r in results]
@@ -128,5 +130,7 @@ class MetricsEval(EvalCallback):
             self.evaluations_elapsed_s = [math.nan] * shape[0]
         finite = [t for t in self.evaluations_elapsed_s if math.isfinite(t)]
         self.elapsed_before_s = max(finite) if finite else 0.0
-        if len(results):
-            self.best_mean_reward = float(np.max(np.mean(results, axis=1)))
+        own = np.ones(len(results), bool) if best_after is None else (
+            np.asarray(history["timesteps"]) > best_after)
+        if len(results) and own.any():
+            self.best_mean_reward = float(np.max(np.mean(np.asarray(results)[own], axis=1)))

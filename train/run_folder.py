@@ -33,6 +33,8 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from train import atomic, manifest, normalization
 
 MODEL = "model.zip"
@@ -111,11 +113,9 @@ def evaluations_up_to(path: Path, steps: int) -> dict[str, Any]:
 
     Raises
     ------
-    OSError, ValueError, KeyError
-        If the file cannot be read or has no ``timesteps``.
+    OSError, ValueError, KeyError, TypeError
+        If the file cannot be read, has no ``timesteps`` or a malformed one.
     """
-    import numpy as np
-
     with np.load(path, allow_pickle=False) as history:
         arrays = {name: history[name] for name in history.files}
     kept = np.asarray(arrays["timesteps"]) <= steps

@@ -473,7 +473,9 @@ def _restore_evaluations(callback: MetricsEval, folder: Path, steps: int) -> Non
         # the last checkpoint): they would be evaluated again, twice in the curve, and a lost
         # model's score would stand as the best to beat.
         arrays = run_folder.evaluations_up_to(path, steps)
-        callback.restore(arrays)
+        branched = run_folder.read_meta(folder).get("branched_from")
+        callback.restore(arrays, best_after=branched.get("timesteps")
+                         if isinstance(branched, dict) else None)
     except (OSError, ValueError, KeyError, TypeError) as error:
         # Not readable: kept beside (the next evaluation would overwrite it), not lost.
         aside = path.with_name(f"evaluations.unreadable-{int(time.time())}.npz")

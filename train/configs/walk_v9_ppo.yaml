@@ -9,6 +9,10 @@
 #   python -m train train --config walk_v9_ppo \
 #       --branch-from runs/walk_v6_ppo/checkpoints/model_5000000_steps.zip
 #
+# Branched at 5 M, this run starts at the curriculum's full size (the curriculum below did its
+# work in v6's first half) and at the learning rate v6's checkpoint had then (SB3 restores it;
+# adaptive_lr moves it on), not at the starting rate below.
+#
 # PPO on BonnieWalk-v8 from scratch: walk_v6_ppo's run (the shipped policy's) on the v8 task,
 # which differs from v6 only in the walking task's terrain mixture: flat 0.4, rough 0.1, slope
 # 0.1, steps 0.4 (from 0.4/0.2/0.2/0.2), twice the episodes on the terrain the v6 policy fell
