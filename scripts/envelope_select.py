@@ -159,6 +159,12 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"unknown groups {unknown}; the envelope's are {list(by_name)}")
     groups = [by_name[name] for name in args.groups]
+    # Each group on its own command stream in the full table (its position there), as
+    # benchmarks/swing_clearance.py does: a subset's episodes meet the commands that the same
+    # group's episodes meet in `train eval --protocol envelope`. (Selections before session
+    # 25, v6's to v9's, ran streams 0, 1, 2 for commands, push 8 N s, steps: the steps group
+    # on push 12 N s's stream.)
+    streams = [list(by_name).index(name) for name in args.groups]
     try:
         found = candidates(args.run, args.every, args.first, tuple(args.also))
     except ValueError as error:
@@ -174,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     for name, model, steps in found:
         spec = protocol.PolicySpec("policy", str(model))
         results = protocol.run_protocol(spec, env_id, groups, episodes=args.episodes,
-                                        seed=args.seed, workers=args.workers)
+                                        seed=args.seed, workers=args.workers, streams=streams)
         cells, row = [], {"candidate": name, "model": str(model), "timesteps": steps}
         for record in protocol.summary(results):
             falls = int(record["falls"])
@@ -191,7 +197,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.out:
         atomic.write_text(args.out, json.dumps({
             "env": env_id, "seed": args.seed, "episodes": args.episodes,
-            "groups": args.groups, "rows": rows}, indent=1) + "\n")
+            "groups": args.groups, "streams": streams, "rows": rows}, indent=1) + "\n")
     if args.choose:
         chosen = choose(args.run, rows, args.groups, args.episodes, args.seed)
         print(f"chosen: {chosen['candidate']} ({chosen['falls']} falls), now {args.run}/best; "

@@ -17,11 +17,16 @@ from script_loading import LoadScript
 SmokeRun = tuple[Path, BaseAlgorithm]
 
 
-def _fabricated(falls: dict[int, dict[str, int]], calls: list) -> Any:
+def _fabricated(falls: dict[int, dict[str, int]], calls: list,
+                streams_seen: list | None = None) -> Any:
     """A ``run_protocol`` stand-in: a model falls in each group as often as ``falls`` says for
-    its step count, with a yaw-rate error of 0.1 rad/s plus 0.01 a fall."""
+    its step count, with a yaw-rate error of 0.1 rad/s plus 0.01 a fall; the command streams
+    it was asked for go into ``streams_seen``."""
     def run_protocol(spec: protocol.PolicySpec, env_id: str, groups: Any, episodes: int,
-                     seed: int, workers: int) -> dict[str, list[protocol.EpisodeResult]]:
+                     seed: int, workers: int, streams: Any = None,
+                     ) -> dict[str, list[protocol.EpisodeResult]]:
+        if streams_seen is not None:
+            streams_seen.append(tuple(streams))
         steps = run_folder.model_timesteps(Path(spec.path))
         calls.append((steps, env_id, tuple(g.name for g in groups), episodes, seed))
         return {g.name: [protocol.EpisodeResult(
@@ -40,8 +45,9 @@ def test_the_candidate_with_fewest_falls_goes_into_best(smoke_run: SmokeRun, tmp
     script = load_script("scripts/envelope_select.py")
     # The smoke run's checkpoints are at 128 and 256 steps; the final save is at 256.
     calls: list = []
+    streams: list = []
     falls = {128: {"commands": 0, "steps": 1}, 256: {"commands": 2, "steps": 3}}
-    monkeypatch.setattr(protocol, "run_protocol", _fabricated(falls, calls))
+    monkeypatch.setattr(protocol, "run_protocol", _fabricated(falls, calls, streams))
     table = tmp_path / "table.json"
     assert script.main([str(folder), "--every", "128", "--groups", "commands", "steps",
                         "--episodes", "10", "--seed", "2000", "--out", str(table),
@@ -51,6 +57,11 @@ def test_the_candidate_with_fewest_falls_goes_into_best(smoke_run: SmokeRun, tmp
     assert [c[0] for c in calls] == [128, 256]
     assert {c[2:] for c in calls} == {(("commands", "steps"), 10, 2000)}
     written = json.loads(table.read_text())
+    # Each group on its stream of the full table: steps is the envelope's seventh group.
+    names = [g.name for g in protocol.PROTOCOLS["envelope"]]
+    expected = (names.index("commands"), names.index("steps"))
+    assert expected == (0, 6) and set(streams) == {expected}
+    assert written["streams"] == list(expected)
     assert [(r["candidate"], r["falls"]) for r in written["rows"]] == [
         ("checkpoint 128", 1), ("checkpoint 256", 5)]
     assert written["rows"][1]["steps"]["yaw_rate_error_radps"] == pytest.approx(0.13)
