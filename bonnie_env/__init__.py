@@ -2,9 +2,13 @@
 
 ``import bonnie_env`` registers (version history in :class:`bonnie_env.env.BonnieEnv`):
 
+- ``BonnieWalk-v9``/``BonnieStand-v9``: v6's tasks, action layer and reward, the walking
+  task's terrain mixture weighted to steps taken from flat ground (flat 0.2, rough 0.2, slope
+  0.2, steps 0.4): the ``walk_v10_ppo`` retrain's;
 - ``BonnieWalk-v8``/``BonnieStand-v8``: v6's tasks, action layer and reward, the walking
   task's terrain mixture weighted to steps (flat 0.4, rough 0.1, slope 0.1, steps 0.4, from
-  0.4/0.2/0.2/0.2): the ``walk_v8_ppo`` retrain's;
+  0.4/0.2/0.2/0.2): the ``walk_v8_ppo`` retrain's (not shipped: it fell less on steps and
+  more under 8 N s pushes than v6) and the ``walk_v9_ppo`` branch's;
 - ``BonnieWalk-v7``/``BonnieStand-v7``: v6's tasks and reward through the v5 action layer
   (:mod:`wbc.locomotion.layers`: v4's with the swing path's clearance at 0.15): the
   ``walk_v7_ppo`` retrain's (not shipped: it fell more under pushes and tracked the yaw rate
@@ -72,14 +76,20 @@ _STAND_V4_KWARGS = {"stand_only": True, "action_layer": "v4"}
 #: v8's walking terrain: the steps, the terrain group v6 fell on (4-6 % per block of 100
 #: seeds), given twice the episodes, taken from rough ground and slopes, where it did not fall.
 STEPS_WEIGHTED_TERRAIN = {"flat": 0.4, "rough": 0.1, "slope": 0.1, "steps": 0.4}
+#: v9's: the steps' doubled share taken from flat ground instead. v8 kept v6's flat share,
+#: where the 8 N s pushes of the envelope are met, and still lost push recovery; what it had
+#: less of was pushes met on rough ground and slopes.
+STEPS_OVER_FLAT_TERRAIN = {"flat": 0.2, "rough": 0.2, "slope": 0.2, "steps": 0.4}
 #: The versions on v4's tasks, each a change of one thing against the one it follows (the
 #: README's retrain sections give each one's measurements): version -> (action layer, the
 #: reward's yaw-rate tracking weight (v4's 0.5), the walking task's terrain mixture or None for
 #: v4's). v5 doubled the weight, for the v4 policy's yaw-rate sway within each step; v6 set it
 #: between, 0.75, to keep v4's push recovery (shipped); v7 ran v6 through the v5 layer (the
 #: swing path's clearance, for steps; not shipped: push recovery and yaw tracking fell); v8 is
-#: v6 on the steps-weighted terrain. The standing tasks are flat in every version.
-_V4_TASK_VERSIONS = {8: ("v4", 0.75, STEPS_WEIGHTED_TERRAIN), 7: ("v5", 0.75, None),
+#: v6 on the steps-weighted terrain (not shipped: push recovery fell); v9 is v6 with the steps'
+#: share taken from flat ground. The standing tasks are flat in every version.
+_V4_TASK_VERSIONS = {9: ("v4", 0.75, STEPS_OVER_FLAT_TERRAIN),
+                     8: ("v4", 0.75, STEPS_WEIGHTED_TERRAIN), 7: ("v5", 0.75, None),
                      6: ("v4", 0.75, None), 5: ("v4", 1.0, None)}
 for _version, (_layer, _weight, _terrain) in _V4_TASK_VERSIONS.items():
     for _task, _kwargs in (("Walk", _WALK_V4_KWARGS), ("Stand", _STAND_V4_KWARGS)):

@@ -5,7 +5,8 @@ randomization) and ``BonnieStand-v2`` (zero command, no randomization), their fi
 ``-v1``, ``-v3`` (v2's tasks through the v3 action layer), ``-v4`` (v3's through the v4 layer,
 yaw damping 80, walking pushes up to 12 N s), ``-v5`` and ``-v6`` (v4's with other weights of
 the yaw-rate tracking term; v6 the shipped policy's), ``-v7`` (v6's through the v5 layer,
-the swing path's clearance) and ``-v8`` (v6's with the terrain mixture weighted to steps); see
+the swing path's clearance), ``-v8`` (v6's with the terrain mixture weighted to steps) and
+``-v9`` (the same weight on steps, taken from flat ground); see
 ``bonnie_env/__init__.py``. The action layer is :mod:`wbc.locomotion` (the code a robot runs);
 commands, pushes, randomization, rendering and rewards are in their own modules of this package.
 """
@@ -143,6 +144,10 @@ class BonnieEnv(BonnieTask):
       steps). On flat ground it seldom acts (a foot sunk in at an impact); on uneven ground often.
       The v3 policy, trained before it, fell far less with it on every terrain
       (README, "State estimation").
+    - v9 (``BonnieWalk-v9``, ``BonnieStand-v9``; the ``walk_v10_ppo`` retrain's): v6's tasks,
+      action layer and reward, with the walking task's terrain drawn from flat 0.2, rough 0.2,
+      slope 0.2 and steps 0.4: v8's share of steps, taken from flat ground instead of rough
+      ground and slopes (v8 fell less on steps and more under 8 N s pushes than v6).
     - v8 (``BonnieWalk-v8``, ``BonnieStand-v8``; the ``walk_v8_ppo`` retrain's): v6's tasks,
       action layer and reward, with the walking task's terrain drawn from flat 0.4, rough 0.1,
       slope 0.1 and steps 0.4 (v2-v7: 0.4, 0.2, 0.2, 0.2): for the steps, where v7's

@@ -98,8 +98,8 @@ def test_missing_extra_is_a_module_not_found_error() -> None:
 
 @pytest.mark.parametrize("name", ["BonnieWalk", "BonnieStand"])
 def test_v0_is_gone_and_points_to_the_latest_version(name: str) -> None:
-    with (pytest.raises(gym.error.DeprecatedEnv, match=f"Please use `{name}-v8` instead"),
-          pytest.warns(DeprecationWarning, match="upgrading to version `v8`")):
+    with (pytest.raises(gym.error.DeprecatedEnv, match=f"Please use `{name}-v9` instead"),
+          pytest.warns(DeprecationWarning, match="upgrading to version `v9`")):
         gym.make(f"{name}-v0")
 
 
@@ -131,31 +131,36 @@ def test_v7_is_v6_through_the_v5_layer(make_env) -> None:
     assert not np.allclose(*observations, atol=1e-6)
 
 
-def test_v8_is_v6_with_the_terrain_weighted_to_steps(make_env) -> None:
+@pytest.mark.parametrize(("version", "name", "mixture"), [
+    (8, "STEPS_WEIGHTED_TERRAIN", {"flat": 0.4, "rough": 0.1, "slope": 0.1, "steps": 0.4}),
+    (9, "STEPS_OVER_FLAT_TERRAIN", {"flat": 0.2, "rough": 0.2, "slope": 0.2, "steps": 0.4}),
+])
+def test_v8_and_v9_are_v6_with_the_terrain_weighted_to_steps(make_env, version: int, name: str,
+                                                             mixture: dict) -> None:
     """The registrations differ in the walking task's terrain mixture alone, and the episodes
     draw from it: over the same 150 seeds each kind's count lies within 4 sigma of 150 times
-    its weight (steps: 60 +- 24 on v8, 30 +- 20 on v6), and v8 lands on steps more often."""
-    from bonnie_env import STEPS_WEIGHTED_TERRAIN
+    its weight (steps: 60 +- 24 on v8 and v9, 30 +- 20 on v6), and the later id lands on steps
+    more often."""
+    import bonnie_env
 
-    assert STEPS_WEIGHTED_TERRAIN == {"flat": 0.4, "rough": 0.1, "slope": 0.1, "steps": 0.4}
-    v6, v8 = gym.spec("BonnieWalk-v6").kwargs, gym.spec("BonnieWalk-v8").kwargs
-    assert v8 == {**v6, "terrain": STEPS_WEIGHTED_TERRAIN}
+    assert getattr(bonnie_env, name) == mixture
+    v6, later = gym.spec("BonnieWalk-v6").kwargs, gym.spec(f"BonnieWalk-v{version}").kwargs
+    assert later == {**v6, "terrain": mixture}
     assert v6["terrain"] == {"flat": 0.4, "rough": 0.2, "slope": 0.2, "steps": 0.2}
-    assert gym.spec("BonnieStand-v8").kwargs == gym.spec("BonnieStand-v6").kwargs
+    assert gym.spec(f"BonnieStand-v{version}").kwargs == gym.spec("BonnieStand-v6").kwargs
     counts = {}
-    for version in (6, 8):
-        env = make_env(f"BonnieWalk-v{version}").unwrapped
+    for n in (6, version):
+        env = make_env(f"BonnieWalk-v{n}").unwrapped
         kinds = []
         for seed in range(150):
             env.reset(seed=seed)
             kinds.append(env.terrain.kind)
-        counts[version] = {kind: kinds.count(kind) for kind in ("flat", "rough", "slope",
-                                                                 "steps")}
-    for version, mixture in ((6, v6["terrain"]), (8, STEPS_WEIGHTED_TERRAIN)):
-        for kind, p in mixture.items():
+        counts[n] = {kind: kinds.count(kind) for kind in ("flat", "rough", "slope", "steps")}
+    for n, weights in ((6, v6["terrain"]), (version, mixture)):
+        for kind, p in weights.items():
             sigma = (150 * p * (1 - p)) ** 0.5
-            assert abs(counts[version][kind] - 150 * p) < 4 * sigma, (version, counts)
-    assert counts[8]["steps"] > counts[6]["steps"]
+            assert abs(counts[n][kind] - 150 * p) < 4 * sigma, (n, counts)
+    assert counts[version]["steps"] > counts[6]["steps"]
 
 
 @pytest.mark.parametrize(("version", "weight"), [(5, 1.0), (6, 0.75)])

@@ -42,7 +42,7 @@ def _policy_folder(tmp_path: Path, env_id: str | None) -> Path:
     ("BonnieWalk-v4", "v4"), ("BonnieStand-v4", "v4"), ("BonnieWalk-v5", "v4"),
     ("BonnieStand-v5", "v4"), ("BonnieWalk-v6", "v4"), ("BonnieStand-v6", "v4"),
     ("BonnieWalk-v7", "v5"), ("BonnieStand-v7", "v5"), ("BonnieWalk-v8", "v4"),
-    ("BonnieStand-v8", "v4"),
+    ("BonnieStand-v8", "v4"), ("BonnieWalk-v9", "v4"), ("BonnieStand-v9", "v4"),
     ("BonnieJointWalk-v2", None),  # no action layer: left to the controller
 ])
 def test_deploy_picks_the_action_layer_the_policy_was_trained_with(tmp_path, env_id: str,
