@@ -148,10 +148,11 @@ class BonnieEnv(BonnieTask):
       action layer and reward, with the walking task's terrain drawn from flat 0.2, rough 0.2,
       slope 0.2 and steps 0.4: v8's share of steps, taken from flat ground instead of rough
       ground and slopes (v8 fell less on steps and more under 8 N s pushes than v6).
-    - v8 (``BonnieWalk-v8``, ``BonnieStand-v8``; the ``walk_v8_ppo`` retrain's): v6's tasks,
-      action layer and reward, with the walking task's terrain drawn from flat 0.4, rough 0.1,
-      slope 0.1 and steps 0.4 (v2-v7: 0.4, 0.2, 0.2, 0.2): for the steps, where v7's
-      controller change did not help, twice the training episodes on them.
+    - v8 (``BonnieWalk-v8``, ``BonnieStand-v8``; the ``walk_v8_ppo`` retrain's and the
+      ``walk_v9_ppo`` branch's): v6's tasks, action layer and reward, with the walking task's
+      terrain drawn from flat 0.4, rough 0.1, slope 0.1 and steps 0.4 (v2-v7: 0.4, 0.2, 0.2,
+      0.2): for the steps, where v7's controller change did not help, twice the training
+      episodes on them.
     - v7 (``BonnieWalk-v7``, ``BonnieStand-v7``; the ``walk_v7_ppo`` retrain's): v6's tasks
       and reward through the action layer ``"v5"``, v4's with the swing path's clearance at
       0.15 (:func:`wbc.locomotion.swing.swing_path`: the foot lifts straight up over the

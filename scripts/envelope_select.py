@@ -130,6 +130,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--from", dest="first", type=int, default=0, help="first step")
     parser.add_argument("--also", type=int, nargs="*", default=[], help="more checkpoints' steps")
     parser.add_argument("--groups", nargs="+", default=["commands", "push 8 N s", "steps"])
+    parser.add_argument("--streams", nargs="+", type=int, default=None,
+                        help="each group's command stream (default: its position in the "
+                             "envelope table; 0 1 2 repeats the selections made before 70c11e7)")
     parser.add_argument("--episodes", type=int, default=100, help="per group")
     parser.add_argument("--seed", type=int, default=2000, help="first episode's seed")
     parser.add_argument("--workers", type=int, default=2)
@@ -161,10 +164,15 @@ def main(argv: list[str] | None = None) -> int:
     groups = [by_name[name] for name in args.groups]
     # Each group on its own command stream in the full table (its position there), as
     # benchmarks/swing_clearance.py does: a subset's episodes meet the commands that the same
-    # group's episodes meet in `train eval --protocol envelope`. (Selections before session
-    # 25, v6's to v9's, ran streams 0, 1, 2 for commands, push 8 N s, steps: the steps group
-    # on push 12 N s's stream.)
+    # group's episodes meet in `train eval --protocol envelope`. The selections made before
+    # 70c11e7 (v4's to v9's; v9's started before it) ran the groups' positions in --groups,
+    # streams 0, 1, 2 for commands, push 8 N s, steps: the steps group on push 12 N s's
+    # stream. `--streams 0 1 2` repeats them.
     streams = [list(by_name).index(name) for name in args.groups]
+    if args.streams is not None:
+        if len(args.streams) != len(groups) or min(args.streams) < 0:
+            parser.error(f"--streams: expected {len(groups)} stream numbers >= 0, one per group")
+        streams = list(args.streams)
     try:
         found = candidates(args.run, args.every, args.first, tuple(args.also))
     except ValueError as error:

@@ -81,7 +81,8 @@ def trained_action_layer(path: Path) -> str | None:
     shipped policy or run folder with its ``config.yaml``, or a file in one, such as its
     ``best/best_model.zip`` or a checkpoint) was trained with:
     the one its env id registers (:func:`bonnie_env.registered_action_layer`: v1 for the v1 ids,
-    v3 for the v3 ids, v4 for the v4 to v6 and v8 ids, v5 for the v7 ids); None without a config to
+    v2 for the v2 ids, v3 for the v3 ids, v4 for the v4 to v6, v8 and v9 ids, v5 for the v7 ids);
+    None without a config to
     tell (an ONNX file exported elsewhere) or for an env without a layer."""
     from train import run_folder
 

@@ -62,6 +62,11 @@ def test_the_candidate_with_fewest_falls_goes_into_best(smoke_run: SmokeRun, tmp
     expected = (names.index("commands"), names.index("steps"))
     assert expected == (0, 6) and set(streams) == {expected}
     assert written["streams"] == list(expected)
+    # --streams repeats an older selection's (each group on its position in --groups).
+    assert script.main([str(folder), "--every", "128", "--groups", "commands", "steps",
+                        "--episodes", "10", "--streams", "0", "1"]) == 0
+    assert streams[-1] == (0, 1)
+    calls.clear()
     assert [(r["candidate"], r["falls"]) for r in written["rows"]] == [
         ("checkpoint 128", 1), ("checkpoint 256", 5)]
     assert written["rows"][1]["steps"]["yaw_rate_error_radps"] == pytest.approx(0.13)
@@ -148,6 +153,8 @@ def test_bad_input_is_refused(smoke_run: SmokeRun, tmp_path: Path,
     for argv, message in (
             ([run, "--groups", "commands", "stairs"], "unknown groups ['stairs']"),
             ([run, "--every", "0"], "expected integers >= 1"),
+            ([run, "--groups", "commands", "steps", "--streams", "0"],
+             "--streams: expected 2 stream numbers"),
             ([run, "--episodes", "0"], "expected integers >= 1"),
             ([run, "--also", "77"], "no valid checkpoint at steps [77]"),
             ([run, "--table", str(tmp_path / "t.json")], "--table is for --choose")):
